@@ -1,0 +1,1 @@
+//! Wire protocol between the host and the microcontroller.

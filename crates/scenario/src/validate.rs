@@ -1,0 +1,147 @@
+//! Semantic checks that serde cannot express. Each failure names the key and why.
+
+use crate::Scenario;
+
+type Failure = (String, String);
+
+fn finite(key: &str, v: f64) -> Result<f64, Failure> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err((key.to_string(), format!("is {v}: it must be a finite number")))
+    }
+}
+
+fn positive(key: &str, v: f64) -> Result<f64, Failure> {
+    finite(key, v)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err((key.to_string(), format!("is {v}: it must be greater than 0")))
+    }
+}
+
+fn non_negative(key: &str, v: f64) -> Result<f64, Failure> {
+    finite(key, v)?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err((key.to_string(), format!("is {v}: it must not be negative")))
+    }
+}
+
+/// Returns warnings for valid but suspicious settings, or the first failure.
+pub fn validate(s: &Scenario) -> Result<Vec<String>, Failure> {
+    let mut warnings = Vec::new();
+    finite("start.x_m", s.start.x_m)?;
+    finite("start.y_m", s.start.y_m)?;
+    finite("start.theta_rad", s.start.theta_rad)?;
+    finite("goal.x_m", s.goal.x_m)?;
+    finite("goal.y_m", s.goal.y_m)?;
+    positive("goal.precision_radius_m", s.goal.precision_radius_m)?;
+
+    let a = &s.apf;
+    positive("apf.xi", a.xi)?;
+    positive("apf.eta", a.eta)?;
+    positive("apf.rho0_m", a.rho0_m)?;
+    positive("apf.force_max", a.force_max)?;
+    finite("apf.gamma", a.gamma)?;
+    if a.gamma <= 1.0 {
+        return Err((
+            "apf.gamma".into(),
+            format!("is {}: the decay rate must be greater than 1 (Eq. 4)", a.gamma),
+        ));
+    }
+
+    let c = &s.controller;
+    positive("controller.k_right", c.k_right)?;
+    positive("controller.k_left", c.k_left)?;
+    positive("controller.wheel_speed_max_rad_s", c.wheel_speed_max_rad_s)?;
+
+    let r = &s.robot;
+    positive("robot.wheel_radius_m", r.wheel_radius_m)?;
+    positive("robot.wheel_separation_m", r.wheel_separation_m)?;
+    if r.pi_periods_per_cycle == 0 || r.pi_periods_per_cycle > 16 {
+        return Err((
+            "robot.pi_periods_per_cycle".into(),
+            format!("is {}: it must be between 1 and 16", r.pi_periods_per_cycle),
+        ));
+    }
+    positive("robot.pi_period_fraction", r.pi_period_fraction)?;
+    if r.pi_periods_per_cycle as f64 * r.pi_period_fraction > 1.0 {
+        return Err((
+            "robot.pi_period_fraction".into(),
+            format!(
+                "is {}: {} PI periods would not fit in one cycle",
+                r.pi_period_fraction, r.pi_periods_per_cycle
+            ),
+        ));
+    }
+    for (name, g) in [("robot.pi_right", r.pi_right), ("robot.pi_left", r.pi_left)] {
+        non_negative(&format!("{name}.kp"), g.kp)?;
+        non_negative(&format!("{name}.ki"), g.ki)?;
+    }
+    let m = &r.motor;
+    positive("robot.motor.speed_at_full_pwm_rad_s", m.speed_at_full_pwm_rad_s)?;
+    positive("robot.motor.time_constant_s", m.time_constant_s)?;
+    positive("robot.motor.pwm_max", m.pwm_max)?;
+    non_negative("robot.motor.dead_zone_pwm", m.dead_zone_pwm)?;
+    if m.dead_zone_pwm >= m.pwm_max {
+        return Err((
+            "robot.motor.dead_zone_pwm".into(),
+            format!(
+                "is {}: it must be below robot.motor.pwm_max ({})",
+                m.dead_zone_pwm, m.pwm_max
+            ),
+        ));
+    }
+    if m.encoder_counts_per_rev == 0 {
+        return Err((
+            "robot.motor.encoder_counts_per_rev".into(),
+            "is 0: it must be at least 1".into(),
+        ));
+    }
+    positive("robot.motor.gear_ratio", m.gear_ratio)?;
+
+    let l = &s.limits;
+    positive("limits.stall_window_s", l.stall_window_s)?;
+    non_negative("limits.stall_progress_m", l.stall_progress_m)?;
+    positive("limits.timeout_s", l.timeout_s)?;
+
+    for (i, o) in s.obstacles.iter().enumerate() {
+        finite(&format!("obstacles[{i}].x_m"), o.x_m)?;
+        finite(&format!("obstacles[{i}].y_m"), o.y_m)?;
+        non_negative(&format!("obstacles[{i}].radius_m"), o.radius_m)?;
+        let d_start = (s.start.x_m - o.x_m).hypot(s.start.y_m - o.y_m);
+        if d_start <= o.radius_m {
+            return Err((
+                format!("obstacles[{i}]"),
+                format!(
+                    "at ({}, {}) with radius {} m covers the start ({}, {})",
+                    o.x_m, o.y_m, o.radius_m, s.start.x_m, s.start.y_m
+                ),
+            ));
+        }
+        let d_goal = (s.goal.x_m - o.x_m).hypot(s.goal.y_m - o.y_m);
+        if d_goal <= o.radius_m {
+            return Err((
+                format!("obstacles[{i}]"),
+                format!(
+                    "at ({}, {}) with radius {} m covers the goal ({}, {})",
+                    o.x_m, o.y_m, o.radius_m, s.goal.x_m, s.goal.y_m
+                ),
+            ));
+        }
+        if d_goal - o.radius_m <= a.rho0_m {
+            warnings.push(format!(
+                "obstacles[{i}] at ({}, {}) is {:.2} m from the goal, within its influence radius \
+                 rho0_m = {} m: the repulsive field may keep the robot from reaching the goal",
+                o.x_m,
+                o.y_m,
+                d_goal - o.radius_m,
+                a.rho0_m
+            ));
+        }
+    }
+    Ok(warnings)
+}

@@ -1,0 +1,19 @@
+//! The contract between processes: `#[repr(C)]` sample types with stable iceoryx2 type names,
+//! and the service names they travel on.
+//!
+//! Nothing here depends on a process. Every sample starts with a [`Header`] whose [`Stamps`]
+//! follow one cycle through the pipeline, so any process can compute latencies across processes
+//! (all stamps are CLOCK_MONOTONIC nanoseconds of the same machine).
+
+mod check;
+mod header;
+mod samples;
+pub mod services;
+
+pub use check::SampleError;
+pub use header::{Header, Stamp, Stamps, STAMP_COUNT};
+pub use samples::{
+    Command, CommandKind, CycleReport, MissionState, PoseEstimate, PoseSample, SetpointSample,
+    Telemetry, WheelPair, MAX_PI_PERIODS, STATUS_FAULT, STATUS_SIMULATED, STATUS_STOPPED,
+    STATUS_WATCHDOG,
+};

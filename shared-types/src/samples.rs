@@ -1,0 +1,196 @@
+use crate::Header;
+use iceoryx2::prelude::ZeroCopySend;
+use kinematics::{Pose2, WheelSpeeds};
+
+/// Room for the PI periods of one cycle (the paper has 13).
+pub const MAX_PI_PERIODS: usize = 16;
+
+/// Telemetry status bits.
+pub const STATUS_WATCHDOG: u32 = 1 << 0;
+pub const STATUS_FAULT: u32 = 1 << 1;
+pub const STATUS_STOPPED: u32 = 1 << 2;
+/// The telemetry comes from a simulated robot and `true_pose` is meaningful.
+pub const STATUS_SIMULATED: u32 = 1 << 3;
+
+/// Right and left wheel angular speeds.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("apfnav.WheelPair.v1")]
+pub struct WheelPair {
+    pub right_rad_s: f64,
+    pub left_rad_s: f64,
+}
+
+impl From<WheelSpeeds> for WheelPair {
+    fn from(w: WheelSpeeds) -> Self {
+        Self {
+            right_rad_s: w.right_rad_s,
+            left_rad_s: w.left_rad_s,
+        }
+    }
+}
+
+impl From<WheelPair> for WheelSpeeds {
+    fn from(w: WheelPair) -> Self {
+        WheelSpeeds::new(w.right_rad_s, w.left_rad_s)
+    }
+}
+
+/// A planar pose.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("apfnav.PoseSample.v1")]
+pub struct PoseSample {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub theta_rad: f64,
+}
+
+impl From<Pose2> for PoseSample {
+    fn from(p: Pose2) -> Self {
+        Self {
+            x_m: p.x_m,
+            y_m: p.y_m,
+            theta_rad: p.theta_rad,
+        }
+    }
+}
+
+impl From<PoseSample> for Pose2 {
+    fn from(p: PoseSample) -> Self {
+        Pose2::new(p.x_m, p.y_m, p.theta_rad)
+    }
+}
+
+/// One cycle of the robot, as reported by the link (serial-io or sim-robot): service `telemetry`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("apfnav.Telemetry.v1")]
+pub struct Telemetry {
+    pub header: Header,
+    /// How many entries of `measured` are valid.
+    pub n_periods: u32,
+    /// STATUS_* bits.
+    pub status: u32,
+    pub pi_period_s: f64,
+    /// The part of the cycle not covered by PI periods (T_lag1 + T_lag2, Section 5.1).
+    pub lag_s: f64,
+    /// Measured wheel speeds of each PI period of the cycle.
+    pub measured: [WheelPair; MAX_PI_PERIODS],
+    /// The setpoints that were in force during this cycle.
+    pub setpoint_in_force: WheelPair,
+    /// The setpoints that will be in force during the next cycle (what the prediction uses).
+    pub setpoint_next: WheelPair,
+    /// Sequence number of the last setpoint sample the link took.
+    pub last_setpoint_seq: u64,
+    /// The simulated robot's true pose at the end of the cycle (meaningful with STATUS_SIMULATED).
+    pub true_pose: PoseSample,
+}
+
+/// The odometry estimate after a cycle: service `pose`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("apfnav.PoseEstimate.v1")]
+pub struct PoseEstimate {
+    pub header: Header,
+    /// Odometry pose at the end of the cycle.
+    pub pose: PoseSample,
+    /// The pose one cycle ahead under the next setpoints (Section 5.1).
+    pub predicted: PoseSample,
+    /// 1 when `predicted` should be the planner's input, 0 when prediction is off.
+    pub use_predicted: u32,
+    /// Telemetry status bits passed through.
+    pub link_status: u32,
+}
+
+/// What the planner thinks of the mission.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum MissionState {
+    Driving = 0,
+    GoalReached = 1,
+    Stalled = 2,
+    Timeout = 3,
+    /// The planner refused its input (e.g. a NaN) and commands a stop.
+    Fault = 4,
+}
+
+impl MissionState {
+    pub fn from_u32(v: u32) -> Option<Self> {
+        Some(match v {
+            0 => Self::Driving,
+            1 => Self::GoalReached,
+            2 => Self::Stalled,
+            3 => Self::Timeout,
+            4 => Self::Fault,
+            _ => return None,
+        })
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Driving => "driving",
+            Self::GoalReached => "goal_reached",
+            Self::Stalled => "stalled",
+            Self::Timeout => "timeout",
+            Self::Fault => "fault",
+        }
+    }
+
+    pub fn is_final(self) -> bool {
+        self != Self::Driving
+    }
+}
+
+/// The planner's output: service `setpoint`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("apfnav.SetpointSample.v1")]
+pub struct SetpointSample {
+    pub header: Header,
+    pub wheels: WheelPair,
+    /// The limited force (Eq. 13) the setpoints were computed from.
+    pub force_x: f64,
+    pub force_y: f64,
+    /// The pose the planner used as input.
+    pub input_pose: PoseSample,
+    pub distance_to_goal_m: f64,
+    /// MissionState as u32.
+    pub state: u32,
+    /// 1 when the vortex field (Eq. 10) shaped the force this cycle.
+    pub vortex_active: u32,
+}
+
+impl SetpointSample {
+    pub fn mission_state(&self) -> Option<MissionState> {
+        MissionState::from_u32(self.state)
+    }
+}
+
+/// Sent by the link when it took a setpoint: service `cycle_report`. Its header carries the
+/// complete stamp trail of the cycle.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("apfnav.CycleReport.v1")]
+pub struct CycleReport {
+    pub header: Header,
+    pub setpoint_seq: u64,
+    /// Wire time of the cycle's frames at the configured baud (0 for the simulated robot).
+    pub wire_time_ns: u64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum CommandKind {
+    /// Stop the wheels now and ignore setpoints until the end of the run.
+    Stop = 1,
+}
+
+/// From the launcher to every process: service `command`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("apfnav.Command.v1")]
+pub struct Command {
+    pub header: Header,
+    pub kind: u32,
+}

@@ -1,0 +1,10 @@
+//! Service names. A run's isolation comes from the iceoryx2 prefix, not from these names.
+
+pub const TELEMETRY: &str = "apfnav/telemetry";
+pub const POSE: &str = "apfnav/pose";
+pub const SETPOINT: &str = "apfnav/setpoint";
+pub const CYCLE_REPORT: &str = "apfnav/cycle_report";
+pub const COMMAND: &str = "apfnav/command";
+
+/// Every pub-sub service, for the logger and for cleanup checks.
+pub const ALL: [&str; 5] = [TELEMETRY, POSE, SETPOINT, CYCLE_REPORT, COMMAND];
