@@ -154,6 +154,7 @@ pub struct SetpointSample {
     pub force_y: f64,
     /// The pose the planner used as input.
     pub input_pose: PoseSample,
+    /// Negative when unknown (a refused input).
     pub distance_to_goal_m: f64,
     /// MissionState as u32.
     pub state: u32,

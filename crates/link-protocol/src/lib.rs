@@ -1,1 +1,102 @@
 //! Wire protocol between the host and the microcontroller.
+//!
+//! Framed binary protocol over a 115200-baud 8N1 UART. Every frame is
+//!
+//! | offset | size | field                                   |
+//! |--------|------|-----------------------------------------|
+//! | 0      | 1    | message type (bit 7 set = MCU -> host)  |
+//! | 1      | 2    | sequence number, u16 little-endian      |
+//! | 3      | 1    | payload length N                        |
+//! | 4      | N    | payload (little-endian fields)          |
+//! | 4 + N  | 2    | CRC-16/CCITT-FALSE of bytes 0..4+N, LE  |
+//!
+//! COBS-encoded and followed by a single `0x00` delimiter. The protocol
+//! version is exchanged in the Hello messages. `docs/protocol.md` in the
+//! workspace is the normative description.
+//!
+//! ```
+//! use link_protocol::*;
+//!
+//! let frame = Frame::new(7, Message::Setpoint(WheelSpeeds::from_rad_s(1.5, -1.5)));
+//! let mut wire = [0u8; MAX_FRAME_LEN];
+//! let n = encode(&frame, &mut wire);
+//!
+//! let mut decoder = Decoder::new();
+//! let got: Vec<_> = decoder.feed(&wire[..n]).collect();
+//! assert_eq!(got, vec![Ok(frame)]);
+//! ```
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+
+mod cobs;
+mod codec;
+mod handshake;
+mod message;
+mod seq;
+
+pub use codec::{
+    crc16, decode, decode_raw, encode, encode_raw, DecodeError, Decoder, DecoderCounters, Frame,
+};
+pub use handshake::{handshake_check, HandshakeError};
+pub use message::{
+    mrad_s_to_rad_s, msg_type, rad_s_to_mrad_s, rad_s_to_mrad_s_checked, CapacityError,
+    Direction, HostHello, McuHello, Message, PeriodSpeeds, StatusFlags, Telemetry, WheelSpeeds,
+    HOST_HELLO_PAYLOAD_LEN, MAX_PAYLOAD_LEN, MAX_SPEED_RAD_S, MCU_HELLO_PAYLOAD_LEN,
+    SETPOINT_PAYLOAD_LEN, STOP_PAYLOAD_LEN, TELEMETRY_FIXED_LEN, TELEMETRY_PERIOD_LEN,
+};
+pub use seq::{SeqClass, SequenceCounters, SequenceTracker, RESYNC_RUN};
+
+/// Protocol version exchanged in the Hello messages.
+pub const PROTOCOL_VERSION: u8 = 1;
+
+/// Most PI periods one Telemetry frame can carry.
+pub const MAX_PERIODS: usize = 16;
+
+/// Frame header length: type (1), sequence number (2), payload length (1).
+pub const HEADER_LEN: usize = 4;
+
+/// CRC trailer length.
+pub const CRC_LEN: usize = 2;
+
+/// Shortest un-stuffed frame (empty payload).
+pub const MIN_RAW_FRAME_LEN: usize = HEADER_LEN + CRC_LEN;
+
+/// Longest un-stuffed frame (header + largest payload + CRC) = 90.
+pub const MAX_RAW_FRAME_LEN: usize = HEADER_LEN + MAX_PAYLOAD_LEN + CRC_LEN;
+
+/// Longest frame on the wire: COBS-encoded [`MAX_RAW_FRAME_LEN`] plus the
+/// `0x00` delimiter = 92 bytes.
+pub const MAX_FRAME_LEN: usize = cobs::max_encoded_len(MAX_RAW_FRAME_LEN) + 1;
+
+/// Nominal line rate.
+pub const BAUD_RATE: u32 = 115_200;
+
+/// Bits on the wire per byte with 8N1 framing (start + 8 data + stop).
+pub const BITS_PER_BYTE: u32 = 10;
+
+/// Time in microseconds to transmit `bytes` bytes at `baud` with 8N1
+/// framing (10 bits per byte). `baud == 0` yields infinity.
+pub fn wire_time_us(bytes: usize, baud: u32) -> f64 {
+    bytes as f64 * f64::from(BITS_PER_BYTE) * 1e6 / f64::from(baud)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn constants() {
+        assert_eq!(MAX_PAYLOAD_LEN, 84);
+        assert_eq!(MAX_RAW_FRAME_LEN, 90);
+        assert_eq!(MAX_FRAME_LEN, 92);
+    }
+
+    #[test]
+    fn wire_time() {
+        assert!((wire_time_us(1, BAUD_RATE) - 86.805_555).abs() < 1e-3);
+        assert!((wire_time_us(1152, BAUD_RATE) - 100_000.0).abs() < 1e-6);
+        assert_eq!(wire_time_us(0, BAUD_RATE), 0.0);
+        assert!(wire_time_us(1, 0).is_infinite());
+    }
+}
