@@ -332,3 +332,258 @@ impl Decoder {
         self.counters
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{HostHello, McuHello, StatusFlags, WheelSpeeds};
+
+    /// COBS-encodes `header ++ payload ++ crc(header ++ payload)` (+ delimiter).
+    fn wire_from_parts(ty: u8, seq: u16, declared_len: u8, payload: &[u8]) -> Vec<u8> {
+        let mut raw = vec![ty];
+        raw.extend_from_slice(&seq.to_le_bytes());
+        raw.push(declared_len);
+        raw.extend_from_slice(payload);
+        let crc = crc16(&raw);
+        raw.extend_from_slice(&crc.to_le_bytes());
+        wire_from_raw(&raw)
+    }
+
+    fn wire_from_raw(raw: &[u8]) -> Vec<u8> {
+        let mut out = vec![0u8; cobs::max_encoded_len(raw.len()) + 1];
+        let n = cobs::encode(raw, &mut out).unwrap();
+        out.truncate(n);
+        out.push(0);
+        out
+    }
+
+    fn push_all(d: &mut Decoder, bytes: &[u8]) -> Vec<Result<Frame, DecodeError>> {
+        d.feed(bytes).collect()
+    }
+
+    #[test]
+    fn each_error_is_named_and_counted() {
+        let mut d = Decoder::new();
+        let cases: Vec<(Vec<u8>, DecodeError)> = vec![
+            (vec![0x05, 0x11, 0x00], DecodeError::BadCobs),
+            (
+                wire_from_raw(&[0x03, 0x00, 0x00, 0x00, 0x12]),
+                DecodeError::Truncated { len: 5 },
+            ),
+            (
+                wire_from_raw(&[0x03, 0x00, 0x00, 0x00, 0x12, 0x34]),
+                DecodeError::BadCrc {
+                    received: 0x3412,
+                    computed: crc16(&[0x03, 0, 0, 0]),
+                },
+            ),
+            (
+                wire_from_parts(0x02, 1, 5, &[1, 2, 3, 4]),
+                DecodeError::LengthMismatch {
+                    declared: 5,
+                    actual: 4,
+                },
+            ),
+            (
+                wire_from_parts(0x42, 1, 0, &[]),
+                DecodeError::UnknownType(0x42),
+            ),
+            (
+                wire_from_parts(msg_type::STOP, 1, 1, &[9]),
+                DecodeError::BadPayloadLength {
+                    msg_type: msg_type::STOP,
+                    len: 1,
+                },
+            ),
+            (
+                wire_from_parts(msg_type::SETPOINT, 1, 3, &[1, 2, 3]),
+                DecodeError::BadPayloadLength {
+                    msg_type: msg_type::SETPOINT,
+                    len: 3,
+                },
+            ),
+            (
+                wire_from_parts(msg_type::MCU_HELLO, 1, 8, &[1; 8]),
+                DecodeError::BadPayloadLength {
+                    msg_type: msg_type::MCU_HELLO,
+                    len: 8,
+                },
+            ),
+            (
+                wire_from_parts(msg_type::HOST_HELLO, 1, 0, &[]),
+                DecodeError::BadPayloadLength {
+                    msg_type: msg_type::HOST_HELLO,
+                    len: 0,
+                },
+            ),
+        ];
+        for (bytes, want) in &cases {
+            assert_eq!(push_all(&mut d, bytes), vec![Err(*want)], "{want:?}");
+        }
+        let c = d.counters();
+        assert_eq!(c.bad_cobs, 1);
+        assert_eq!(c.truncated, 1);
+        assert_eq!(c.bad_crc, 1);
+        assert_eq!(c.bad_length, 5);
+        assert_eq!(c.unknown_type, 1);
+        assert_eq!(c.frames_ok, 0);
+        assert_eq!(c.errors(), cases.len() as u64);
+        let total: usize = cases.iter().map(|(b, _)| b.len()).sum();
+        assert_eq!(c.bytes, total as u64);
+    }
+
+    #[test]
+    fn telemetry_period_count_must_match_length() {
+        let mut payload = vec![0u8; 20 + 4];
+        payload[19] = 2; // claims 2 periods, carries 1
+        let w = wire_from_parts(msg_type::TELEMETRY, 0, 24, &payload);
+        let bad = DecodeError::BadPayloadLength {
+            msg_type: msg_type::TELEMETRY,
+            len: 24,
+        };
+        assert_eq!(decode(&w), Err(bad));
+        let mut payload = vec![0u8; 20];
+        payload[19] = 17; // more than MAX_PERIODS
+        let w = wire_from_parts(msg_type::TELEMETRY, 0, 20, &payload);
+        assert!(matches!(decode(&w), Err(DecodeError::BadPayloadLength { .. })));
+        // Too short to hold the fixed part.
+        let w = wire_from_parts(msg_type::TELEMETRY, 0, 19, &[0; 19]);
+        assert!(matches!(decode(&w), Err(DecodeError::BadPayloadLength { .. })));
+        // Consistent: 1 period.
+        let mut payload = vec![0u8; 24];
+        payload[19] = 1;
+        payload[20..24].copy_from_slice(&[0xE8, 0x03, 0x18, 0xFC]); // 1000, -1000
+        let w = wire_from_parts(msg_type::TELEMETRY, 0, 24, &payload);
+        let Ok(Frame {
+            message: Message::Telemetry(t),
+            ..
+        }) = decode(&w)
+        else {
+            panic!("telemetry expected");
+        };
+        assert_eq!(t.periods.as_slice(), &[WheelSpeeds::new(1000, -1000)]);
+        assert_eq!(t.status, StatusFlags::empty());
+    }
+
+    #[test]
+    fn hello_payloads_may_grow() {
+        // A later protocol version may append fields to Hello: they are ignored.
+        let w = wire_from_parts(msg_type::HOST_HELLO, 3, 3, &[2, 0xAA, 0xBB]);
+        assert_eq!(
+            decode(&w),
+            Ok(Frame::new(
+                3,
+                Message::HostHello(HostHello {
+                    protocol_version: 2
+                })
+            ))
+        );
+        let mut p = vec![2, 0x03, 0x00, 0x10, 0x27, 0x00, 0x00, 8, 3];
+        p.extend_from_slice(&[0xEE; 10]);
+        let w = wire_from_parts(msg_type::MCU_HELLO, 0, p.len() as u8, &p);
+        let want = McuHello {
+            protocol_version: 2,
+            firmware_version: 3,
+            pi_period_us: 10_000,
+            max_periods: 8,
+            watchdog_cycles: 3,
+        };
+        assert_eq!(decode(&w), Ok(Frame::new(0, Message::McuHello(want))));
+        assert!(crate::handshake_check(&want).is_err());
+    }
+
+    #[test]
+    fn oversize_then_resync() {
+        let mut d = Decoder::new();
+        let good = {
+            let mut buf = [0u8; MAX_FRAME_LEN];
+            let n = encode(&Frame::new(9, Message::Stop), &mut buf);
+            buf[..n].to_vec()
+        };
+        assert_eq!(d.feed(&[0x7F; MAX_FRAME_LEN - 1]).count(), 0);
+        // Exactly MAX_FRAME_LEN - 1 bytes still fit (they are just not a valid frame).
+        assert!(matches!(d.push(0), Some(Err(DecodeError::BadCobs))));
+        assert_eq!(d.feed(&[0x7F; MAX_FRAME_LEN]).count(), 0);
+        assert!(d.in_frame());
+        assert_eq!(
+            d.push(0),
+            Some(Err(DecodeError::Oversize { len: MAX_FRAME_LEN }))
+        );
+        assert_eq!(
+            push_all(&mut d, &good),
+            vec![Ok(Frame::new(9, Message::Stop))]
+        );
+        assert_eq!(d.counters().oversize, 1);
+        assert_eq!(d.counters().frames_ok, 1);
+        assert_eq!(
+            decode(&[0x7F; MAX_FRAME_LEN]),
+            Err(DecodeError::Oversize { len: MAX_FRAME_LEN })
+        );
+    }
+
+    #[test]
+    fn empty_frames_and_partial_start() {
+        let mut d = Decoder::new();
+        let mut buf = [0u8; MAX_FRAME_LEN];
+        let n = encode(&Frame::new(1, Message::Stop), &mut buf);
+        // Port opened mid-frame: the tail of a frame, then leading delimiters.
+        let mut stream = buf[3..n].to_vec();
+        stream.extend_from_slice(&[0, 0, 0]);
+        stream.extend_from_slice(&buf[..n]);
+        let got = push_all(&mut d, &stream);
+        assert_eq!(got.len(), 2);
+        assert!(got[0].is_err());
+        assert_eq!(got[1], Ok(Frame::new(1, Message::Stop)));
+        assert_eq!(d.counters().empty_frames, 3);
+    }
+
+    #[test]
+    fn reset_drops_partial_frame() {
+        let mut d = Decoder::new();
+        let mut buf = [0u8; MAX_FRAME_LEN];
+        let n = encode(&Frame::new(1, Message::Stop), &mut buf);
+        let _ = push_all(&mut d, &buf[..3]);
+        assert!(d.in_frame());
+        d.reset();
+        assert!(!d.in_frame());
+        assert_eq!(
+            push_all(&mut d, &buf[..n]),
+            vec![Ok(Frame::new(1, Message::Stop))]
+        );
+    }
+
+    #[test]
+    fn error_messages() {
+        let msgs = [
+            (DecodeError::Oversize { len: 100 }, "frame too long: 100 bytes"),
+            (DecodeError::BadCobs, "invalid COBS encoding"),
+            (DecodeError::Truncated { len: 3 }, "frame too short: 3 bytes"),
+            (
+                DecodeError::BadCrc {
+                    received: 0x1234,
+                    computed: 0xABCD,
+                },
+                "CRC mismatch: frame carries 0x1234, computed 0xABCD",
+            ),
+            (
+                DecodeError::LengthMismatch {
+                    declared: 5,
+                    actual: 4,
+                },
+                "header declares a 5-byte payload but the frame carries 4 bytes",
+            ),
+            (DecodeError::UnknownType(0x42), "unknown message type 0x42"),
+            (
+                DecodeError::BadPayloadLength {
+                    msg_type: 0x03,
+                    len: 1,
+                },
+                "a 1-byte payload is invalid for message type 0x03 (Stop)",
+            ),
+        ];
+        for (e, want) in msgs {
+            assert!(e.to_string().starts_with(want), "{e}");
+            let _: &dyn std::error::Error = &e;
+        }
+    }
+}

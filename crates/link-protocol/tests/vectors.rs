@@ -1,0 +1,286 @@
+//! Fixed test vectors. The byte arrays below were worked out independently
+//! of this crate (bitwise CRC-16/CCITT-FALSE and a separate COBS encoder) and
+//! are shared with the firmware through `test-vectors.json`.
+
+use link_protocol::*;
+
+/// Independent bitwise CRC-16/CCITT-FALSE: poly 0x1021, init 0xFFFF, no
+/// reflection, no final xor.
+fn crc16_bitwise(data: &[u8]) -> u16 {
+    let mut crc: u16 = 0xFFFF;
+    for &b in data {
+        crc ^= u16::from(b) << 8;
+        for _ in 0..8 {
+            crc = if crc & 0x8000 != 0 {
+                (crc << 1) ^ 0x1021
+            } else {
+                crc << 1
+            };
+        }
+    }
+    crc
+}
+
+#[test]
+fn crc_check_value() {
+    // Published check value of CRC-16/CCITT-FALSE (CRC-16/IBM-3740).
+    assert_eq!(crc16(b"123456789"), 0x29B1);
+    assert_eq!(crc16_bitwise(b"123456789"), 0x29B1);
+    assert_eq!(crc16(b""), 0xFFFF);
+    let data: Vec<u8> = (0..=255u8).cycle().take(1000).collect();
+    for n in 0..data.len() {
+        assert_eq!(crc16(&data[..n]), crc16_bitwise(&data[..n]), "length {n}");
+    }
+}
+
+fn telemetry(
+    tick_ms: u32,
+    cycle: u32,
+    lag_us: u32,
+    status: StatusFlags,
+    last_setpoint_seq: u16,
+    setpoint: (i16, i16),
+    periods: &[(i16, i16)],
+) -> Message {
+    let mut p = PeriodSpeeds::new();
+    for &(r, l) in periods {
+        p.push(WheelSpeeds::new(r, l)).unwrap();
+    }
+    Message::Telemetry(Telemetry {
+        tick_ms,
+        cycle,
+        lag_us,
+        status,
+        last_setpoint_seq,
+        setpoint: WheelSpeeds::new(setpoint.0, setpoint.1),
+        periods: p,
+    })
+}
+
+/// The example frames, by test-vector name.
+fn example_frames() -> Vec<(&'static str, Frame)> {
+    let periods13: Vec<(i16, i16)> = (0..13).map(|i| (1990 + i, 1010 - i)).collect();
+    vec![
+        ("host_hello", Frame::new(0, Message::HostHello(HostHello::current()))),
+        (
+            "mcu_hello",
+            Frame::new(
+                0,
+                Message::McuHello(McuHello {
+                    protocol_version: 1,
+                    firmware_version: 0x0102,
+                    pi_period_us: 30_000,
+                    max_periods: 13,
+                    watchdog_cycles: 2,
+                }),
+            ),
+        ),
+        (
+            "setpoint",
+            Frame::new(0x1234, Message::Setpoint(WheelSpeeds::new(1500, -1500))),
+        ),
+        ("stop", Frame::new(0x0100, Message::Stop)),
+        (
+            "telemetry_3_periods",
+            Frame::new(
+                7,
+                telemetry(
+                    123_456,
+                    42,
+                    90_000,
+                    StatusFlags::SATURATED_LEFT,
+                    41,
+                    (1500, -1500),
+                    &[(1480, -1510), (1502, -1499), (0, -32768)],
+                ),
+            ),
+        ),
+        (
+            "telemetry_stopped",
+            Frame::new(
+                0xFFFF,
+                telemetry(
+                    0,
+                    0,
+                    0,
+                    StatusFlags::WATCHDOG_TRIPPED | StatusFlags::STOPPED,
+                    0,
+                    (0, 0),
+                    &[],
+                ),
+            ),
+        ),
+        (
+            "telemetry_13_periods",
+            Frame::new(
+                0xFFFE,
+                telemetry(
+                    u32::MAX,
+                    100_000,
+                    90_000,
+                    StatusFlags::empty(),
+                    34_463,
+                    (2000, 1000),
+                    &periods13,
+                ),
+            ),
+        ),
+    ]
+}
+
+const HOST_HELLO: [u8; 9] = [0x02, 0x01, 0x01, 0x05, 0x01, 0x01, 0x4D, 0x98, 0x00];
+const MCU_HELLO: [u8; 17] = [
+    0x02, 0x81, 0x01, 0x07, 0x09, 0x01, 0x02, 0x01, 0x30, 0x75, 0x01, 0x05, 0x0D, 0x02, 0x66,
+    0x66, 0x00,
+];
+const SETPOINT: [u8; 12] = [
+    0x0B, 0x02, 0x34, 0x12, 0x04, 0xDC, 0x05, 0x24, 0xFA, 0xA7, 0xB6, 0x00,
+];
+const STOP: [u8; 8] = [0x02, 0x03, 0x02, 0x01, 0x03, 0x2D, 0x2C, 0x00];
+const TELEMETRY_3_PERIODS: [u8; 40] = [
+    0x03, 0x82, 0x07, 0x05, 0x20, 0x40, 0xE2, 0x01, 0x02, 0x2A, 0x01, 0x01, 0x04, 0x90, 0x5F,
+    0x01, 0x03, 0x04, 0x29, 0x0E, 0xDC, 0x05, 0x24, 0xFA, 0x03, 0xC8, 0x05, 0x1A, 0xFA, 0xDE,
+    0x05, 0x25, 0xFA, 0x01, 0x01, 0x04, 0x80, 0xA4, 0xAC, 0x00,
+];
+const TELEMETRY_STOPPED: [u8; 28] = [
+    0x05, 0x82, 0xFF, 0xFF, 0x14, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01,
+    0x01, 0x02, 0x11, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x03, 0x11, 0xF6, 0x00,
+];
+const TELEMETRY_13_PERIODS: [u8; 80] = [
+    0x0C, 0x82, 0xFE, 0xFF, 0x48, 0xFF, 0xFF, 0xFF, 0xFF, 0xA0, 0x86, 0x01, 0x04, 0x90, 0x5F,
+    0x01, 0x01, 0x3E, 0x9F, 0x86, 0xD0, 0x07, 0xE8, 0x03, 0x0D, 0xC6, 0x07, 0xF2, 0x03, 0xC7,
+    0x07, 0xF1, 0x03, 0xC8, 0x07, 0xF0, 0x03, 0xC9, 0x07, 0xEF, 0x03, 0xCA, 0x07, 0xEE, 0x03,
+    0xCB, 0x07, 0xED, 0x03, 0xCC, 0x07, 0xEC, 0x03, 0xCD, 0x07, 0xEB, 0x03, 0xCE, 0x07, 0xEA,
+    0x03, 0xCF, 0x07, 0xE9, 0x03, 0xD0, 0x07, 0xE8, 0x03, 0xD1, 0x07, 0xE7, 0x03, 0xD2, 0x07,
+    0xE6, 0x03, 0x80, 0x0D, 0x00,
+];
+
+fn expected_bytes(name: &str) -> &'static [u8] {
+    match name {
+        "host_hello" => &HOST_HELLO,
+        "mcu_hello" => &MCU_HELLO,
+        "setpoint" => &SETPOINT,
+        "stop" => &STOP,
+        "telemetry_3_periods" => &TELEMETRY_3_PERIODS,
+        "telemetry_stopped" => &TELEMETRY_STOPPED,
+        "telemetry_13_periods" => &TELEMETRY_13_PERIODS,
+        other => panic!("no fixed bytes for {other}"),
+    }
+}
+
+fn encoded(frame: &Frame) -> Vec<u8> {
+    let mut buf = [0u8; MAX_FRAME_LEN];
+    let n = encode(frame, &mut buf);
+    buf[..n].to_vec()
+}
+
+#[test]
+fn encoder_matches_fixed_vectors() {
+    for (name, frame) in example_frames() {
+        let want = expected_bytes(name);
+        assert_eq!(encoded(&frame), want, "{name}");
+        assert_eq!(frame.message.encoded_len(), want.len(), "{name}");
+    }
+}
+
+#[test]
+fn decoder_accepts_fixed_vectors() {
+    for (name, frame) in example_frames() {
+        let mut d = Decoder::new();
+        let got: Vec<_> = d.feed(expected_bytes(name)).collect();
+        assert_eq!(got, vec![Ok(frame)], "{name}");
+        assert_eq!(decode(expected_bytes(name)), Ok(frame), "{name}");
+    }
+}
+
+#[test]
+fn fixed_vectors_crc_checks_out_independently() {
+    // Raw (pre-COBS) bytes of the setpoint vector, spelled out field by field.
+    let raw = [0x02, 0x34, 0x12, 0x04, 0xDC, 0x05, 0x24, 0xFA];
+    let crc = crc16_bitwise(&raw);
+    assert_eq!(crc, 0xB6A7);
+    let mut full = raw.to_vec();
+    full.extend_from_slice(&crc.to_le_bytes());
+    let mut buf = [0u8; MAX_RAW_FRAME_LEN];
+    let frame = Frame::new(0x1234, Message::Setpoint(WheelSpeeds::new(1500, -1500)));
+    let n = encode_raw(&frame, &mut buf);
+    assert_eq!(&buf[..n], &full[..]);
+    // Every vector: the raw frame's trailing CRC equals the bitwise CRC of the rest.
+    for (name, frame) in example_frames() {
+        let n = encode_raw(&frame, &mut buf);
+        let (body, tail) = buf[..n].split_at(n - 2);
+        assert_eq!(u16::from_le_bytes([tail[0], tail[1]]), crc16_bitwise(body), "{name}");
+    }
+}
+
+fn from_hex(s: &str) -> Vec<u8> {
+    assert!(s.len() % 2 == 0, "odd hex length");
+    (0..s.len())
+        .step_by(2)
+        .map(|i| u8::from_str_radix(&s[i..i + 2], 16).expect("hex digit"))
+        .collect()
+}
+
+#[test]
+fn json_file_matches_encoder() {
+    let text = include_str!("../test-vectors.json");
+    let json: serde_json::Value = serde_json::from_str(text).expect("valid JSON");
+    let entries = json.as_array().expect("top level is a list");
+    let frames = example_frames();
+    assert_eq!(entries.len(), frames.len(), "vector count");
+    for (entry, (name, frame)) in entries.iter().zip(&frames) {
+        assert_eq!(entry["name"].as_str(), Some(*name));
+        let desc = entry["description"].as_str().expect("description");
+        assert!(!desc.is_empty());
+        let hex = from_hex(entry["hex"].as_str().expect("hex"));
+        assert_eq!(hex, encoded(frame), "{name}: JSON vs encoder");
+        assert_eq!(hex, expected_bytes(name), "{name}: JSON vs fixed bytes");
+        assert_eq!(decode(&hex), Ok(*frame), "{name}: decode");
+    }
+}
+
+/// Exhaustive single-byte corruption of every example frame: each byte
+/// replaced by each of the other 255 values. The result may be rejected, or
+/// decode to the identical frame, but never to a different one.
+#[test]
+fn every_single_byte_corruption_is_rejected() {
+    let mut rejected = 0u64;
+    let mut identical = 0u64;
+    for (name, frame) in example_frames() {
+        let wire = encoded(&frame);
+        for pos in 0..wire.len() {
+            for v in 0..=255u8 {
+                if v == wire[pos] {
+                    continue;
+                }
+                let mut bad = wire.clone();
+                bad[pos] = v;
+                bad.push(0); // flush in case the delimiter itself was hit
+                let mut d = Decoder::new();
+                for r in d.feed(&bad) {
+                    match r {
+                        Ok(f) => {
+                            assert_eq!(f, frame, "{name}: byte {pos} -> {v:#04X} accepted");
+                            identical += 1;
+                        }
+                        Err(_) => rejected += 1,
+                    }
+                }
+            }
+        }
+    }
+    assert!(rejected > 0);
+    // Only the trailing delimiter can be hit without changing the frame
+    // (it becomes part of the next, flushed, frame).
+    println!("rejected {rejected}, identical {identical}");
+}
+
+#[test]
+fn largest_telemetry_fills_max_frame_len() {
+    let periods: Vec<(i16, i16)> = (0..MAX_PERIODS as i16).map(|i| (i + 1, -i - 1)).collect();
+    let frame = Frame::new(1, telemetry(1, 2, 3, StatusFlags::FAULT, 4, (5, 6), &periods));
+    let wire = encoded(&frame);
+    assert_eq!(wire.len(), MAX_FRAME_LEN);
+    assert_eq!(frame.message.encoded_len(), MAX_FRAME_LEN);
+    assert_eq!(decode(&wire), Ok(frame));
+}

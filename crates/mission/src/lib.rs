@@ -1,0 +1,11 @@
+//! A mission end to end: the options that select an experiment, the outcome every run reports,
+//! and [`simulate`], the deterministic closed loop of planner, odometry and simulated robot in
+//! one process (for tests and parameter studies, far faster than real time).
+
+mod closed_loop;
+mod options;
+mod outcome;
+
+pub use closed_loop::{simulate, CycleRecord, Simulation};
+pub use options::MissionOptions;
+pub use outcome::{EndReason, Outcome, OutcomeTracker, PoseJson};

@@ -1,0 +1,178 @@
+use kinematics::Pose2;
+use scenario::Scenario;
+use serde::Serialize;
+use shared_types::{MissionState, PoseEstimate, SetpointSample, Telemetry, STATUS_SIMULATED};
+
+/// Why a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EndReason {
+    GoalReached,
+    Stalled,
+    Timeout,
+    Interrupted,
+    Fault,
+}
+
+impl EndReason {
+    pub fn from_state(state: MissionState) -> Option<Self> {
+        match state {
+            MissionState::Driving => None,
+            MissionState::GoalReached => Some(Self::GoalReached),
+            MissionState::Stalled => Some(Self::Stalled),
+            MissionState::Timeout => Some(Self::Timeout),
+            MissionState::Fault => Some(Self::Fault),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::GoalReached => "goal_reached",
+            Self::Stalled => "stalled",
+            Self::Timeout => "timeout",
+            Self::Interrupted => "interrupted",
+            Self::Fault => "fault",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PoseJson {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub theta_rad: f64,
+}
+
+impl From<Pose2> for PoseJson {
+    fn from(p: Pose2) -> Self {
+        Self {
+            x_m: p.x_m,
+            y_m: p.y_m,
+            theta_rad: p.theta_rad,
+        }
+    }
+}
+
+/// What every run reports (the mission part of `summary.json`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Outcome {
+    pub reached: bool,
+    pub end_reason: EndReason,
+    /// The true pose when simulated, else the odometry pose.
+    pub final_pose: PoseJson,
+    pub odometry_pose: PoseJson,
+    /// Distance from `final_pose` to the goal.
+    pub goal_error_m: f64,
+    /// Smallest distance from the robot to an obstacle's surface over the run.
+    pub min_clearance_m: f64,
+    /// Smallest distance from the robot to an obstacle's centre over the run.
+    pub min_centre_distance_m: f64,
+    /// Robot time.
+    pub duration_s: f64,
+    pub cycles: u64,
+    /// Cycles in which the vortex field shaped the force.
+    pub vortex_cycles: u64,
+}
+
+/// Follows a run from its samples, in-process or across processes alike.
+#[derive(Debug, Clone)]
+pub struct OutcomeTracker {
+    scenario: Scenario,
+    cycle_s: f64,
+    true_pose: Option<Pose2>,
+    odometry_pose: Pose2,
+    min_clearance_m: f64,
+    min_centre_distance_m: f64,
+    cycles: u64,
+    vortex_cycles: u64,
+    state: MissionState,
+}
+
+impl OutcomeTracker {
+    pub fn new(scenario: &Scenario, cycle_s: f64) -> Self {
+        let start = scenario.start_pose();
+        Self {
+            scenario: scenario.clone(),
+            cycle_s,
+            true_pose: None,
+            odometry_pose: start,
+            min_clearance_m: scenario.clearance_m(start.x_m, start.y_m),
+            min_centre_distance_m: scenario.centre_distance_m(start.x_m, start.y_m),
+            cycles: 0,
+            vortex_cycles: 0,
+            state: MissionState::Driving,
+        }
+    }
+
+    pub fn on_telemetry(&mut self, t: &Telemetry) {
+        self.cycles = self.cycles.max(t.header.cycle + 1);
+        if t.status & STATUS_SIMULATED != 0 && t.true_pose.x_m.is_finite() && t.true_pose.y_m.is_finite() {
+            let p: Pose2 = t.true_pose.into();
+            self.observe_position(p);
+            self.true_pose = Some(p);
+        }
+    }
+
+    pub fn on_pose(&mut self, e: &PoseEstimate) {
+        if e.check().is_ok() {
+            self.odometry_pose = e.pose.into();
+            if self.true_pose.is_none() {
+                self.observe_position(self.odometry_pose);
+            }
+        }
+    }
+
+    pub fn on_setpoint(&mut self, s: &SetpointSample) {
+        if s.vortex_active != 0 {
+            self.vortex_cycles += 1;
+        }
+        if let Some(state) = s.mission_state() {
+            if !self.state.is_final() {
+                self.state = state;
+            }
+        }
+    }
+
+    fn observe_position(&mut self, p: Pose2) {
+        self.min_clearance_m = self.min_clearance_m.min(self.scenario.clearance_m(p.x_m, p.y_m));
+        self.min_centre_distance_m = self
+            .min_centre_distance_m
+            .min(self.scenario.centre_distance_m(p.x_m, p.y_m));
+    }
+
+    pub fn state(&self) -> MissionState {
+        self.state
+    }
+
+    pub fn cycles(&self) -> u64 {
+        self.cycles
+    }
+
+    /// The best known pose of the robot (true when simulated).
+    pub fn pose(&self) -> Pose2 {
+        self.true_pose.unwrap_or(self.odometry_pose)
+    }
+
+    pub fn distance_to_goal_m(&self) -> f64 {
+        let p = self.pose();
+        p.distance_to_m(self.scenario.goal.x_m, self.scenario.goal.y_m)
+    }
+
+    /// The outcome; `interrupted` stands in when the planner never reached a final state.
+    pub fn outcome(&self, fallback: EndReason) -> Outcome {
+        let end_reason = EndReason::from_state(self.state).unwrap_or(fallback);
+        let final_pose = self.pose();
+        Outcome {
+            reached: end_reason == EndReason::GoalReached,
+            end_reason,
+            final_pose: final_pose.into(),
+            odometry_pose: self.odometry_pose.into(),
+            goal_error_m: self.distance_to_goal_m(),
+            min_clearance_m: self.min_clearance_m,
+            min_centre_distance_m: self.min_centre_distance_m,
+            duration_s: self.cycles as f64 * self.cycle_s,
+            cycles: self.cycles,
+            vortex_cycles: self.vortex_cycles,
+        }
+    }
+}

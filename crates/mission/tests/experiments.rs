@@ -1,0 +1,55 @@
+//! The paper's Section 6 on the simulated robot, in-process.
+
+use mission::{simulate, EndReason, MissionOptions};
+use scenario::Scenario;
+
+#[test]
+fn experiment_1_without_vortex_stalls_far_from_the_goal() {
+    let (o, _) = simulate(&Scenario::paper(), &MissionOptions::EXPERIMENT_1);
+    assert!(!o.reached, "{o:?}");
+    assert!(
+        matches!(o.end_reason, EndReason::Stalled | EndReason::Timeout),
+        "{o:?}"
+    );
+    assert!(o.goal_error_m > 1.0, "{o:?}");
+    assert_eq!(o.vortex_cycles, 0);
+}
+
+#[test]
+fn experiment_2_reaches_the_goal_around_the_obstacles() {
+    let (o, records) = simulate(&Scenario::paper(), &MissionOptions::EXPERIMENT_2);
+    assert!(o.reached, "{o:?}");
+    assert_eq!(o.end_reason, EndReason::GoalReached);
+    assert!(o.min_centre_distance_m > 0.3, "{o:?}");
+    assert!(o.vortex_cycles > 0, "the vortex field never acted: {o:?}");
+    // The odometry pose the planner stopped on is inside the precision circle.
+    let s = Scenario::paper();
+    let odo = (o.odometry_pose.x_m - s.goal.x_m).hypot(o.odometry_pose.y_m - s.goal.y_m);
+    assert!(odo <= s.goal.precision_radius_m + 0.02, "odometry {odo} m from the goal");
+    // The robot is at rest at the end.
+    let last = records.last().expect("cycles ran").telemetry;
+    assert_eq!(last.setpoint_in_force.right_rad_s, 0.0);
+    assert_eq!(last.setpoint_in_force.left_rad_s, 0.0);
+}
+
+#[test]
+fn experiment_3_without_prediction_reaches_the_goal_with_a_larger_error() {
+    let scenario = Scenario::paper();
+    let (e2, _) = simulate(&scenario, &MissionOptions::EXPERIMENT_2);
+    let (e3, _) = simulate(&scenario, &MissionOptions::EXPERIMENT_3);
+    assert!(e3.reached, "{e3:?}");
+    // The paper's claim, which this model reproduces (see README, "Experiments").
+    assert!(e2.goal_error_m < e3.goal_error_m, "exp2 {e2:?}\nexp3 {e3:?}");
+}
+
+#[test]
+fn runs_are_deterministic() {
+    let opts = MissionOptions {
+        noise_std_rad_s: 0.2,
+        seed: 42,
+        ..MissionOptions::EXPERIMENT_2
+    };
+    let (a, _) = simulate(&Scenario::paper(), &opts);
+    let (b, _) = simulate(&Scenario::paper(), &opts);
+    assert_eq!(a, b);
+}

@@ -1,0 +1,198 @@
+use kinematics::{Pose2, WheelSpeeds};
+use scenario::{RobotParams, Scenario};
+
+/// The simulated microcontroller's settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimRobotConfig {
+    pub robot: RobotParams,
+    pub start: Pose2,
+    /// Robot time of one control cycle.
+    pub cycle_s: f64,
+    /// Step of the true-pose integration.
+    pub fine_dt_s: f64,
+    /// Standard deviation of the wheel-speed noise; 0 for none.
+    pub noise_std_rad_s: f64,
+    pub seed: u64,
+    /// Cycles between the telemetry a setpoint was computed from and the cycle it acts in,
+    /// beyond the next one: 1 is the paper's loop (the host computes while the robot drives a
+    /// whole cycle on the old setpoints), 0 an instant host.
+    pub actuation_delay_cycles: u32,
+    /// Cycles started without a fresh setpoint before the watchdog stops the motors.
+    pub watchdog_cycles: u32,
+}
+
+impl SimRobotConfig {
+    pub fn paper(start: Pose2) -> Self {
+        Self {
+            robot: RobotParams::default(),
+            start,
+            cycle_s: 0.480,
+            fine_dt_s: 0.001,
+            noise_std_rad_s: 0.0,
+            seed: 1,
+            actuation_delay_cycles: 1,
+            watchdog_cycles: 2,
+        }
+    }
+
+    pub fn from_scenario(scenario: &Scenario, cycle_s: f64) -> Self {
+        Self {
+            robot: scenario.robot,
+            cycle_s,
+            ..Self::paper(scenario.start_pose())
+        }
+    }
+}
+
+/// The firmware's setpoint handling: setpoints received during a cycle are latched at cycle
+/// boundaries (after the configured actuation delay); a stop, or a silent host (watchdog),
+/// zeroes them at once.
+#[derive(Debug, Clone)]
+pub struct SetpointLatch {
+    delay_cycles: u32,
+    watchdog_cycles: u32,
+    latest: WheelSpeeds,
+    next: WheelSpeeds,
+    in_force: WheelSpeeds,
+    cycles_without_setpoint: u32,
+    stopped: bool,
+    watchdog_tripped: bool,
+    watchdog_trips: u64,
+}
+
+impl SetpointLatch {
+    pub fn new(delay_cycles: u32, watchdog_cycles: u32) -> Self {
+        Self {
+            delay_cycles: delay_cycles.min(1),
+            watchdog_cycles,
+            latest: WheelSpeeds::ZERO,
+            next: WheelSpeeds::ZERO,
+            in_force: WheelSpeeds::ZERO,
+            cycles_without_setpoint: 0,
+            stopped: false,
+            watchdog_tripped: false,
+            watchdog_trips: 0,
+        }
+    }
+
+    /// A fresh setpoint from the host.
+    pub fn receive(&mut self, setpoint: WheelSpeeds) {
+        if self.stopped {
+            return;
+        }
+        self.latest = setpoint;
+        self.cycles_without_setpoint = 0;
+    }
+
+    /// An explicit stop: zero now, and ignore setpoints from then on.
+    pub fn stop(&mut self) {
+        self.stopped = true;
+        self.latest = WheelSpeeds::ZERO;
+        self.next = WheelSpeeds::ZERO;
+        self.in_force = WheelSpeeds::ZERO;
+    }
+
+    /// Called at the start of each cycle; returns the setpoints in force for it.
+    pub fn begin_cycle(&mut self) -> WheelSpeeds {
+        self.cycles_without_setpoint = self.cycles_without_setpoint.saturating_add(1);
+        let silent = self.cycles_without_setpoint > self.watchdog_cycles;
+        if silent && !self.watchdog_tripped {
+            self.watchdog_trips += 1;
+        }
+        self.watchdog_tripped = silent;
+        if silent || self.stopped {
+            self.latest = WheelSpeeds::ZERO;
+            self.next = WheelSpeeds::ZERO;
+            self.in_force = WheelSpeeds::ZERO;
+            return self.in_force;
+        }
+        if self.delay_cycles == 0 {
+            self.in_force = self.latest;
+            self.next = self.latest;
+        } else {
+            self.in_force = self.next;
+            self.next = self.latest;
+        }
+        self.in_force
+    }
+
+    pub fn in_force(&self) -> WheelSpeeds {
+        self.in_force
+    }
+
+    /// The setpoints that will be in force during the next cycle, as far as known now.
+    pub fn next(&self) -> WheelSpeeds {
+        if self.delay_cycles == 0 {
+            self.latest
+        } else {
+            self.next
+        }
+    }
+
+    pub fn watchdog_tripped(&self) -> bool {
+        self.watchdog_tripped
+    }
+
+    pub fn watchdog_trips(&self) -> u64 {
+        self.watchdog_trips
+    }
+
+    pub fn stopped(&self) -> bool {
+        self.stopped
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const A: WheelSpeeds = WheelSpeeds::new(1.0, 2.0);
+    const B: WheelSpeeds = WheelSpeeds::new(3.0, 4.0);
+
+    #[test]
+    fn one_cycle_delay_acts_a_cycle_later() {
+        let mut l = SetpointLatch::new(1, 2);
+        assert_eq!(l.begin_cycle(), WheelSpeeds::ZERO); // cycle 0
+        l.receive(A); // computed from cycle 0's telemetry
+        assert_eq!(l.begin_cycle(), WheelSpeeds::ZERO); // cycle 1: host still "computing"
+        assert_eq!(l.next(), A);
+        l.receive(B);
+        assert_eq!(l.begin_cycle(), A); // cycle 2
+        assert_eq!(l.begin_cycle(), B); // cycle 3 (no new setpoint yet: not tripped)
+    }
+
+    #[test]
+    fn no_delay_acts_in_the_next_cycle() {
+        let mut l = SetpointLatch::new(0, 2);
+        l.begin_cycle();
+        l.receive(A);
+        assert_eq!(l.begin_cycle(), A);
+    }
+
+    #[test]
+    fn watchdog_stops_a_silent_host_and_recovers() {
+        let mut l = SetpointLatch::new(0, 2);
+        l.receive(A);
+        assert_eq!(l.begin_cycle(), A);
+        assert_eq!(l.begin_cycle(), A);
+        assert!(!l.watchdog_tripped());
+        assert_eq!(l.begin_cycle(), WheelSpeeds::ZERO, "third cycle without a setpoint");
+        assert!(l.watchdog_tripped());
+        assert_eq!(l.watchdog_trips(), 1);
+        l.receive(B);
+        assert_eq!(l.begin_cycle(), B);
+        assert!(!l.watchdog_tripped());
+    }
+
+    #[test]
+    fn stop_is_immediate_and_final() {
+        let mut l = SetpointLatch::new(1, 2);
+        l.receive(A);
+        l.begin_cycle();
+        l.begin_cycle();
+        l.stop();
+        assert_eq!(l.in_force(), WheelSpeeds::ZERO);
+        l.receive(B);
+        assert_eq!(l.begin_cycle(), WheelSpeeds::ZERO);
+    }
+}
