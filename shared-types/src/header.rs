@@ -47,7 +47,7 @@ impl Stamp {
 
 /// Nanosecond CLOCK_MONOTONIC stamps of one cycle; 0 means "not reached".
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, serde::Serialize)]
 #[type_name("apfnav.Stamps.v1")]
 pub struct Stamps {
     pub ns: [u64; STAMP_COUNT],
@@ -71,7 +71,7 @@ impl Stamps {
 
 /// Carried first in every sample.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, serde::Serialize)]
 #[type_name("apfnav.Header.v1")]
 pub struct Header {
     /// The control cycle this sample belongs to (set by the link, copied downstream).

@@ -14,7 +14,7 @@ pub const STATUS_SIMULATED: u32 = 1 << 3;
 
 /// Right and left wheel angular speeds.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
 #[type_name("apfnav.WheelPair.v1")]
 pub struct WheelPair {
     pub right_rad_s: f64,
@@ -38,7 +38,7 @@ impl From<WheelPair> for WheelSpeeds {
 
 /// A planar pose.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
 #[type_name("apfnav.PoseSample.v1")]
 pub struct PoseSample {
     pub x_m: f64,
@@ -64,7 +64,7 @@ impl From<PoseSample> for Pose2 {
 
 /// One cycle of the robot, as reported by the link (serial-io or sim-robot): service `telemetry`.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
 #[type_name("apfnav.Telemetry.v1")]
 pub struct Telemetry {
     pub header: Header,
@@ -89,7 +89,7 @@ pub struct Telemetry {
 
 /// The odometry estimate after a cycle: service `pose`.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
 #[type_name("apfnav.PoseEstimate.v1")]
 pub struct PoseEstimate {
     pub header: Header,
@@ -144,7 +144,7 @@ impl MissionState {
 
 /// The planner's output: service `setpoint`.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
 #[type_name("apfnav.SetpointSample.v1")]
 pub struct SetpointSample {
     pub header: Header,
@@ -171,7 +171,7 @@ impl SetpointSample {
 /// Sent by the link when it took a setpoint: service `cycle_report`. Its header carries the
 /// complete stamp trail of the cycle.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
 #[type_name("apfnav.CycleReport.v1")]
 pub struct CycleReport {
     pub header: Header,
@@ -189,9 +189,37 @@ pub enum CommandKind {
 
 /// From the launcher to every process: service `command`.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize)]
 #[type_name("apfnav.Command.v1")]
 pub struct Command {
     pub header: Header,
     pub kind: u32,
 }
+
+/// Every sample type: plain data with a [`Header`] first.
+pub trait Sample: Copy + Default + core::fmt::Debug + ZeroCopySend + 'static {
+    /// The service this sample travels on.
+    const SERVICE: &'static str;
+    fn header(&self) -> &Header;
+    fn header_mut(&mut self) -> &mut Header;
+}
+
+macro_rules! sample {
+    ($t:ty, $service:expr) => {
+        impl Sample for $t {
+            const SERVICE: &'static str = $service;
+            fn header(&self) -> &Header {
+                &self.header
+            }
+            fn header_mut(&mut self) -> &mut Header {
+                &mut self.header
+            }
+        }
+    };
+}
+
+sample!(Telemetry, crate::services::TELEMETRY);
+sample!(PoseEstimate, crate::services::POSE);
+sample!(SetpointSample, crate::services::SETPOINT);
+sample!(CycleReport, crate::services::CYCLE_REPORT);
+sample!(Command, crate::services::COMMAND);

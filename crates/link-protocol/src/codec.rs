@@ -445,10 +445,16 @@ mod tests {
         let mut payload = vec![0u8; 20];
         payload[19] = 17; // more than MAX_PERIODS
         let w = wire_from_parts(msg_type::TELEMETRY, 0, 20, &payload);
-        assert!(matches!(decode(&w), Err(DecodeError::BadPayloadLength { .. })));
+        assert!(matches!(
+            decode(&w),
+            Err(DecodeError::BadPayloadLength { .. })
+        ));
         // Too short to hold the fixed part.
         let w = wire_from_parts(msg_type::TELEMETRY, 0, 19, &[0; 19]);
-        assert!(matches!(decode(&w), Err(DecodeError::BadPayloadLength { .. })));
+        assert!(matches!(
+            decode(&w),
+            Err(DecodeError::BadPayloadLength { .. })
+        ));
         // Consistent: 1 period.
         let mut payload = vec![0u8; 24];
         payload[19] = 1;
@@ -555,9 +561,15 @@ mod tests {
     #[test]
     fn error_messages() {
         let msgs = [
-            (DecodeError::Oversize { len: 100 }, "frame too long: 100 bytes"),
+            (
+                DecodeError::Oversize { len: 100 },
+                "frame too long: 100 bytes",
+            ),
             (DecodeError::BadCobs, "invalid COBS encoding"),
-            (DecodeError::Truncated { len: 3 }, "frame too short: 3 bytes"),
+            (
+                DecodeError::Truncated { len: 3 },
+                "frame too short: 3 bytes",
+            ),
             (
                 DecodeError::BadCrc {
                     received: 0x1234,

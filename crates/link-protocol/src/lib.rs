@@ -27,7 +27,10 @@
 //! ```
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
-#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
 mod cobs;
 mod codec;
@@ -40,8 +43,8 @@ pub use codec::{
 };
 pub use handshake::{handshake_check, HandshakeError};
 pub use message::{
-    mrad_s_to_rad_s, msg_type, rad_s_to_mrad_s, rad_s_to_mrad_s_checked, CapacityError,
-    Direction, HostHello, McuHello, Message, PeriodSpeeds, StatusFlags, Telemetry, WheelSpeeds,
+    mrad_s_to_rad_s, msg_type, rad_s_to_mrad_s, rad_s_to_mrad_s_checked, CapacityError, Direction,
+    HostHello, McuHello, Message, PeriodSpeeds, StatusFlags, Telemetry, WheelSpeeds,
     HOST_HELLO_PAYLOAD_LEN, MAX_PAYLOAD_LEN, MAX_SPEED_RAD_S, MCU_HELLO_PAYLOAD_LEN,
     SETPOINT_PAYLOAD_LEN, STOP_PAYLOAD_LEN, TELEMETRY_FIXED_LEN, TELEMETRY_PERIOD_LEN,
 };

@@ -490,7 +490,8 @@ impl Message {
             }
             msg_type::TELEMETRY => {
                 let n = usize::from(*payload.get(TELEMETRY_FIXED_LEN - 1).ok_or(bad)?);
-                if n > MAX_PERIODS || payload.len() != TELEMETRY_FIXED_LEN + TELEMETRY_PERIOD_LEN * n
+                if n > MAX_PERIODS
+                    || payload.len() != TELEMETRY_FIXED_LEN + TELEMETRY_PERIOD_LEN * n
                 {
                     return Err(bad);
                 }
@@ -503,9 +504,7 @@ impl Message {
                 let _n = r.u8().ok_or(bad)?;
                 let mut periods = PeriodSpeeds::new();
                 for _ in 0..n {
-                    periods
-                        .push(r.speeds().ok_or(bad)?)
-                        .map_err(|_| bad)?;
+                    periods.push(r.speeds().ok_or(bad)?).map_err(|_| bad)?;
                 }
                 Message::Telemetry(Telemetry {
                     tick_ms,
@@ -630,8 +629,13 @@ mod tests {
         p.push(WheelSpeeds::new(3, 4)).unwrap();
         assert_eq!(p.as_slice(), &[WheelSpeeds::new(3, 4)]);
         // Equality ignores stale entries beyond len.
-        assert_eq!(p, PeriodSpeeds::from_slice(&[WheelSpeeds::new(3, 4)]).unwrap());
-        assert!(CapacityError { requested: 17 }.to_string().contains("at most 16"));
+        assert_eq!(
+            p,
+            PeriodSpeeds::from_slice(&[WheelSpeeds::new(3, 4)]).unwrap()
+        );
+        assert!(CapacityError { requested: 17 }
+            .to_string()
+            .contains("at most 16"));
     }
 
     #[test]

@@ -201,7 +201,13 @@ mod tests {
         let (c, t) = run(&[7, 10, 9, 8, 11]);
         assert_eq!(
             c,
-            vec![New { lost: 0 }, New { lost: 2 }, OutOfOrder, OutOfOrder, New { lost: 0 }]
+            vec![
+                New { lost: 0 },
+                New { lost: 2 },
+                OutOfOrder,
+                OutOfOrder,
+                New { lost: 0 }
+            ]
         );
         assert_eq!(t.counters().out_of_order, 2);
         assert_eq!(t.last(), Some(11));

@@ -35,17 +35,30 @@ fn message() -> impl Strategy<Value = Message> {
         })),
         speeds().prop_map(Message::Setpoint),
         Just(Message::Stop),
-        (any::<u8>(), any::<u16>(), any::<u32>(), any::<u8>(), any::<u8>()).prop_map(
-            |(protocol_version, firmware_version, pi_period_us, max_periods, watchdog_cycles)| {
-                Message::McuHello(McuHello {
+        (
+            any::<u8>(),
+            any::<u16>(),
+            any::<u32>(),
+            any::<u8>(),
+            any::<u8>()
+        )
+            .prop_map(
+                |(
                     protocol_version,
                     firmware_version,
                     pi_period_us,
                     max_periods,
                     watchdog_cycles,
-                })
-            }
-        ),
+                )| {
+                    Message::McuHello(McuHello {
+                        protocol_version,
+                        firmware_version,
+                        pi_period_us,
+                        max_periods,
+                        watchdog_cycles,
+                    })
+                }
+            ),
         telemetry().prop_map(Message::Telemetry),
     ]
 }
@@ -65,26 +78,34 @@ fn code_positions(w: &[u8]) -> Vec<usize> {
     v
 }
 
-/// True when replacing byte `i` of the encoded frame `w` by `new` is
-/// guaranteed never to be accepted as a different frame:
-/// - a data byte replaced by a non-zero value: one decoded byte changes,
-///   and CRC-16 detects every error burst of up to 16 bits;
-/// - any byte replaced by 0x00 *when it is the first byte*: the rest is the
-///   frame minus its first code byte... not guaranteed, so excluded; for the
-///   other positions the first fragment keeps the header and is shorter than
-///   its length field says, and the second fragment is a strict suffix of
-///   the frame (checked by CRC only, excluded here);
-/// - the delimiter replaced: the merged frame is longer than its length
-///   field says.
-///
-/// A zero split's second fragment and a code byte replaced by a non-zero
-/// value are only probabilistically rejected (by CRC-16), so they return false.
-fn corruption_guarantee(w: &[u8], i: usize, new: u8) -> bool {
-    let last = w.len() - 1;
-    if i == last {
-        return true;
+/// What replacing byte `i` of the encoded frame `w` by `new` is guaranteed to do.
+#[derive(Debug, PartialEq)]
+enum Guarantee {
+    /// Every resulting frame is rejected (or identical): the delimiter was
+    /// replaced (the merged frame is longer than its length field says), or a
+    /// data byte got another non-zero value (one decoded byte changes, and
+    /// CRC-16 detects every error burst of up to 16 bits).
+    Rejected,
+    /// Replaced by 0x00: the frame splits in two. The first fragment is always
+    /// rejected (too short for a header + CRC, or shorter than its length
+    /// field says); the second, a strict suffix, is checked by CRC-16 only.
+    FirstFragmentRejected,
+    /// A COBS code byte got another non-zero value: the stuffing chain may
+    /// shift and change several decoded bytes; CRC-16 rejects that with
+    /// probability 1 - 2^-16 only.
+    Probabilistic,
+}
+
+fn corruption_guarantee(w: &[u8], i: usize, new: u8) -> Guarantee {
+    if i == w.len() - 1 {
+        Guarantee::Rejected
+    } else if new == 0 {
+        Guarantee::FirstFragmentRejected
+    } else if code_positions(w).contains(&i) {
+        Guarantee::Probabilistic
+    } else {
+        Guarantee::Rejected
     }
-    new != 0 && !code_positions(w).contains(&i)
 }
 
 fn wire(frame: &Frame) -> Vec<u8> {
@@ -173,12 +194,11 @@ proptest! {
     }
 
     /// Replacing any one byte of an encoded frame with any other value never
-    /// yields a different accepted frame — for every corruption class where
-    /// that is guaranteed (see `corruption_guarantee`). The remaining class,
-    /// a COBS code byte replaced by another non-zero value, may shift the
-    /// stuffing chain and turn one wire byte into several decoded bytes; CRC-16
-    /// then catches it with probability 1 - 2^-16 only, so it is checked for
-    /// no panic here and measured by the ignored `corruption_survey` test.
+    /// yields a different accepted frame, for every corruption class where
+    /// that is guaranteed (see [`Guarantee`]). The other cases (a shifted
+    /// COBS chain, the tail fragment of a split) are rejected by CRC-16 with
+    /// probability 1 - 2^-16 only: they are checked for no panic here and
+    /// measured by the ignored `corruption_survey` test in tests/vectors.rs.
     #[test]
     fn single_byte_corruption_never_yields_a_different_frame(
         f in frame(), pos in any::<prop::sample::Index>(), x in 1..=255u8,
@@ -189,10 +209,15 @@ proptest! {
         w[i] ^= x;
         w.push(0); // flush, in case the delimiter itself was hit
         let mut d = Decoder::new();
-        for r in d.feed(&w) {
+        let got: Vec<_> = d.feed(&w).collect();
+        for (k, r) in got.iter().enumerate() {
             if let Ok(g) = r {
-                if guaranteed {
-                    prop_assert_eq!(g, f);
+                match guaranteed {
+                    Guarantee::Rejected => prop_assert_eq!(g, &f),
+                    Guarantee::FirstFragmentRejected if k == 0 && i > 0 => {
+                        prop_assert_eq!(g, &f)
+                    }
+                    _ => {}
                 }
             }
         }

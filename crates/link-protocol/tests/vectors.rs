@@ -61,7 +61,10 @@ fn telemetry(
 fn example_frames() -> Vec<(&'static str, Frame)> {
     let periods13: Vec<(i16, i16)> = (0..13).map(|i| (1990 + i, 1010 - i)).collect();
     vec![
-        ("host_hello", Frame::new(0, Message::HostHello(HostHello::current()))),
+        (
+            "host_hello",
+            Frame::new(0, Message::HostHello(HostHello::current())),
+        ),
         (
             "mcu_hello",
             Frame::new(
@@ -130,29 +133,28 @@ fn example_frames() -> Vec<(&'static str, Frame)> {
 
 const HOST_HELLO: [u8; 9] = [0x02, 0x01, 0x01, 0x05, 0x01, 0x01, 0x4D, 0x98, 0x00];
 const MCU_HELLO: [u8; 17] = [
-    0x02, 0x81, 0x01, 0x07, 0x09, 0x01, 0x02, 0x01, 0x30, 0x75, 0x01, 0x05, 0x0D, 0x02, 0x66,
-    0x66, 0x00,
+    0x02, 0x81, 0x01, 0x07, 0x09, 0x01, 0x02, 0x01, 0x30, 0x75, 0x01, 0x05, 0x0D, 0x02, 0x66, 0x66,
+    0x00,
 ];
 const SETPOINT: [u8; 12] = [
     0x0B, 0x02, 0x34, 0x12, 0x04, 0xDC, 0x05, 0x24, 0xFA, 0xA7, 0xB6, 0x00,
 ];
 const STOP: [u8; 8] = [0x02, 0x03, 0x02, 0x01, 0x03, 0x2D, 0x2C, 0x00];
 const TELEMETRY_3_PERIODS: [u8; 40] = [
-    0x03, 0x82, 0x07, 0x05, 0x20, 0x40, 0xE2, 0x01, 0x02, 0x2A, 0x01, 0x01, 0x04, 0x90, 0x5F,
-    0x01, 0x03, 0x04, 0x29, 0x0E, 0xDC, 0x05, 0x24, 0xFA, 0x03, 0xC8, 0x05, 0x1A, 0xFA, 0xDE,
-    0x05, 0x25, 0xFA, 0x01, 0x01, 0x04, 0x80, 0xA4, 0xAC, 0x00,
+    0x03, 0x82, 0x07, 0x05, 0x20, 0x40, 0xE2, 0x01, 0x02, 0x2A, 0x01, 0x01, 0x04, 0x90, 0x5F, 0x01,
+    0x03, 0x04, 0x29, 0x0E, 0xDC, 0x05, 0x24, 0xFA, 0x03, 0xC8, 0x05, 0x1A, 0xFA, 0xDE, 0x05, 0x25,
+    0xFA, 0x01, 0x01, 0x04, 0x80, 0xA4, 0xAC, 0x00,
 ];
 const TELEMETRY_STOPPED: [u8; 28] = [
-    0x05, 0x82, 0xFF, 0xFF, 0x14, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01,
-    0x01, 0x02, 0x11, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x03, 0x11, 0xF6, 0x00,
+    0x05, 0x82, 0xFF, 0xFF, 0x14, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01,
+    0x02, 0x11, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x03, 0x11, 0xF6, 0x00,
 ];
 const TELEMETRY_13_PERIODS: [u8; 80] = [
-    0x0C, 0x82, 0xFE, 0xFF, 0x48, 0xFF, 0xFF, 0xFF, 0xFF, 0xA0, 0x86, 0x01, 0x04, 0x90, 0x5F,
-    0x01, 0x01, 0x3E, 0x9F, 0x86, 0xD0, 0x07, 0xE8, 0x03, 0x0D, 0xC6, 0x07, 0xF2, 0x03, 0xC7,
-    0x07, 0xF1, 0x03, 0xC8, 0x07, 0xF0, 0x03, 0xC9, 0x07, 0xEF, 0x03, 0xCA, 0x07, 0xEE, 0x03,
-    0xCB, 0x07, 0xED, 0x03, 0xCC, 0x07, 0xEC, 0x03, 0xCD, 0x07, 0xEB, 0x03, 0xCE, 0x07, 0xEA,
-    0x03, 0xCF, 0x07, 0xE9, 0x03, 0xD0, 0x07, 0xE8, 0x03, 0xD1, 0x07, 0xE7, 0x03, 0xD2, 0x07,
-    0xE6, 0x03, 0x80, 0x0D, 0x00,
+    0x0C, 0x82, 0xFE, 0xFF, 0x48, 0xFF, 0xFF, 0xFF, 0xFF, 0xA0, 0x86, 0x01, 0x04, 0x90, 0x5F, 0x01,
+    0x01, 0x3E, 0x9F, 0x86, 0xD0, 0x07, 0xE8, 0x03, 0x0D, 0xC6, 0x07, 0xF2, 0x03, 0xC7, 0x07, 0xF1,
+    0x03, 0xC8, 0x07, 0xF0, 0x03, 0xC9, 0x07, 0xEF, 0x03, 0xCA, 0x07, 0xEE, 0x03, 0xCB, 0x07, 0xED,
+    0x03, 0xCC, 0x07, 0xEC, 0x03, 0xCD, 0x07, 0xEB, 0x03, 0xCE, 0x07, 0xEA, 0x03, 0xCF, 0x07, 0xE9,
+    0x03, 0xD0, 0x07, 0xE8, 0x03, 0xD1, 0x07, 0xE7, 0x03, 0xD2, 0x07, 0xE6, 0x03, 0x80, 0x0D, 0x00,
 ];
 
 fn expected_bytes(name: &str) -> &'static [u8] {
@@ -209,7 +211,11 @@ fn fixed_vectors_crc_checks_out_independently() {
     for (name, frame) in example_frames() {
         let n = encode_raw(&frame, &mut buf);
         let (body, tail) = buf[..n].split_at(n - 2);
-        assert_eq!(u16::from_le_bytes([tail[0], tail[1]]), crc16_bitwise(body), "{name}");
+        assert_eq!(
+            u16::from_le_bytes([tail[0], tail[1]]),
+            crc16_bitwise(body),
+            "{name}"
+        );
     }
 }
 
@@ -241,7 +247,9 @@ fn json_file_matches_encoder() {
 
 /// Exhaustive single-byte corruption of every example frame: each byte
 /// replaced by each of the other 255 values. The result may be rejected, or
-/// decode to the identical frame, but never to a different one.
+/// decode to the identical frame, but never to a different one. (This holds
+/// for these frames; in general a corrupted COBS code byte is caught by
+/// CRC-16 with probability 1 - 2^-16 only — see `corruption_survey`.)
 #[test]
 fn every_single_byte_corruption_is_rejected() {
     let mut rejected = 0u64;
@@ -270,15 +278,94 @@ fn every_single_byte_corruption_is_rejected() {
         }
     }
     assert!(rejected > 0);
-    // Only the trailing delimiter can be hit without changing the frame
-    // (it becomes part of the next, flushed, frame).
     println!("rejected {rejected}, identical {identical}");
+}
+
+/// Survey (not a pass/fail check of the guarantee): exhaustive single-byte
+/// corruption of many pseudo-random frames with zero-rich payloads (many
+/// COBS code bytes), counting corruptions accepted as a *different* frame.
+/// Run with
+/// `cargo test --release -p link-protocol --test vectors -- --ignored --nocapture`;
+/// `SURVEY_FRAMES` sets the number of frames (default 2000).
+#[test]
+#[ignore = "slow survey; prints the residual false-accept rate"]
+fn corruption_survey() {
+    let frames: usize = std::env::var("SURVEY_FRAMES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(2000);
+    let mut state: u64 = 0x1234_5678_9ABC_DEF0;
+    let mut rnd = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    let (mut trials, mut code_trials, mut accepted_different) = (0u64, 0u64, 0u64);
+    for _ in 0..frames {
+        let n = (rnd() % (MAX_PERIODS as u64 + 1)) as usize;
+        let mut p = PeriodSpeeds::new();
+        for _ in 0..n {
+            let x = rnd();
+            p.push(WheelSpeeds::new(
+                x as i16 & 0x0F0F,
+                (x >> 16) as i16 & 0x00FF,
+            ))
+            .unwrap();
+        }
+        let message = Message::Telemetry(Telemetry {
+            tick_ms: (rnd() & 0x00FF_00FF) as u32,
+            cycle: (rnd() % 300) as u32,
+            lag_us: 0,
+            status: StatusFlags::empty(),
+            last_setpoint_seq: rnd() as u16 & 0xFF,
+            setpoint: WheelSpeeds::new(rnd() as i16 & 0xFF, 0),
+            periods: p,
+        });
+        let frame = Frame::new(rnd() as u16 & 0xFF, message);
+        let wire = encoded(&frame);
+        let mut code_pos = Vec::new();
+        let mut i = 0;
+        while i + 1 < wire.len() {
+            code_pos.push(i);
+            i += usize::from(wire[i]);
+        }
+        for pos in 0..wire.len() {
+            for v in 0..=255u8 {
+                if v == wire[pos] {
+                    continue;
+                }
+                let mut bad = wire.clone();
+                bad[pos] = v;
+                bad.push(0);
+                trials += 1;
+                if v != 0 && code_pos.contains(&pos) {
+                    code_trials += 1;
+                }
+                let mut d = Decoder::new();
+                accepted_different += d
+                    .feed(&bad)
+                    .filter(|r| matches!(r, Ok(f) if *f != frame))
+                    .count() as u64;
+            }
+        }
+    }
+    println!(
+        "{frames} frames, {trials} single-byte corruptions ({code_trials} on COBS code bytes): \
+         {accepted_different} accepted as a different frame ({:.2e} per corruption, \
+         {:.2e} per code-byte corruption)",
+        accepted_different as f64 / trials as f64,
+        accepted_different as f64 / code_trials.max(1) as f64
+    );
 }
 
 #[test]
 fn largest_telemetry_fills_max_frame_len() {
     let periods: Vec<(i16, i16)> = (0..MAX_PERIODS as i16).map(|i| (i + 1, -i - 1)).collect();
-    let frame = Frame::new(1, telemetry(1, 2, 3, StatusFlags::FAULT, 4, (5, 6), &periods));
+    let frame = Frame::new(
+        1,
+        telemetry(1, 2, 3, StatusFlags::FAULT, 4, (5, 6), &periods),
+    );
     let wire = encoded(&frame);
     assert_eq!(wire.len(), MAX_FRAME_LEN);
     assert_eq!(frame.message.encoded_len(), MAX_FRAME_LEN);

@@ -2,6 +2,7 @@
 //! the part of the cycle the PI periods do not cover, and the pose predicted one cycle ahead.
 
 mod integrate;
+pub mod node;
 mod stage;
 
 pub use integrate::{integrate_pi_periods, lag_update, predict_one_cycle, CycleTiming};

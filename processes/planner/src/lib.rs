@@ -8,6 +8,7 @@ pub mod apf;
 pub mod controller;
 pub mod force_limit;
 pub mod mission;
+pub mod node;
 mod stage;
 
 pub use mission::{MissionMonitor, MissionVerdict};

@@ -7,6 +7,7 @@ mod encoder;
 mod firmware;
 mod mcu;
 mod motor;
+pub mod node;
 mod pi;
 mod rng;
 mod robot;

@@ -1,0 +1,53 @@
+//! The odometry process: telemetry in, pose estimate out, through the shared runner.
+
+use crate::{OdometryConfig, OdometryStage};
+use clap::{ArgAction, Parser};
+use runtime::{CommonArgs, Stage, StepOutcome};
+use scenario::Scenario;
+use shared_types::{PoseEstimate, Stamp, Telemetry};
+use std::ffi::OsString;
+
+impl Stage for OdometryStage {
+    type Input = Telemetry;
+    type Output = PoseEstimate;
+    const RECEIVED: Stamp = Stamp::OdometryReceived;
+    const PUBLISHED: Stamp = Stamp::OdometryPublished;
+
+    fn step(&mut self, input: &Telemetry) -> StepOutcome<PoseEstimate> {
+        match OdometryStage::step(self, input) {
+            Ok(e) => StepOutcome::Publish(e),
+            // Nothing is published: the planner gets no input, and the link's watchdog stops
+            // the robot if bad telemetry goes on.
+            Err(error) => StepOutcome::Refused {
+                error,
+                fallback: None,
+            },
+        }
+    }
+}
+
+#[derive(Debug, Parser)]
+#[command(name = "odometry", about = "Odometry (Eq. 2) with lag update and prediction")]
+pub struct Args {
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Give the planner the pose predicted one cycle ahead (Section 5.1).
+    #[arg(long, default_value_t = true, action = ArgAction::Set)]
+    pub predict: bool,
+    /// Integrate the uncovered lag of each cycle with the setpoints (Section 5.1).
+    #[arg(long, default_value_t = true, action = ArgAction::Set)]
+    pub lag_compensation: bool,
+}
+
+pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
+    runtime::entry("odometry", args, |args: Args| {
+        let (scenario, _) = Scenario::load(&args.common.scenario)?;
+        let mut stage = OdometryStage::new(OdometryConfig {
+            geometry: scenario.robot.geometry(),
+            start: scenario.start_pose(),
+            lag_compensation: args.lag_compensation,
+            predict: args.predict,
+        });
+        runtime::serve_stage(&args.common, "odometry", &mut stage)
+    })
+}
