@@ -1,0 +1,3 @@
+fn main() {
+    std::process::exit(launcher::main_entry(std::env::args_os()));
+}
