@@ -118,6 +118,11 @@ impl Bus {
         Input::open(self, buffer)
     }
 
+    /// How many subscribers `T`'s service has (readiness checks).
+    pub fn subscriber_count<T: Sample>(&self) -> Result<usize, RuntimeError> {
+        Ok(self.pubsub::<T>()?.dynamic_config().number_of_subscribers())
+    }
+
     pub fn waker<T: Sample>(&self) -> Result<Waker<T>, RuntimeError> {
         Waker::open(self)
     }

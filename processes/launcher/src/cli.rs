@@ -1,0 +1,206 @@
+use crate::config::Launch;
+use crate::run::{run, RunOptions};
+use clap::{Args, Parser, Subcommand};
+use mission::{simulate, MissionOptions};
+use scenario::Scenario;
+use std::ffi::OsString;
+use std::path::PathBuf;
+use std::time::Duration;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "apf-nav",
+    about = "APF navigation stack for a differential-drive robot (Peixoto et al.)",
+    args_conflicts_with_subcommands = true
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Cmd>,
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Run the pipeline described by a launch file (the default).
+    Run(RunArgs),
+    /// Check a launch file (and its scenario) without starting anything.
+    Validate {
+        #[arg(default_value = "launch.toml")]
+        file: PathBuf,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        #[arg(long = "swap", value_name = "SLOT=IMPL")]
+        swaps: Vec<String>,
+    },
+    /// Run the paper's experiments in-process (no iceoryx2), faster than real time.
+    Simulate {
+        #[arg(long, default_value = "scenarios/paper.toml")]
+        scenario: PathBuf,
+        /// 1, 2 or 3; all three when omitted.
+        #[arg(long)]
+        experiment: Option<u8>,
+    },
+}
+
+#[derive(Debug, Clone, Args)]
+struct RunArgs {
+    /// The launch file.
+    #[arg(long, default_value = "launch.toml")]
+    config: PathBuf,
+    /// Override any launch.toml key, e.g. planner.vortex=false, cycle=10ms, sim.time_scale=20.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// Swap a slot's implementation, e.g. link=sim.
+    #[arg(long = "swap", value_name = "SLOT=IMPL")]
+    swaps: Vec<String>,
+    /// Run directory (default: a new one under runs_dir).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Wall-clock limit of the run.
+    #[arg(long, value_parser = humantime::parse_duration)]
+    max_duration: Option<Duration>,
+    /// No live status line.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Entry of the `apf-nav` binary.
+pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
+    let args: Vec<OsString> = args.into_iter().collect();
+    if args.get(1).is_some_and(|a| a == "__process") {
+        return run_process(&args[2..]);
+    }
+    let cli = match Cli::try_parse_from(&args) {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return e.exit_code();
+        }
+    };
+    match cli.command {
+        None => run_command(&cli.run),
+        Some(Cmd::Run(r)) => run_command(&r),
+        Some(Cmd::Validate { file, sets, swaps }) => validate(&file, &sets, &swaps),
+        Some(Cmd::Simulate {
+            scenario,
+            experiment,
+        }) => simulate_command(&scenario, experiment),
+    }
+}
+
+fn run_process(args: &[OsString]) -> i32 {
+    let Some(name) = args.first().and_then(|a| a.to_str()) else {
+        eprintln!("apf-nav __process: which process? (sim-robot, odometry, planner, logger)");
+        return 2;
+    };
+    let args = args.to_vec();
+    match name {
+        "sim-robot" => sim_robot::node::main_entry(args),
+        "odometry" => odometry::node::main_entry(args),
+        "planner" => planner::node::main_entry(args),
+        "logger" => logger::node::main_entry(args),
+        other => {
+            eprintln!("apf-nav __process: unknown process {other:?}");
+            2
+        }
+    }
+}
+
+fn validate(file: &PathBuf, sets: &[String], swaps: &[String]) -> i32 {
+    let launch = match Launch::load(file, sets, swaps) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 1;
+        }
+    };
+    match Scenario::load(&launch.scenario_path()) {
+        Ok((_, warnings)) => {
+            for w in warnings {
+                eprintln!("warning: {w}");
+            }
+            println!(
+                "{}: valid (scenario {}, cycle {:?}, link {})",
+                file.display(),
+                launch.scenario_path().display(),
+                launch.config.cycle,
+                launch.config.link.implementation.name()
+            );
+            0
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            1
+        }
+    }
+}
+
+fn run_command(r: &RunArgs) -> i32 {
+    let launch = match Launch::load(&r.config, &r.sets, &r.swaps) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 1;
+        }
+    };
+    let options = RunOptions {
+        out: r.out.clone(),
+        max_duration: r.max_duration,
+        quiet: r.quiet,
+    };
+    match run(&launch, &options) {
+        Ok(result) => {
+            let s = &result.summary;
+            println!("\n{}", crate::latency_table(s));
+            println!(
+                "end: {}  reached: {}  goal error {:.3} m  min clearance {:.3} m  cycles {}  deadline misses {}  robot stopped: {}",
+                s["end_reason"].as_str().unwrap_or("?"),
+                s["reached"],
+                s["goal_error_m"].as_f64().unwrap_or(f64::NAN),
+                s["min_clearance_m"].as_f64().unwrap_or(f64::NAN),
+                s["cycles"],
+                s["deadline_misses"],
+                s["robot_stopped"],
+            );
+            println!("run directory: {}", result.run_dir.display());
+            0
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            1
+        }
+    }
+}
+
+fn simulate_command(path: &PathBuf, experiment: Option<u8>) -> i32 {
+    let scenario = match Scenario::load(path) {
+        Ok((s, warnings)) => {
+            for w in warnings {
+                eprintln!("warning: {w}");
+            }
+            s
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 1;
+        }
+    };
+    let all = [
+        (1, "no vortex field", MissionOptions::EXPERIMENT_1),
+        (2, "vortex field and prediction", MissionOptions::EXPERIMENT_2),
+        (3, "vortex field, no prediction, no lag update", MissionOptions::EXPERIMENT_3),
+    ];
+    for (n, what, opts) in all {
+        if experiment.is_some_and(|e| e != n) {
+            continue;
+        }
+        let (o, _) = simulate(&scenario, &opts);
+        println!(
+            "experiment {n} ({what}): {} after {} cycles ({:.1} s robot time); final pose ({:.3}, {:.3}); goal error {:.3} m; closest obstacle centre {:.3} m",
+            o.end_reason.name(), o.cycles, o.duration_s, o.final_pose.x_m, o.final_pose.y_m,
+            o.goal_error_m, o.min_centre_distance_m
+        );
+    }
+    0
+}

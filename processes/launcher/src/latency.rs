@@ -1,0 +1,225 @@
+//! Per-stage and end-to-end latency from the stamps each cycle carries (all CLOCK_MONOTONIC of
+//! one machine), in hdrhistograms at nanosecond resolution, reported in microseconds.
+
+use hdrhistogram::Histogram;
+use serde_json::{json, Map, Value};
+use shared_types::{CycleReport, Stamp};
+
+/// (name, from, to): the hops between processes and the compute inside each stage.
+pub const SPANS: [(&str, Stamp, Stamp); 7] = [
+    ("link_publish", Stamp::TelemetryArrived, Stamp::TelemetryPublished),
+    ("hop_link_odometry", Stamp::TelemetryPublished, Stamp::OdometryReceived),
+    ("odometry", Stamp::OdometryReceived, Stamp::OdometryPublished),
+    ("hop_odometry_planner", Stamp::OdometryPublished, Stamp::PlannerReceived),
+    ("planner", Stamp::PlannerReceived, Stamp::PlannerPublished),
+    ("hop_planner_link", Stamp::PlannerPublished, Stamp::LinkReceived),
+    ("link_apply", Stamp::LinkReceived, Stamp::SetpointApplied),
+];
+
+/// The iceoryx2 hops a cycle crosses (link -> odometry -> planner -> link).
+pub const HOPS: u32 = 3;
+
+const HIGHEST_NS: u64 = 60_000_000_000;
+
+/// A cycle that missed its deadline, and where its time went.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct DeadlineMiss {
+    pub cycle: u64,
+    pub e2e_us: f64,
+    pub slowest_stage: &'static str,
+    pub slowest_stage_us: f64,
+}
+
+pub struct LatencyBook {
+    spans: Vec<Histogram<u64>>,
+    e2e: Histogram<u64>,
+    budget_ns: u64,
+    misses: u64,
+    miss_log: Vec<DeadlineMiss>,
+    last_e2e_ns: u64,
+    worst_e2e_ns: u64,
+}
+
+const MISS_LOG_MAX: usize = 1000;
+
+fn histogram() -> Histogram<u64> {
+    match Histogram::new_with_bounds(1, HIGHEST_NS, 3) {
+        Ok(h) => h,
+        Err(e) => unreachable!("constant histogram bounds are valid: {e}"),
+    }
+}
+
+fn us(ns: u64) -> f64 {
+    ns as f64 / 1000.0
+}
+
+/// `{count, p50, p90, p99, p999, max}` in microseconds.
+pub fn summarize(h: &Histogram<u64>) -> Value {
+    if h.is_empty() {
+        return json!({"count": 0, "p50": null, "p90": null, "p99": null, "p999": null, "max": null});
+    }
+    json!({
+        "count": h.len(),
+        "p50": us(h.value_at_quantile(0.50)),
+        "p90": us(h.value_at_quantile(0.90)),
+        "p99": us(h.value_at_quantile(0.99)),
+        "p999": us(h.value_at_quantile(0.999)),
+        "max": us(h.max()),
+    })
+}
+
+impl LatencyBook {
+    pub fn new(budget_ns: u64) -> Self {
+        Self {
+            spans: SPANS.iter().map(|_| histogram()).collect(),
+            e2e: histogram(),
+            budget_ns,
+            misses: 0,
+            miss_log: Vec::new(),
+            last_e2e_ns: 0,
+            worst_e2e_ns: 0,
+        }
+    }
+
+    pub fn record(&mut self, report: &CycleReport) {
+        let s = &report.header.stamps;
+        let mut slowest = ("", 0u64);
+        for ((name, from, to), h) in SPANS.iter().zip(self.spans.iter_mut()) {
+            if let Some(ns) = s.span_ns(*from, *to) {
+                h.saturating_record(ns.max(1));
+                if ns > slowest.1 {
+                    slowest = (name, ns);
+                }
+            }
+        }
+        let Some(e2e) = s.span_ns(Stamp::TelemetryArrived, Stamp::SetpointApplied) else {
+            return;
+        };
+        let total = e2e + report.wire_time_ns;
+        self.e2e.saturating_record(total.max(1));
+        self.last_e2e_ns = total;
+        self.worst_e2e_ns = self.worst_e2e_ns.max(total);
+        if total > self.budget_ns {
+            self.misses += 1;
+            if self.miss_log.len() < MISS_LOG_MAX {
+                self.miss_log.push(DeadlineMiss {
+                    cycle: report.header.cycle,
+                    e2e_us: us(total),
+                    slowest_stage: slowest.0,
+                    slowest_stage_us: us(slowest.1),
+                });
+            }
+        }
+    }
+
+    pub fn misses(&self) -> u64 {
+        self.misses
+    }
+
+    pub fn miss_log(&self) -> &[DeadlineMiss] {
+        &self.miss_log
+    }
+
+    pub fn last_e2e_us(&self) -> f64 {
+        us(self.last_e2e_ns)
+    }
+
+    pub fn worst_e2e_us(&self) -> f64 {
+        us(self.worst_e2e_ns)
+    }
+
+    pub fn budget_us(&self) -> f64 {
+        us(self.budget_ns)
+    }
+
+    pub fn e2e(&self) -> &Histogram<u64> {
+        &self.e2e
+    }
+
+    pub fn span(&self, name: &str) -> Option<&Histogram<u64>> {
+        SPANS
+            .iter()
+            .position(|(n, _, _)| *n == name)
+            .map(|i| &self.spans[i])
+    }
+
+    /// The `latency_us` object of summary.json: one entry per span and `e2e`.
+    pub fn json(&self) -> Value {
+        let mut m = Map::new();
+        for ((name, _, _), h) in SPANS.iter().zip(&self.spans) {
+            m.insert(name.to_string(), summarize(h));
+        }
+        m.insert("e2e".into(), summarize(&self.e2e));
+        Value::Object(m)
+    }
+
+    /// The table printed at the end of a run.
+    pub fn table(&self) -> String {
+        let mut out = format!(
+            "{:<22} {:>7} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9}\n",
+            "stage (us)", "count", "p50", "p90", "p99", "p99.9", "max", "% budget"
+        );
+        let rows = SPANS
+            .iter()
+            .map(|(n, _, _)| *n)
+            .zip(self.spans.iter())
+            .chain(std::iter::once(("e2e", &self.e2e)));
+        for (name, h) in rows {
+            if h.is_empty() {
+                out.push_str(&format!("{name:<22} {:>7}\n", 0));
+                continue;
+            }
+            let q = |x| us(h.value_at_quantile(x));
+            out.push_str(&format!(
+                "{:<22} {:>7} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>8.3}%\n",
+                name,
+                h.len(),
+                q(0.5),
+                q(0.9),
+                q(0.99),
+                q(0.999),
+                us(h.max()),
+                100.0 * q(0.5) / self.budget_us().max(1e-9),
+            ));
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn report(cycle: u64, stamps_us: [u64; 8]) -> CycleReport {
+        let mut r = CycleReport::default();
+        r.header.cycle = cycle;
+        for (i, t) in stamps_us.iter().enumerate() {
+            r.header.stamps.ns[i] = t * 1000;
+        }
+        r
+    }
+
+    #[test]
+    fn spans_e2e_and_misses() {
+        let mut b = LatencyBook::new(1_000_000); // 1 ms budget
+        b.record(&report(0, [100, 101, 141, 143, 183, 184, 224, 225]));
+        assert_eq!(b.misses(), 0);
+        assert_eq!(b.span("hop_link_odometry").map(|h| h.max()), Some(40_000));
+        assert!((b.last_e2e_us() - 125.0).abs() < 0.2);
+        // A cycle whose planner took 2 ms misses and names the planner.
+        b.record(&report(1, [100, 101, 141, 143, 183, 2183, 2224, 2225]));
+        assert_eq!(b.misses(), 1);
+        assert_eq!(b.miss_log()[0].cycle, 1);
+        assert_eq!(b.miss_log()[0].slowest_stage, "planner");
+        let j = b.json();
+        assert_eq!(j["e2e"]["count"], 2);
+        assert!(j["planner"]["max"].as_f64().unwrap_or(0.0) > 1990.0);
+    }
+
+    #[test]
+    fn unstamped_cycles_are_not_counted() {
+        let mut b = LatencyBook::new(1_000_000);
+        b.record(&CycleReport::default());
+        assert_eq!(b.e2e().len(), 0);
+    }
+}

@@ -1,0 +1,99 @@
+//! The launcher's own view of the run: it subscribes to the pipeline's services to show the
+//! status line, follow the mission, account latency, and to command the stop.
+
+use crate::latency::LatencyBook;
+use mission::OutcomeTracker;
+use runtime::{Bus, Input, MonotonicClock, Output, RuntimeError, WaitStrategy, Waker};
+use scenario::Scenario;
+use shared_types::{
+    Command, CommandKind, CycleReport, Header, PoseEstimate, SetpointSample, Telemetry,
+    STATUS_STOPPED, STATUS_WATCHDOG,
+};
+use std::time::Duration;
+
+pub struct Monitor {
+    telemetry: Input<Telemetry>,
+    pose: Input<PoseEstimate>,
+    setpoint: Input<SetpointSample>,
+    report: Input<CycleReport>,
+    command: Output<Command>,
+    link_waker: Waker<SetpointSample>,
+    pub tracker: OutcomeTracker,
+    pub latency: LatencyBook,
+    pub last_telemetry_cycle: Option<u64>,
+    pub link_stopped: bool,
+    pub watchdog_seen: u64,
+    pub telemetry_count: u64,
+}
+
+impl Monitor {
+    pub fn open(bus: &Bus, scenario: &Scenario, cycle_s: f64, budget_ns: u64) -> Result<Self, RuntimeError> {
+        Ok(Self {
+            telemetry: bus.input(256)?,
+            pose: bus.input(256)?,
+            setpoint: bus.input(256)?,
+            report: bus.input(256)?,
+            command: bus.output()?,
+            link_waker: bus.waker()?,
+            tracker: OutcomeTracker::new(scenario, cycle_s),
+            latency: LatencyBook::new(budget_ns),
+            last_telemetry_cycle: None,
+            link_stopped: false,
+            watchdog_seen: 0,
+            telemetry_count: 0,
+        })
+    }
+
+    /// Blocks until a cycle report arrives or `timeout` passes, then takes everything pending.
+    pub fn wait_and_drain(&mut self, timeout: Duration) -> Result<(), RuntimeError> {
+        self.report.wait(WaitStrategy::Event, timeout, &MonotonicClock)?;
+        self.drain()
+    }
+
+    pub fn drain(&mut self) -> Result<(), RuntimeError> {
+        while let Some(t) = self.telemetry.try_take()? {
+            self.telemetry_count += 1;
+            self.tracker.on_telemetry(&t);
+            self.last_telemetry_cycle = Some(t.header.cycle);
+            self.link_stopped = t.status & STATUS_STOPPED != 0;
+            if t.status & STATUS_WATCHDOG != 0 {
+                self.watchdog_seen += 1;
+            }
+        }
+        while let Some(p) = self.pose.try_take()? {
+            self.tracker.on_pose(&p);
+        }
+        while let Some(s) = self.setpoint.try_take()? {
+            self.tracker.on_setpoint(&s);
+        }
+        while let Some(r) = self.report.try_take()? {
+            self.latency.record(&r);
+        }
+        Ok(())
+    }
+
+    /// Tells the link to stop the wheels now, and wakes it.
+    pub fn command_stop(&mut self) -> Result<(), RuntimeError> {
+        self.command.publish(Command {
+            header: Header::default(),
+            kind: CommandKind::Stop as u32,
+        })?;
+        self.link_waker.wake()
+    }
+
+    pub fn status_line(&self) -> String {
+        let p = self.tracker.pose();
+        format!(
+            "cycle {:>5}  pose ({:+.3}, {:+.3}, {:+.2} rad)  to goal {:.3} m  e2e {:.0} us (worst {:.0})  misses {}  {}",
+            self.last_telemetry_cycle.map_or(0, |c| c + 1),
+            p.x_m,
+            p.y_m,
+            p.theta_rad,
+            self.tracker.distance_to_goal_m(),
+            self.latency.last_e2e_us(),
+            self.latency.worst_e2e_us(),
+            self.latency.misses(),
+            self.tracker.state().name(),
+        )
+    }
+}
