@@ -127,6 +127,15 @@ impl Bus {
         Waker::open(self)
     }
 
+    /// Removes the namespace's persistent node counter (a 4-byte shared-memory segment iceoryx2
+    /// keeps per prefix). Only call when no process of the namespace runs any more.
+    pub fn remove_namespace_segment(namespace: &str) -> Result<bool, RuntimeError> {
+        let config = Self::config_for(namespace)?;
+        // SAFETY: the caller guarantees that no process of this namespace is alive.
+        unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(&config) }
+            .map_err(|e| RuntimeError::new(format!("removing namespace {namespace} segment"), e))
+    }
+
     /// Removes what dead processes of this namespace left behind; returns how many were cleaned.
     pub fn cleanup_dead_nodes(&self) -> u64 {
         self.node.try_cleanup_dead_nodes().cleanups

@@ -165,11 +165,17 @@ impl<T: Sample> Input<T> {
         if elapsed >= timeout_ns {
             return Ok(self.has_samples());
         }
-        let n = self
+        match self
             .listener
             .timed_wait(|_| {}, Duration::from_nanos(timeout_ns - elapsed))
-            .map_err(|e| RuntimeError::new(format!("waiting on {}", T::SERVICE), e))?;
-        Ok(n > 0 || self.has_samples())
+        {
+            Ok(n) => Ok(n > 0 || self.has_samples()),
+            // A signal (SIGTERM from the launcher) ends the wait; the caller checks why.
+            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {
+                Ok(self.has_samples())
+            }
+            Err(e) => Err(RuntimeError::new(format!("waiting on {}", T::SERVICE), e)),
+        }
     }
 }
 

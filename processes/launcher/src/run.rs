@@ -436,6 +436,9 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
     drop(monitor);
     bus.cleanup_dead_nodes();
     drop(bus);
+    if procs.iter().all(|p| !p.is_running()) {
+        let _ = Bus::remove_namespace_segment(&namespace);
+    }
     summary["leftover_resources"] = json!(leftover_resources(&namespace));
     let path = run_dir.join("summary.json");
     std::fs::write(&path, serde_json::to_vec_pretty(&summary).map_err(|e| e.to_string())?)

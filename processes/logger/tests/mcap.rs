@@ -1,0 +1,358 @@
+//! The logger records real iceoryx2 samples into run.mcap; an independent reader (the `mcap`
+//! crate's linear and summary readers) gets them back.
+
+use clap::Parser;
+use logger::node::{run_with, Args, MCAP_FILE, WORLD_TOPIC};
+use runtime::{Bus, Termination};
+use shared_types::{
+    services, Command, CycleReport, PoseEstimate, Sample, SetpointSample, Stamp, Telemetry,
+};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+static N: AtomicU32 = AtomicU32::new(0);
+
+fn namespace() -> String {
+    format!("t{}x{}", std::process::id(), N.fetch_add(1, Ordering::Relaxed))
+}
+
+fn scenario_file() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper.toml")
+}
+
+struct Logger {
+    termination: Termination,
+    thread: JoinHandle<Result<serde_json::Value, String>>,
+}
+
+fn start_logger(ns: &str, out: &Path, chunk_interval: &str) -> Logger {
+    let scenario = scenario_file();
+    let args = Args::try_parse_from([
+        "logger".as_ref(),
+        "--namespace".as_ref(),
+        ns.as_ref(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        "--scenario".as_ref(),
+        scenario.as_os_str(),
+        "--launch-file".as_ref(),
+        scenario.as_os_str(),
+        "--chunk-interval".as_ref(),
+        chunk_interval.as_ref(),
+    ] as [&std::ffi::OsStr; 11])
+    .expect("arguments parse");
+    let termination = Termination::manual();
+    let t = termination.clone();
+    let thread = std::thread::spawn(move || run_with(&args, &t).map_err(|e| e.to_string()));
+    Logger {
+        termination,
+        thread,
+    }
+}
+
+impl Logger {
+    fn stop(self) -> serde_json::Value {
+        self.termination.request();
+        match self.thread.join() {
+            Ok(Ok(v)) => v,
+            Ok(Err(e)) => panic!("logger failed: {e}"),
+            Err(_) => panic!("logger thread panicked"),
+        }
+    }
+}
+
+/// Waits until the logger subscribed to every service (samples sent before are not kept).
+fn wait_for_logger(bus: &Bus, logger: &Logger) {
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let ready = [
+            bus.subscriber_count::<Telemetry>(),
+            bus.subscriber_count::<PoseEstimate>(),
+            bus.subscriber_count::<SetpointSample>(),
+            bus.subscriber_count::<CycleReport>(),
+            bus.subscriber_count::<Command>(),
+        ]
+        .iter()
+        .all(|c| matches!(c, Ok(n) if *n >= 1));
+        if ready {
+            return;
+        }
+        assert!(!logger.thread.is_finished(), "the logger stopped early");
+        assert!(Instant::now() < deadline, "the logger did not subscribe");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+struct Publishers {
+    telemetry: runtime::Output<Telemetry>,
+    pose: runtime::Output<PoseEstimate>,
+    setpoint: runtime::Output<SetpointSample>,
+    report: runtime::Output<CycleReport>,
+    command: runtime::Output<Command>,
+}
+
+fn stamped<T: Sample>(cycle: u64) -> T {
+    let mut s = T::default();
+    s.header_mut().cycle = cycle;
+    for (i, stamp) in Stamp::ALL.iter().enumerate() {
+        s.header_mut().stamps.set(*stamp, 1_000_000 * cycle + 1000 * (i as u64 + 1));
+    }
+    s
+}
+
+impl Publishers {
+    fn open(bus: &Bus) -> Self {
+        Self {
+            telemetry: bus.output().expect("output"),
+            pose: bus.output().expect("output"),
+            setpoint: bus.output().expect("output"),
+            report: bus.output().expect("output"),
+            command: bus.output().expect("output"),
+        }
+    }
+
+    fn publish_cycles(&mut self, cycles: std::ops::Range<u64>) {
+        for c in cycles {
+            let t = Telemetry {
+                n_periods: 2,
+                ..stamped(c)
+            };
+            self.telemetry.publish(t).expect("publish");
+            self.pose.publish(stamped(c)).expect("publish");
+            self.setpoint
+                .publish(SetpointSample {
+                    vortex_active: (c % 2) as u32,
+                    ..stamped(c)
+                })
+                .expect("publish");
+            self.report.publish(stamped(c)).expect("publish");
+            let mut cmd: Command = stamped(c);
+            // The command carries no publish stamp: its publish time is the log time.
+            cmd.header.stamps = Default::default();
+            self.command.publish(cmd).expect("publish");
+        }
+    }
+}
+
+/// Messages of a (possibly truncated) file, read linearly up to the first unreadable record.
+fn read_messages(bytes: &[u8]) -> (Vec<mcap::Message<'static>>, Option<String>) {
+    let stream = mcap::MessageStream::new_with_options(
+        bytes,
+        mcap::read::Options::IgnoreEndMagic.into(),
+    )
+    .expect("the file starts with the MCAP magic");
+    let mut messages = Vec::new();
+    for m in stream {
+        match m {
+            Ok(m) => messages.push(m),
+            Err(e) => return (messages, Some(e.to_string())),
+        }
+    }
+    (messages, None)
+}
+
+fn by_topic(messages: &[mcap::Message<'static>]) -> BTreeMap<String, Vec<serde_json::Value>> {
+    let mut out: BTreeMap<String, Vec<serde_json::Value>> = BTreeMap::new();
+    for m in messages {
+        assert_eq!(m.channel.message_encoding, "json");
+        let v: serde_json::Value = serde_json::from_slice(&m.data).expect("message is JSON");
+        out.entry(m.channel.topic.clone()).or_default().push(v);
+    }
+    out
+}
+
+#[test]
+fn every_sample_lands_in_run_mcap_with_its_schema_and_times() {
+    const CYCLES: u64 = 20;
+    let dir = tempfile::tempdir().expect("temp dir");
+    let ns = namespace();
+    let logger = start_logger(&ns, dir.path(), "1s");
+    let bus = Bus::open(&ns, "test").expect("bus");
+    wait_for_logger(&bus, &logger);
+    let mut p = Publishers::open(&bus);
+    p.publish_cycles(1..CYCLES + 1);
+    std::thread::sleep(Duration::from_millis(300));
+    let counters = logger.stop();
+    assert_eq!(counters["telemetry"]["received"], CYCLES);
+    assert_eq!(counters["command"]["missing"], 0);
+
+    let bytes = std::fs::read(dir.path().join(MCAP_FILE)).expect("run.mcap exists");
+    // A clean stop wrote the summary section.
+    let summary = mcap::Summary::read(&bytes)
+        .expect("summary readable")
+        .expect("summary present");
+    let stats = summary.stats.as_ref().expect("statistics");
+    assert_eq!(stats.message_count, 5 * CYCLES + 1);
+    assert_eq!(summary.attachment_indexes.len(), 2);
+    assert_eq!(summary.metadata_indexes.len(), 1);
+    let meta = mcap::read::metadata(&bytes, &summary.metadata_indexes[0]).expect("metadata");
+    assert_eq!(meta.name, "run");
+    assert_eq!(meta.metadata.get("namespace"), Some(&ns));
+    for schema in summary.schemas.values() {
+        assert_eq!(schema.encoding, "jsonschema");
+        let s: serde_json::Value = serde_json::from_slice(&schema.data).expect("schema JSON");
+        assert!(s["properties"].is_object(), "{}: {s}", schema.name);
+    }
+
+    let (messages, error) = read_messages(&bytes);
+    assert_eq!(error, None);
+    let topics = by_topic(&messages);
+    for service in services::ALL {
+        let values = topics.get(service).map(Vec::as_slice).unwrap_or_default();
+        assert_eq!(values.len() as u64, CYCLES, "{service}");
+        let cycles: Vec<u64> = values
+            .iter()
+            .filter_map(|v| v["header"]["cycle"].as_u64())
+            .collect();
+        assert_eq!(cycles, (1..CYCLES + 1).collect::<Vec<_>>(), "{service}");
+    }
+    assert_eq!(topics[services::TELEMETRY][3]["n_periods"], 2);
+    assert_eq!(topics[services::SETPOINT][3]["vortex_active"], 0);
+    assert_eq!(topics[services::SETPOINT][4]["vortex_active"], 1);
+
+    // Times and sequence numbers.
+    for m in &messages {
+        let v: serde_json::Value = serde_json::from_slice(&m.data).expect("JSON");
+        if m.channel.topic == WORLD_TOPIC {
+            assert_eq!(v["obstacles"].as_array().map(Vec::len), Some(3));
+            assert_eq!(v["goal"]["precision_radius_m"], 0.1);
+            assert_eq!(v["obstacles"][0]["influence_radius_m"], 1.0);
+            continue;
+        }
+        assert_eq!(Some(m.sequence as u64), v["header"]["seq"].as_u64());
+        assert!(m.log_time > 0);
+        let stamps = &v["header"]["stamps"]["ns"];
+        let expected = match m.channel.topic.as_str() {
+            services::TELEMETRY => stamps[Stamp::TelemetryPublished as usize].as_u64(),
+            services::POSE => stamps[Stamp::OdometryPublished as usize].as_u64(),
+            services::SETPOINT => stamps[Stamp::PlannerPublished as usize].as_u64(),
+            services::CYCLE_REPORT => stamps[Stamp::SetpointApplied as usize].as_u64(),
+            _ => Some(m.log_time),
+        };
+        assert_eq!(Some(m.publish_time), expected, "{}", m.channel.topic);
+    }
+
+    // The JSON Lines files are still written.
+    let jsonl = std::fs::read_to_string(dir.path().join("log/telemetry.jsonl")).expect("jsonl");
+    assert_eq!(jsonl.lines().count() as u64, CYCLES);
+}
+
+#[test]
+fn a_file_cut_after_a_complete_chunk_keeps_that_chunks_messages() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let ns = namespace();
+    let logger = start_logger(&ns, dir.path(), "100ms");
+    let bus = Bus::open(&ns, "test").expect("bus");
+    wait_for_logger(&bus, &logger);
+    let mut p = Publishers::open(&bus);
+    // Three batches, each older than the chunk interval before the next: several chunks.
+    for batch in 0..3u64 {
+        p.publish_cycles(1 + 10 * batch..11 + 10 * batch);
+        std::thread::sleep(Duration::from_millis(400));
+    }
+    logger.stop();
+    let bytes = std::fs::read(dir.path().join(MCAP_FILE)).expect("run.mcap exists");
+    let summary = mcap::Summary::read(&bytes)
+        .expect("summary readable")
+        .expect("summary present");
+    let mut chunks = summary.chunk_indexes.clone();
+    chunks.sort_by_key(|c| c.chunk_start_offset);
+    assert!(chunks.len() >= 3, "{} chunks", chunks.len());
+
+    // What a SIGKILL during the last chunk's write leaves: every chunk before it, then part of it.
+    let last = &chunks[chunks.len() - 1];
+    let cut = (last.chunk_start_offset + last.chunk_length / 2) as usize;
+    let count = |c: &mcap::records::ChunkIndex| -> usize {
+        if c.message_index_offsets.is_empty() {
+            return 0; // a chunk of channel records only
+        }
+        summary
+            .read_message_indexes(&bytes, c)
+            .expect("message indexes")
+            .values()
+            .map(Vec::len)
+            .sum()
+    };
+    let expected: usize = chunks[..chunks.len() - 1].iter().map(count).sum();
+    let in_last = count(last);
+    assert!(expected > 0 && in_last > 0);
+
+    let (messages, error) = read_messages(&bytes[..cut]);
+    assert!(error.is_some(), "the cut must show as an incomplete record");
+    assert_eq!(messages.len(), expected);
+    let topics = by_topic(&messages);
+    // The first batch (cycles 1-10) of every service is in the complete chunks.
+    for service in services::ALL {
+        let cycles: Vec<u64> = topics
+            .get(service)
+            .map(Vec::as_slice)
+            .unwrap_or_default()
+            .iter()
+            .filter_map(|v| v["header"]["cycle"].as_u64())
+            .collect();
+        assert!(cycles.starts_with(&(1..11).collect::<Vec<_>>()), "{service}: {cycles:?}");
+    }
+    assert!(
+        mcap::Summary::read(&bytes[..cut]).is_err() || matches!(mcap::Summary::read(&bytes[..cut]), Ok(None)),
+        "a cut file has no summary"
+    );
+
+    // Cut exactly at the end of the second-to-last chunk: the same messages, read cleanly up
+    // to the end of the data.
+    let (messages, _) = read_messages(&bytes[..last.chunk_start_offset as usize]);
+    assert_eq!(messages.len(), expected);
+}
+
+/// The real process: SIGTERM ends it with the summary written; SIGKILL leaves every chunk
+/// flushed before the kill readable.
+#[test]
+fn the_process_finishes_on_sigterm_and_survives_sigkill() {
+    for signal in ["TERM", "KILL"] {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let ns = namespace();
+        let scenario = scenario_file();
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_logger"))
+            .args(["--namespace", &ns, "--chunk-interval", "200ms", "--out"])
+            .arg(dir.path())
+            .arg("--scenario")
+            .arg(&scenario)
+            .spawn()
+            .expect("logger starts");
+        let bus = Bus::open(&ns, "test").expect("bus");
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while !matches!(bus.subscriber_count::<Command>(), Ok(n) if n >= 1) {
+            assert!(Instant::now() < deadline, "the logger did not subscribe");
+            assert!(child.try_wait().ok().flatten().is_none(), "the logger exited");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let mut p = Publishers::open(&bus);
+        p.publish_cycles(1..16);
+        // Longer than the chunk interval plus a wake-up period.
+        std::thread::sleep(Duration::from_millis(700));
+        let status = std::process::Command::new("kill")
+            .arg(format!("-{signal}"))
+            .arg(child.id().to_string())
+            .status()
+            .expect("kill runs");
+        assert!(status.success());
+        let exit = child.wait().expect("logger exits");
+        let bytes = std::fs::read(dir.path().join(MCAP_FILE)).expect("run.mcap exists");
+        let summary = mcap::Summary::read(&bytes);
+        let (messages, _) = read_messages(&bytes);
+        let topics = by_topic(&messages);
+        for service in services::ALL {
+            let n = topics.get(service).map(Vec::len).unwrap_or(0);
+            assert_eq!(n, 15, "SIG{signal}: {service}");
+        }
+        if signal == "TERM" {
+            assert!(exit.success(), "{exit:?}");
+            let summary = summary.expect("summary readable").expect("summary present");
+            assert_eq!(summary.stats.map(|s| s.message_count), Some(5 * 15 + 1));
+        } else {
+            assert!(!matches!(summary, Ok(Some(_))), "a killed logger wrote no summary");
+        }
+    }
+}

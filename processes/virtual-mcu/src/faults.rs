@@ -1,0 +1,221 @@
+//! Seeded fault injection on the virtual wire.
+
+use serde_json::json;
+use std::time::Duration;
+
+/// What to inject (all probabilities in [0, 1]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FaultConfig {
+    /// Probability that a frame (either direction) is dropped whole.
+    pub drop_rate: f64,
+    /// Probability that a byte (either direction) gets one random bit flipped.
+    pub corrupt_rate: f64,
+    /// Probability that an outgoing frame is held back by `delay`.
+    pub delay_rate: f64,
+    pub delay: Duration,
+    /// Every this many cycles, 32 random bytes are sent (0: never).
+    pub noise_burst_every: u64,
+    pub seed: u64,
+}
+
+impl Default for FaultConfig {
+    fn default() -> Self {
+        Self {
+            drop_rate: 0.0,
+            corrupt_rate: 0.0,
+            delay_rate: 0.0,
+            delay: Duration::from_millis(20),
+            noise_burst_every: 0,
+            seed: 1,
+        }
+    }
+}
+
+impl FaultConfig {
+    pub fn check(&self) -> Result<(), String> {
+        for (name, p) in [
+            ("--drop-rate", self.drop_rate),
+            ("--corrupt-rate", self.corrupt_rate),
+            ("--delay-rate", self.delay_rate),
+        ] {
+            if !(0.0..=1.0).contains(&p) {
+                return Err(format!("{name} {p} must be a probability between 0 and 1"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// How many faults were injected.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FaultCounters {
+    pub dropped_tx_frames: u64,
+    pub dropped_rx_frames: u64,
+    pub corrupted_tx_bytes: u64,
+    pub corrupted_rx_bytes: u64,
+    pub delayed_frames: u64,
+    pub noise_bursts: u64,
+    pub noise_bytes: u64,
+    pub vanishes: u64,
+}
+
+impl FaultCounters {
+    pub fn to_json(&self) -> serde_json::Value {
+        json!({
+            "dropped_tx_frames": self.dropped_tx_frames,
+            "dropped_rx_frames": self.dropped_rx_frames,
+            "corrupted_tx_bytes": self.corrupted_tx_bytes,
+            "corrupted_rx_bytes": self.corrupted_rx_bytes,
+            "delayed_frames": self.delayed_frames,
+            "noise_bursts": self.noise_bursts,
+            "noise_bytes": self.noise_bytes,
+            "vanishes": self.vanishes,
+        })
+    }
+}
+
+/// The seeded generator (SplitMix64) and the counters.
+#[derive(Debug, Clone)]
+pub struct FaultInjector {
+    config: FaultConfig,
+    state: u64,
+    pub counters: FaultCounters,
+}
+
+impl FaultInjector {
+    pub fn new(config: FaultConfig) -> Self {
+        Self {
+            state: config.seed,
+            config,
+            counters: FaultCounters::default(),
+        }
+    }
+
+    pub fn config(&self) -> &FaultConfig {
+        &self.config
+    }
+
+    fn next_u64(&mut self) -> u64 {
+        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// True with probability `p` (never draws when `p` is 0, so a fault-free run is unaffected).
+    fn chance(&mut self, p: f64) -> bool {
+        if p <= 0.0 {
+            return false;
+        }
+        ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64) < p
+    }
+
+    pub fn drop_tx_frame(&mut self) -> bool {
+        let d = self.chance(self.config.drop_rate);
+        self.counters.dropped_tx_frames += u64::from(d);
+        d
+    }
+
+    pub fn drop_rx_frame(&mut self) -> bool {
+        let d = self.chance(self.config.drop_rate);
+        self.counters.dropped_rx_frames += u64::from(d);
+        d
+    }
+
+    /// The extra hold-back of an outgoing frame, if this one is delayed.
+    pub fn delay_tx_frame(&mut self) -> Option<Duration> {
+        if self.chance(self.config.delay_rate) {
+            self.counters.delayed_frames += 1;
+            Some(self.config.delay)
+        } else {
+            None
+        }
+    }
+
+    fn flip(&mut self, b: u8) -> u8 {
+        b ^ (1u8 << (self.next_u64() % 8))
+    }
+
+    pub fn corrupt_tx(&mut self, bytes: &mut [u8]) {
+        for b in bytes {
+            if self.chance(self.config.corrupt_rate) {
+                *b = self.flip(*b);
+                self.counters.corrupted_tx_bytes += 1;
+            }
+        }
+    }
+
+    pub fn corrupt_rx(&mut self, b: u8) -> u8 {
+        if self.chance(self.config.corrupt_rate) {
+            self.counters.corrupted_rx_bytes += 1;
+            self.flip(b)
+        } else {
+            b
+        }
+    }
+
+    /// 32 random bytes if a noise burst is due after `cycle` cycles.
+    pub fn noise_burst(&mut self, cycles_done: u64) -> Option<[u8; 32]> {
+        let every = self.config.noise_burst_every;
+        if every == 0 || cycles_done == 0 || cycles_done % every != 0 {
+            return None;
+        }
+        let mut out = [0u8; 32];
+        for chunk in out.chunks_mut(8) {
+            let r = self.next_u64().to_le_bytes();
+            chunk.copy_from_slice(&r[..chunk.len()]);
+        }
+        self.counters.noise_bursts += 1;
+        self.counters.noise_bytes += 32;
+        Some(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rates_are_respected_and_seeded() {
+        let config = FaultConfig {
+            corrupt_rate: 0.1,
+            drop_rate: 0.5,
+            seed: 42,
+            ..Default::default()
+        };
+        let mut a = FaultInjector::new(config);
+        let mut b = FaultInjector::new(config);
+        let mut bytes_a = [0x55u8; 10_000];
+        let mut bytes_b = [0x55u8; 10_000];
+        a.corrupt_tx(&mut bytes_a);
+        b.corrupt_tx(&mut bytes_b);
+        assert_eq!(bytes_a, bytes_b, "same seed, same faults");
+        let flipped = bytes_a.iter().filter(|&&x| x != 0x55).count() as u64;
+        assert_eq!(flipped, a.counters.corrupted_tx_bytes);
+        assert!((700..1300).contains(&flipped), "{flipped} of 10000 at 10 %");
+        // Every corrupted byte differs from the original in exactly one bit.
+        assert!(bytes_a.iter().all(|&x| (x ^ 0x55).count_ones() <= 1));
+        let drops = (0..1000).filter(|_| a.drop_tx_frame()).count();
+        assert!((400..600).contains(&drops), "{drops}");
+    }
+
+    #[test]
+    fn nothing_happens_without_faults() {
+        let mut f = FaultInjector::new(FaultConfig::default());
+        let mut bytes = [1u8, 2, 3];
+        f.corrupt_tx(&mut bytes);
+        assert_eq!(bytes, [1, 2, 3]);
+        assert!(!f.drop_tx_frame() && !f.drop_rx_frame());
+        assert!(f.delay_tx_frame().is_none());
+        assert!(f.noise_burst(10).is_none());
+        assert_eq!(f.counters, FaultCounters::default());
+        let mut g = FaultInjector::new(FaultConfig {
+            noise_burst_every: 5,
+            ..Default::default()
+        });
+        assert!(g.noise_burst(4).is_none());
+        assert!(g.noise_burst(5).is_some());
+        assert_eq!(g.counters.noise_bursts, 1);
+    }
+}

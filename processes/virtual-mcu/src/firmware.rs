@@ -1,0 +1,321 @@
+//! The firmware's protocol side: frames in, frames out, around a `SimMicrocontroller`.
+
+use link_protocol::{
+    encode, Decoder, DecoderCounters, Frame, McuHello, Message, PeriodSpeeds, SequenceTracker,
+    StatusFlags, Telemetry as WireTelemetry, WheelSpeeds as WireSpeeds, MAX_FRAME_LEN,
+    PROTOCOL_VERSION,
+};
+use shared_types::{
+    SetpointSample, Telemetry, WheelPair, STATUS_FAULT, STATUS_STOPPED, STATUS_WATCHDOG,
+};
+use sim_robot::{SimMicrocontroller, SimRobotConfig};
+
+/// Firmware build version announced in the McuHello (major × 256 + minor).
+pub const FIRMWARE_VERSION: u16 = 0x0100;
+
+/// What a received byte completed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RxEvent {
+    /// A HostHello: the caller sends an McuHello.
+    HelloRequested,
+    Setpoint,
+    Stop,
+    /// A frame that is not for the MCU, a stale Setpoint, or a bad frame.
+    Ignored,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FirmwareCounters {
+    pub host_hellos: u64,
+    pub version_mismatches: u64,
+    pub setpoints: u64,
+    pub stale_setpoints: u64,
+    pub setpoints_ignored_version: u64,
+    pub stops: u64,
+    pub wrong_direction: u64,
+}
+
+/// Shared status bits to the wire's.
+pub fn status_to_wire(status: u32) -> StatusFlags {
+    let mut f = StatusFlags::empty();
+    if status & STATUS_WATCHDOG != 0 {
+        f.insert(StatusFlags::WATCHDOG_TRIPPED);
+    }
+    if status & STATUS_FAULT != 0 {
+        f.insert(StatusFlags::FAULT);
+    }
+    if status & STATUS_STOPPED != 0 {
+        f.insert(StatusFlags::STOPPED);
+    }
+    f
+}
+
+fn speeds(w: WheelPair) -> WireSpeeds {
+    WireSpeeds::from_rad_s(w.right_rad_s, w.left_rad_s)
+}
+
+/// One simulated cycle's telemetry as the firmware sends it.
+pub fn telemetry_to_wire(t: &Telemetry, tick_ms: u32, last_setpoint_seq: u16) -> WireTelemetry {
+    let mut periods = PeriodSpeeds::new();
+    let n = (t.n_periods as usize).min(t.measured.len());
+    for m in &t.measured[..n] {
+        // At most MAX_PI_PERIODS = MAX_PERIODS entries: push cannot fail.
+        let _ = periods.push(speeds(*m));
+    }
+    WireTelemetry {
+        tick_ms,
+        cycle: t.header.cycle as u32,
+        lag_us: (t.lag_s * 1e6).round() as u32,
+        status: status_to_wire(t.status),
+        last_setpoint_seq,
+        setpoint: speeds(t.setpoint_in_force),
+        periods,
+    }
+}
+
+/// The firmware: the simulated microcontroller plus the protocol state of section 6-9.
+pub struct Firmware {
+    mcu: SimMicrocontroller,
+    decoder: Decoder,
+    rx_seq: SequenceTracker,
+    tx_seq: u16,
+    hello: McuHello,
+    cycle_ms: f64,
+    /// `seq` of the newest new Setpoint since the last cycle start.
+    pending_seq: Option<u16>,
+    last_setpoint_seq: u16,
+    /// False after a HostHello of another protocol version, until a matching one.
+    version_ok: bool,
+    pub counters: FirmwareCounters,
+}
+
+impl Firmware {
+    pub fn new(config: SimRobotConfig, announced_version: u8) -> Self {
+        let pi_period_us = (config.robot.pi_period_s(config.cycle_s) * 1e6).round() as u32;
+        let hello = McuHello {
+            protocol_version: announced_version,
+            firmware_version: FIRMWARE_VERSION,
+            pi_period_us: pi_period_us.max(1),
+            max_periods: config.robot.pi_periods_per_cycle.min(16) as u8,
+            watchdog_cycles: config.watchdog_cycles.min(255) as u8,
+        };
+        Self {
+            cycle_ms: config.cycle_s * 1e3,
+            mcu: SimMicrocontroller::new(config),
+            decoder: Decoder::new(),
+            rx_seq: SequenceTracker::new(),
+            tx_seq: 0,
+            hello,
+            pending_seq: None,
+            last_setpoint_seq: 0,
+            version_ok: true,
+            counters: FirmwareCounters::default(),
+        }
+    }
+
+    pub fn mcu(&self) -> &SimMicrocontroller {
+        &self.mcu
+    }
+
+    pub fn hello(&self) -> McuHello {
+        self.hello
+    }
+
+    pub fn decoder_counters(&self) -> DecoderCounters {
+        self.decoder.counters()
+    }
+
+    fn frame(&mut self, message: Message, out: &mut [u8; MAX_FRAME_LEN]) -> usize {
+        let n = encode(&Frame::new(self.tx_seq, message), out);
+        self.tx_seq = self.tx_seq.wrapping_add(1);
+        n
+    }
+
+    /// Encodes the McuHello into `out`.
+    pub fn hello_frame(&mut self, out: &mut [u8; MAX_FRAME_LEN]) -> usize {
+        self.frame(Message::McuHello(self.hello), out)
+    }
+
+    /// Runs one cycle: returns the simulated telemetry (with the true pose) and encodes the
+    /// cycle's Telemetry frame into `out`, returning its length.
+    pub fn run_cycle(&mut self, out: &mut [u8; MAX_FRAME_LEN]) -> (Telemetry, usize) {
+        if let Some(seq) = self.pending_seq.take() {
+            self.last_setpoint_seq = seq;
+        }
+        let t = self.mcu.run_cycle();
+        let tick_ms = (t.header.cycle as f64 * self.cycle_ms) as u64 as u32;
+        let wire = telemetry_to_wire(&t, tick_ms, self.last_setpoint_seq);
+        let n = self.frame(Message::Telemetry(wire), out);
+        (t, n)
+    }
+
+    /// Feeds one received byte; `drop_frame` decides whether a decoded frame is lost (fault
+    /// injection) before it is acted on.
+    pub fn push_byte(&mut self, byte: u8, drop_frame: impl FnOnce() -> bool) -> RxEvent {
+        let Some(result) = self.decoder.push(byte) else {
+            return RxEvent::Ignored;
+        };
+        let Ok(frame) = result else {
+            return RxEvent::Ignored;
+        };
+        if drop_frame() {
+            return RxEvent::Ignored;
+        }
+        self.apply(frame)
+    }
+
+    fn apply(&mut self, frame: Frame) -> RxEvent {
+        match frame.message {
+            Message::HostHello(h) => {
+                self.counters.host_hellos += 1;
+                // The host may have restarted: its numbering starts again.
+                self.rx_seq.reset();
+                self.version_ok = h.protocol_version == PROTOCOL_VERSION;
+                if !self.version_ok {
+                    self.counters.version_mismatches += 1;
+                    self.mcu.stop();
+                }
+                RxEvent::HelloRequested
+            }
+            Message::Setpoint(w) => {
+                if !self.version_ok {
+                    self.counters.setpoints_ignored_version += 1;
+                    return RxEvent::Ignored;
+                }
+                if !self.rx_seq.classify(frame.seq).is_new() {
+                    self.counters.stale_setpoints += 1;
+                    return RxEvent::Ignored;
+                }
+                let mut s = SetpointSample::default();
+                s.header.seq = u64::from(frame.seq);
+                s.wheels = WheelPair {
+                    right_rad_s: w.right_rad_s(),
+                    left_rad_s: w.left_rad_s(),
+                };
+                // Finite by construction (i16 mrad/s): receive cannot refuse it.
+                let _ = self.mcu.receive(&s);
+                self.pending_seq = Some(frame.seq);
+                self.counters.setpoints += 1;
+                RxEvent::Setpoint
+            }
+            Message::Stop => {
+                if self.rx_seq.classify(frame.seq).is_new() {
+                    self.mcu.stop();
+                    self.pending_seq = None;
+                    self.last_setpoint_seq = frame.seq;
+                    self.counters.stops += 1;
+                }
+                RxEvent::Stop
+            }
+            Message::McuHello(_) | Message::Telemetry(_) => {
+                self.counters.wrong_direction += 1;
+                RxEvent::Ignored
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use link_protocol::{decode, HostHello};
+
+    fn firmware() -> Firmware {
+        let mut config = SimRobotConfig::paper(kinematics::Pose2::new(0.0, 0.0, 0.0));
+        config.cycle_s = 0.48;
+        Firmware::new(config, PROTOCOL_VERSION)
+    }
+
+    fn send(fw: &mut Firmware, seq: u16, m: Message) -> Vec<RxEvent> {
+        let mut buf = [0u8; MAX_FRAME_LEN];
+        let n = encode(&Frame::new(seq, m), &mut buf);
+        buf[..n]
+            .iter()
+            .map(|&b| fw.push_byte(b, || false))
+            .filter(|e| *e != RxEvent::Ignored)
+            .collect()
+    }
+
+    #[test]
+    fn hello_announces_the_paper_cycle() {
+        let mut fw = firmware();
+        let mut buf = [0u8; MAX_FRAME_LEN];
+        let n = fw.hello_frame(&mut buf);
+        let f = decode(&buf[..n]).unwrap();
+        assert_eq!(f.seq, 0);
+        let Message::McuHello(h) = f.message else {
+            panic!("{f:?}")
+        };
+        assert_eq!(h.protocol_version, PROTOCOL_VERSION);
+        assert_eq!(h.max_periods, 13);
+        assert!((h.pi_period_us as f64 - 0.48 * 1e6 * 0.0688).abs() < 2000.0, "{h:?}");
+        assert_eq!(h.watchdog_cycles, 2);
+    }
+
+    #[test]
+    fn setpoints_drive_the_wheels_and_are_echoed() {
+        let mut fw = firmware();
+        let mut buf = [0u8; MAX_FRAME_LEN];
+        assert_eq!(
+            send(&mut fw, 0, Message::HostHello(HostHello::current())),
+            vec![RxEvent::HelloRequested]
+        );
+        let mut last = None;
+        for k in 0..8u16 {
+            let ev = send(&mut fw, 1 + k, Message::Setpoint(WireSpeeds::new(3000, 3000)));
+            assert_eq!(ev, vec![RxEvent::Setpoint]);
+            let (t, n) = fw.run_cycle(&mut buf);
+            let Message::Telemetry(w) = decode(&buf[..n]).unwrap().message else {
+                panic!()
+            };
+            assert_eq!(w.cycle as u64, t.header.cycle);
+            assert_eq!(w.last_setpoint_seq, 1 + k);
+            assert_eq!(w.periods.len(), 13);
+            last = Some(w);
+        }
+        let w = last.unwrap();
+        let p = w.periods[12];
+        assert!((p.right_mrad_s - 3000).abs() < 300, "{w:?}");
+        assert!((p.left_mrad_s - 3000).abs() < 300, "{w:?}");
+        assert!(!w.status.contains(StatusFlags::WATCHDOG_TRIPPED));
+        // A duplicate is not applied.
+        assert_eq!(send(&mut fw, 8, Message::Setpoint(WireSpeeds::ZERO)), vec![]);
+        assert_eq!(fw.counters.stale_setpoints, 1);
+        // Stop is immediate.
+        assert_eq!(send(&mut fw, 9, Message::Stop), vec![RxEvent::Stop]);
+        let (_, n) = fw.run_cycle(&mut buf);
+        let Message::Telemetry(w) = decode(&buf[..n]).unwrap().message else {
+            panic!()
+        };
+        assert!(w.status.contains(StatusFlags::STOPPED));
+        assert_eq!(w.setpoint, WireSpeeds::ZERO);
+        assert_eq!(w.last_setpoint_seq, 9);
+    }
+
+    #[test]
+    fn a_silent_host_trips_the_watchdog() {
+        let mut fw = firmware();
+        let mut buf = [0u8; MAX_FRAME_LEN];
+        send(&mut fw, 0, Message::Setpoint(WireSpeeds::new(3000, 3000)));
+        let flags: Vec<bool> = (0..5)
+            .map(|_| {
+                let (_, n) = fw.run_cycle(&mut buf);
+                let Message::Telemetry(w) = decode(&buf[..n]).unwrap().message else {
+                    panic!()
+                };
+                w.status.contains(StatusFlags::WATCHDOG_TRIPPED)
+            })
+            .collect();
+        assert_eq!(flags, vec![false, false, true, true, true]);
+    }
+
+    #[test]
+    fn a_host_of_another_version_stops_the_mcu() {
+        let mut fw = firmware();
+        send(&mut fw, 0, Message::HostHello(HostHello { protocol_version: 9 }));
+        assert_eq!(fw.counters.version_mismatches, 1);
+        assert_eq!(send(&mut fw, 1, Message::Setpoint(WireSpeeds::new(1, 1))), vec![]);
+        assert_eq!(fw.counters.setpoints_ignored_version, 1);
+        assert!(fw.mcu().latch().stopped());
+    }
+}
