@@ -1,0 +1,214 @@
+//! The real multi-process pipeline, started through the launcher binary: every process is a
+//! separate OS process talking over iceoryx2 in the run's own namespace.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+const EXE: &str = env!("CARGO_BIN_EXE_apf-nav");
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn temp_dir(tag: &str) -> PathBuf {
+    static N: AtomicU32 = AtomicU32::new(0);
+    let d = std::env::temp_dir().join(format!(
+        "apfnav-test-{tag}-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+fn launch(out: &Path, sets: &[&str]) -> Command {
+    let mut c = Command::new(EXE);
+    c.arg("--config")
+        .arg(repo().join("launch.toml"))
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet")
+        .arg("--max-duration")
+        .arg("120s");
+    for s in sets {
+        c.arg("--set").arg(s);
+    }
+    c
+}
+
+fn summary(out: &Path) -> Value {
+    let text = std::fs::read_to_string(out.join("summary.json")).expect("summary.json written");
+    serde_json::from_str(&text).expect("summary.json is JSON")
+}
+
+fn run(tag: &str, sets: &[&str]) -> (Output, Value) {
+    let out = temp_dir(tag);
+    let o = launch(&out, sets).output().expect("launcher runs");
+    assert!(
+        o.status.success(),
+        "launcher failed: {}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    (o, summary(&out))
+}
+
+fn f(v: &Value) -> f64 {
+    v.as_f64().expect("a number")
+}
+
+/// Every process ended cleanly and nothing of the run is left in shared memory.
+fn assert_clean(s: &Value) {
+    for (slot, p) in s["processes"].as_object().expect("processes") {
+        assert_eq!(p["exit"], "exit status: 0", "{slot}: {p}");
+    }
+    assert_eq!(s["leftover_resources"], serde_json::json!([]), "{s}");
+    assert_eq!(s["log_dropped"], 0, "{s}");
+    for slot in ["odometry", "planner"] {
+        assert_eq!(s["processes"][slot]["facts"]["counters"]["input_gaps"], 0, "{slot}");
+    }
+}
+
+const LOCKSTEP: &str = "sim.lockstep=true";
+
+fn in_process(experiment: &mission::MissionOptions) -> mission::Outcome {
+    mission::simulate(&scenario::Scenario::paper(), experiment).0
+}
+
+fn assert_matches_in_process(s: &Value, o: &mission::Outcome) {
+    assert_eq!(s["end_reason"], o.end_reason.name(), "{s}");
+    assert!((f(&s["final_pose"]["x_m"]) - o.final_pose.x_m).abs() < 1e-3, "{s}\n{o:?}");
+    assert!((f(&s["final_pose"]["y_m"]) - o.final_pose.y_m).abs() < 1e-3, "{s}\n{o:?}");
+    assert!((f(&s["min_centre_distance_m"]) - o.min_centre_distance_m).abs() < 1e-6);
+}
+
+#[test]
+fn experiment_1_stalls_through_the_pipeline() {
+    let (_, s) = run("exp1", &[LOCKSTEP, "planner.vortex=false"]);
+    assert_eq!(s["reached"], false);
+    assert_eq!(s["end_reason"], "stalled");
+    assert!(f(&s["goal_error_m"]) > 1.0, "{s}");
+    assert_matches_in_process(&s, &in_process(&mission::MissionOptions::EXPERIMENT_1));
+    assert_clean(&s);
+}
+
+#[test]
+fn experiment_2_reaches_the_goal_through_the_pipeline() {
+    let (_, s) = run("exp2", &[LOCKSTEP]);
+    assert_eq!(s["reached"], true);
+    assert_eq!(s["end_reason"], "goal_reached");
+    assert!(f(&s["min_centre_distance_m"]) > 0.3, "{s}");
+    assert_eq!(s["robot_stopped"], true);
+    assert_matches_in_process(&s, &in_process(&mission::MissionOptions::EXPERIMENT_2));
+    // Every cycle's latency was accounted.
+    assert!(s["latency_us"]["e2e"]["count"].as_u64().unwrap_or(0) >= 60, "{s}");
+    assert_clean(&s);
+}
+
+#[test]
+fn experiment_3_reaches_the_goal_with_the_larger_error() {
+    let (_, s) = run("exp3", &[LOCKSTEP, "odometry.predict=false", "odometry.lag_compensation=false"]);
+    assert_eq!(s["reached"], true, "{s}");
+    assert_matches_in_process(&s, &in_process(&mission::MissionOptions::EXPERIMENT_3));
+    let e2 = in_process(&mission::MissionOptions::EXPERIMENT_2);
+    assert!(f(&s["goal_error_m"]) > e2.goal_error_m, "{s}");
+    assert_clean(&s);
+}
+
+#[test]
+fn clocked_run_at_twenty_times_real_time_reaches_the_goal() {
+    let (_, s) = run("clocked", &["sim.time_scale=20"]);
+    assert_eq!(s["reached"], true, "{s}");
+    assert_eq!(f(&s["budget_us"]), 24_000.0);
+    assert_clean(&s);
+}
+
+#[test]
+fn two_runs_at_once_stay_isolated() {
+    let (a, b) = (temp_dir("iso-a"), temp_dir("iso-b"));
+    let mut ca = launch(&a, &[LOCKSTEP, "planner.vortex=false"]).spawn().expect("spawn a");
+    let mut cb = launch(&b, &[LOCKSTEP]).spawn().expect("spawn b");
+    assert!(ca.wait().expect("a").success());
+    assert!(cb.wait().expect("b").success());
+    let (sa, sb) = (summary(&a), summary(&b));
+    assert_ne!(sa["namespace"], sb["namespace"]);
+    // Each run got exactly its own samples: different outcomes, and no sequence gaps or
+    // foreign samples in either.
+    assert_eq!(sa["end_reason"], "stalled");
+    assert_eq!(sb["end_reason"], "goal_reached");
+    assert_clean(&sa);
+    assert_clean(&sb);
+    let cycles = |s: &Value| s["cycles"].as_u64().unwrap_or(0);
+    assert_eq!(
+        sb["processes"]["logger"]["facts"]["counters"]["telemetry"]["received"].as_u64(),
+        Some(cycles(&sb)),
+        "{sb}"
+    );
+}
+
+#[test]
+fn malformed_launch_file_is_refused_with_key_and_line() {
+    let dir = temp_dir("bad");
+    let bad = dir.join("launch.toml");
+    std::fs::write(&bad, "scenario = \"../scenarios/paper.toml\"\n[planner]\nvortx = false\n").expect("write");
+    let o = Command::new(EXE).arg("validate").arg(&bad).output().expect("runs");
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("vortx") && err.contains("line 3"), "{err}");
+    let out = dir.join("run");
+    let o = Command::new(EXE).arg("--config").arg(&bad).arg("--out").arg(&out).output().expect("runs");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(!out.exists(), "nothing may start for a bad launch file");
+    let o = Command::new(EXE)
+        .arg("validate")
+        .arg(repo().join("launch.toml"))
+        .output()
+        .expect("runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn processes_of(namespace: &str) -> Vec<u32> {
+    let mut pids = Vec::new();
+    for e in std::fs::read_dir("/proc").expect("/proc").flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
+        if let Ok(cmd) = std::fs::read(e.path().join("cmdline")) {
+            if String::from_utf8_lossy(&cmd).contains(namespace) {
+                pids.push(pid);
+            }
+        }
+    }
+    pids
+}
+
+#[test]
+fn ctrl_c_mid_run_stops_the_robot_and_leaves_nothing_behind() {
+    let out = temp_dir("sigint");
+    // Real time: the run takes ~30 s unless interrupted.
+    let mut child = launch(&out, &[]).spawn().expect("spawn");
+    let deadline = Instant::now() + Duration::from_secs(20);
+    // Wait until the robot is driving (the logger has written some telemetry).
+    loop {
+        let lines = std::fs::read_to_string(out.join("log/telemetry.jsonl"))
+            .map(|t| t.lines().count())
+            .unwrap_or(0);
+        if lines >= 3 {
+            break;
+        }
+        assert!(Instant::now() < deadline, "the run never started");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // SAFETY: signalling the child we spawned.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let status = child.wait().expect("wait");
+    assert!(status.success());
+    let s = summary(&out);
+    assert_eq!(s["end_reason"], "interrupted");
+    assert_eq!(s["reached"], false);
+    assert_eq!(s["robot_stopped"], true, "{s}");
+    assert!(processes_of(s["namespace"].as_str().expect("ns")).is_empty());
+    assert_clean(&s);
+}

@@ -67,8 +67,9 @@ pub struct Outcome {
     pub min_clearance_m: f64,
     /// Smallest distance from the robot to an obstacle's centre over the run.
     pub min_centre_distance_m: f64,
-    /// Robot time.
+    /// Robot time until the planner's final verdict (or the end of the run).
     pub duration_s: f64,
+    /// Cycles until the planner's final verdict (or the end of the run).
     pub cycles: u64,
     /// Cycles in which the vortex field shaped the force.
     pub vortex_cycles: u64,
@@ -86,6 +87,8 @@ pub struct OutcomeTracker {
     cycles: u64,
     vortex_cycles: u64,
     state: MissionState,
+    /// Cycles up to the one where the planner reached its final state.
+    mission_cycles: Option<u64>,
 }
 
 impl OutcomeTracker {
@@ -101,6 +104,7 @@ impl OutcomeTracker {
             cycles: 0,
             vortex_cycles: 0,
             state: MissionState::Driving,
+            mission_cycles: None,
         }
     }
 
@@ -129,6 +133,9 @@ impl OutcomeTracker {
         if let Some(state) = s.mission_state() {
             if !self.state.is_final() {
                 self.state = state;
+                if state.is_final() {
+                    self.mission_cycles = Some(s.header.cycle + 1);
+                }
             }
         }
     }
@@ -170,8 +177,8 @@ impl OutcomeTracker {
             goal_error_m: self.distance_to_goal_m(),
             min_clearance_m: self.min_clearance_m,
             min_centre_distance_m: self.min_centre_distance_m,
-            duration_s: self.cycles as f64 * self.cycle_s,
-            cycles: self.cycles,
+            duration_s: self.mission_cycles.unwrap_or(self.cycles) as f64 * self.cycle_s,
+            cycles: self.mission_cycles.unwrap_or(self.cycles),
             vortex_cycles: self.vortex_cycles,
         }
     }

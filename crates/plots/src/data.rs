@@ -1,0 +1,138 @@
+//! Reading a run directory's `log/*.jsonl` files (the logger's `{"log_ns":..,"sample":{..}}`
+//! lines) into the few fields the pictures need.
+
+use crate::PlotError;
+use serde::de::DeserializeOwned;
+use serde::Deserialize;
+use shared_types::STAMP_COUNT;
+use std::path::Path;
+
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+pub struct StampsRow {
+    pub ns: [u64; STAMP_COUNT],
+}
+
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+pub struct HeaderRow {
+    pub cycle: u64,
+    #[serde(default)]
+    pub stamps: StampsRow,
+}
+
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+pub struct WheelRow {
+    pub right_rad_s: f64,
+    pub left_rad_s: f64,
+}
+
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+pub struct PoseRow {
+    pub x_m: f64,
+    pub y_m: f64,
+    #[serde(default)]
+    pub theta_rad: f64,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+pub struct TelemetryRow {
+    pub header: HeaderRow,
+    pub n_periods: u32,
+    pub status: u32,
+    pub pi_period_s: f64,
+    pub lag_s: f64,
+    pub measured: Vec<WheelRow>,
+    pub true_pose: PoseRow,
+}
+
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+pub struct PoseEstimateRow {
+    pub header: HeaderRow,
+    pub pose: PoseRow,
+}
+
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+pub struct SetpointRow {
+    pub header: HeaderRow,
+    pub wheels: WheelRow,
+    pub input_pose: PoseRow,
+    pub vortex_active: u32,
+}
+
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+pub struct CycleReportRow {
+    pub header: HeaderRow,
+}
+
+#[derive(Deserialize)]
+struct Line<T> {
+    #[allow(dead_code)]
+    log_ns: u64,
+    sample: T,
+}
+
+/// The samples of one run, in file order.
+#[derive(Debug, Clone, Default)]
+pub struct RunLog {
+    pub telemetry: Vec<TelemetryRow>,
+    pub pose: Vec<PoseEstimateRow>,
+    pub setpoint: Vec<SetpointRow>,
+    pub cycle_report: Vec<CycleReportRow>,
+}
+
+/// Reads one JSON Lines file. A missing file is an empty log (a run without that stage); a
+/// line that does not parse is an error naming the file and line, except a cut last line
+/// (a killed logger), which is skipped.
+pub fn read_jsonl<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>, PlotError> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(PlotError::io(path, e)),
+    };
+    let complete = text.ends_with('\n');
+    let lines: Vec<&str> = text.lines().collect();
+    let mut rows = Vec::with_capacity(lines.len());
+    for (i, line) in lines.iter().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        match serde_json::from_str::<Line<T>>(line) {
+            Ok(l) => rows.push(l.sample),
+            Err(_) if !complete && i + 1 == lines.len() => {}
+            Err(e) => {
+                return Err(PlotError::Parse {
+                    path: path.display().to_string(),
+                    line: i + 1,
+                    message: e.to_string(),
+                })
+            }
+        }
+    }
+    Ok(rows)
+}
+
+impl RunLog {
+    /// Reads `run_dir/log/{telemetry,pose,setpoint,cycle_report}.jsonl`.
+    pub fn read(run_dir: &Path) -> Result<Self, PlotError> {
+        let log = run_dir.join("log");
+        if !log.is_dir() {
+            return Err(PlotError::Io {
+                path: log.display().to_string(),
+                message: "not a directory (is this a run directory?)".into(),
+            });
+        }
+        Ok(Self {
+            telemetry: read_jsonl(&log.join("telemetry.jsonl"))?,
+            pose: read_jsonl(&log.join("pose.jsonl"))?,
+            setpoint: read_jsonl(&log.join("setpoint.jsonl"))?,
+            cycle_report: read_jsonl(&log.join("cycle_report.jsonl"))?,
+        })
+    }
+
+    /// The cycle duration the telemetry implies (PI periods + lag), if any telemetry has it.
+    pub fn cycle_s(&self) -> Option<f64> {
+        self.telemetry
+            .iter()
+            .map(|t| t.n_periods as f64 * t.pi_period_s + t.lag_s)
+            .find(|c| c.is_finite() && *c > 0.0)
+    }
+}

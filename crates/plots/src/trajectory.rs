@@ -1,0 +1,322 @@
+//! The path of each run over the scenario: true (simulated) and odometry paths, obstacles with
+//! their influence circles, start, goal and precision circle, and where the vortex field acted.
+
+use crate::data::RunLog;
+use crate::{draw, ensure_font, PlotError};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use scenario::Scenario;
+use shared_types::STATUS_SIMULATED;
+use std::path::Path;
+
+const SIZE: (u32, u32) = (900, 900);
+const MARGIN: u32 = 20;
+const X_LABEL_AREA: u32 = 45;
+const Y_LABEL_AREA: u32 = 60;
+const CAPTION_PX: u32 = 24;
+
+/// Colours of the runs, in order.
+pub(crate) const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(23, 190, 207),
+];
+const VORTEX: RGBColor = RGBColor(255, 127, 14);
+const INFLUENCE: RGBColor = RGBColor(150, 150, 150);
+
+/// A circle of `r` metres around (x, y) as a closed polyline (plotters' `Circle` is in pixels).
+pub fn circle_points(x: f64, y: f64, r: f64, n: usize) -> Vec<(f64, f64)> {
+    (0..=n)
+        .map(|i| {
+            let a = std::f64::consts::TAU * i as f64 / n as f64;
+            (x + r * a.cos(), y + r * a.sin())
+        })
+        .collect()
+}
+
+struct RunPaths {
+    label: String,
+    truth: Vec<(f64, f64)>,
+    odometry: Vec<(f64, f64)>,
+    vortex: Vec<(f64, f64)>,
+}
+
+fn finite(p: &(f64, f64)) -> bool {
+    p.0.is_finite() && p.1.is_finite()
+}
+
+fn paths(label: &str, log: &RunLog) -> RunPaths {
+    RunPaths {
+        label: label.to_string(),
+        truth: log
+            .telemetry
+            .iter()
+            .filter(|t| t.status & STATUS_SIMULATED != 0)
+            .map(|t| (t.true_pose.x_m, t.true_pose.y_m))
+            .filter(finite)
+            .collect(),
+        odometry: log
+            .pose
+            .iter()
+            .map(|p| (p.pose.x_m, p.pose.y_m))
+            .filter(finite)
+            .collect(),
+        vortex: log
+            .setpoint
+            .iter()
+            .filter(|s| s.vortex_active == 1)
+            .map(|s| (s.input_pose.x_m, s.input_pose.y_m))
+            .filter(finite)
+            .collect(),
+    }
+}
+
+/// Ranges that hold every point with a margin and have the same metres per pixel on both
+/// axes for a plotting area of `px` pixels.
+pub fn equal_ranges(
+    points: impl Iterator<Item = (f64, f64)>,
+    px: (u32, u32),
+) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for (x, y) in points.filter(finite) {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    if x0 > x1 {
+        (x0, x1, y0, y1) = (-1.0, 1.0, -1.0, 1.0);
+    }
+    let pad = 0.05 * (x1 - x0).max(y1 - y0).max(0.2);
+    let (w, h) = (x1 - x0 + 2.0 * pad, y1 - y0 + 2.0 * pad);
+    let (pw, ph) = (px.0.max(1) as f64, px.1.max(1) as f64);
+    let m_per_px = (w / pw).max(h / ph);
+    let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+    let (hw, hh) = (m_per_px * pw / 2.0, m_per_px * ph / 2.0);
+    (cx - hw..cx + hw, cy - hh..cy + hh)
+}
+
+fn builder<'a, 'b, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, Shift>,
+    title: &'b str,
+) -> ChartBuilder<'a, 'b, DB> {
+    let mut b = ChartBuilder::on(root);
+    b.caption(title, ("sans-serif", CAPTION_PX))
+        .margin(MARGIN)
+        .x_label_area_size(X_LABEL_AREA)
+        .y_label_area_size(Y_LABEL_AREA);
+    b
+}
+
+/// The plotting area's size in pixels, found by laying the chart out on a scratch canvas.
+fn plotting_px(title: &str, path: &Path) -> Result<(u32, u32), PlotError> {
+    let mut scratch = String::new();
+    let root = SVGBackend::with_string(&mut scratch, SIZE).into_drawing_area();
+    let chart = draw!(path, builder(&root, title).build_cartesian_2d(0.0..1.0, 0.0..1.0))?;
+    Ok(chart.plotting_area().dim_in_pixel())
+}
+
+fn draw_on<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    runs: &[RunPaths],
+    s: &Scenario,
+    path: &Path,
+) -> Result<(), PlotError> {
+    let title = format!("Trajectory - scenario {}", s.name);
+    let px = plotting_px(&title, path)?;
+    let rho0 = s.apf.rho0_m;
+    let scene = s
+        .obstacles
+        .iter()
+        .flat_map(|o| {
+            let r = o.radius_m + rho0;
+            [(o.x_m - r, o.y_m - r), (o.x_m + r, o.y_m + r)]
+        })
+        .chain([(s.start.x_m, s.start.y_m)])
+        .chain([
+            (s.goal.x_m - s.goal.precision_radius_m, s.goal.y_m - s.goal.precision_radius_m),
+            (s.goal.x_m + s.goal.precision_radius_m, s.goal.y_m + s.goal.precision_radius_m),
+        ]);
+    let all = scene
+        .chain(runs.iter().flat_map(|r| r.truth.iter().chain(&r.odometry).copied()))
+        .collect::<Vec<_>>();
+    let (xr, yr) = equal_ranges(all.into_iter(), px);
+
+    draw!(path, root.fill(&WHITE))?;
+    let mut chart = draw!(path, builder(&root, &title).build_cartesian_2d(xr, yr))?;
+    draw!(
+        path,
+        chart
+            .configure_mesh()
+            .x_desc("x (m)")
+            .y_desc("y (m)")
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+    )?;
+
+    // The scene.
+    for (i, o) in s.obstacles.iter().enumerate() {
+        let ring = draw!(
+            path,
+            chart.draw_series(LineSeries::new(
+                circle_points(o.x_m, o.y_m, o.radius_m + rho0, 120),
+                INFLUENCE.stroke_width(1),
+            ))
+        )?;
+        if i == 0 {
+            ring.label(format!("influence radius rho0 = {rho0} m"))
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], INFLUENCE));
+        }
+        if o.radius_m > 0.0 {
+            draw!(
+                path,
+                chart.draw_series(LineSeries::new(
+                    circle_points(o.x_m, o.y_m, o.radius_m, 60),
+                    BLACK.stroke_width(2),
+                ))
+            )?;
+        }
+    }
+    if !s.obstacles.is_empty() {
+        draw!(
+            path,
+            chart.draw_series(
+                s.obstacles
+                    .iter()
+                    .map(|o| Circle::new((o.x_m, o.y_m), 5, BLACK.filled())),
+            )
+        )?
+        .label("obstacle")
+        .legend(|(x, y)| Circle::new((x + 10, y), 5, BLACK.filled()));
+    }
+    let g = &s.goal;
+    draw!(
+        path,
+        chart.draw_series(LineSeries::new(
+            circle_points(g.x_m, g.y_m, g.precision_radius_m, 60),
+            RED.stroke_width(1),
+        ))
+    )?
+    .label(format!("goal, precision radius {} m", g.precision_radius_m))
+    .legend(|(x, y)| Cross::new((x + 10, y), 5, RED.stroke_width(2)));
+    draw!(
+        path,
+        chart.draw_series([Cross::new((g.x_m, g.y_m), 6, RED.stroke_width(2))])
+    )?;
+    draw!(
+        path,
+        chart.draw_series([TriangleMarker::new(
+            (s.start.x_m, s.start.y_m),
+            7,
+            GREEN.filled()
+        )])
+    )?
+    .label("start")
+    .legend(|(x, y)| TriangleMarker::new((x + 10, y), 6, GREEN.filled()));
+
+    // The runs.
+    for (i, r) in runs.iter().enumerate() {
+        let c = PALETTE[i % PALETTE.len()];
+        if !r.truth.is_empty() {
+            draw!(
+                path,
+                chart.draw_series(LineSeries::new(r.truth.iter().copied(), c.stroke_width(2)))
+            )?
+            .label(format!("{}: true path", r.label))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        }
+        if !r.odometry.is_empty() {
+            let style = c.mix(0.55).stroke_width(1);
+            draw!(
+                path,
+                chart.draw_series(LineSeries::new(r.odometry.iter().copied(), style))
+            )?
+            .label(format!("{}: odometry", r.label))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+        }
+        if !r.vortex.is_empty() {
+            draw!(
+                path,
+                chart.draw_series(
+                    r.vortex
+                        .iter()
+                        .map(|&p| Circle::new(p, 3, VORTEX.mix(0.8).filled()))
+                )
+            )?
+            .label(format!("{}: vortex field active", r.label))
+            .legend(|(x, y)| Circle::new((x + 10, y), 3, VORTEX.filled()));
+        }
+    }
+    draw!(
+        path,
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .draw()
+    )?;
+    draw!(path, root.present())
+}
+
+pub(crate) fn trajectory_svg_logs(
+    runs: &[(&str, &RunLog)],
+    scenario: &Scenario,
+    out: &Path,
+) -> Result<(), PlotError> {
+    ensure_font()?;
+    let runs: Vec<RunPaths> = runs.iter().map(|(l, log)| paths(l, log)).collect();
+    draw_on(
+        SVGBackend::new(out, SIZE).into_drawing_area(),
+        &runs,
+        scenario,
+        out,
+    )
+}
+
+pub(crate) fn trajectory_png_logs(
+    runs: &[(&str, &RunLog)],
+    scenario: &Scenario,
+    out: &Path,
+) -> Result<(), PlotError> {
+    ensure_font()?;
+    let runs: Vec<RunPaths> = runs.iter().map(|(l, log)| paths(l, log)).collect();
+    draw_on(
+        BitMapBackend::new(out, SIZE).into_drawing_area(),
+        &runs,
+        scenario,
+        out,
+    )
+}
+
+fn read_runs(runs: &[(&str, &Path)]) -> Result<Vec<(String, RunLog)>, PlotError> {
+    runs.iter()
+        .map(|(label, dir)| Ok((label.to_string(), RunLog::read(dir)?)))
+        .collect()
+}
+
+/// The trajectories of one or more runs (label, run directory) over the scenario, as SVG.
+pub fn trajectory_svg(
+    runs: &[(&str, &Path)],
+    scenario: &Scenario,
+    out: &Path,
+) -> Result<(), PlotError> {
+    let logs = read_runs(runs)?;
+    let refs: Vec<(&str, &RunLog)> = logs.iter().map(|(l, g)| (l.as_str(), g)).collect();
+    trajectory_svg_logs(&refs, scenario, out)
+}
+
+/// The same picture as [`trajectory_svg`], as PNG (text in the vendored DejaVu Sans).
+pub fn trajectory_png(
+    runs: &[(&str, &Path)],
+    scenario: &Scenario,
+    out: &Path,
+) -> Result<(), PlotError> {
+    let logs = read_runs(runs)?;
+    let refs: Vec<(&str, &RunLog)> = logs.iter().map(|(l, g)| (l.as_str(), g)).collect();
+    trajectory_png_logs(&refs, scenario, out)
+}
