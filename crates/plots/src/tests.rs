@@ -1,0 +1,243 @@
+use super::*;
+use shared_types::{
+    CycleReport, PoseEstimate, PoseSample, SetpointSample, Stamp, Telemetry, WheelPair,
+    STATUS_SIMULATED,
+};
+use std::io::Write;
+
+const CYCLES: u64 = 40;
+const PERIODS: u32 = 13;
+const VORTEX: std::ops::Range<u64> = 15..25;
+
+fn write_jsonl<T: serde::Serialize>(path: &Path, samples: &[T]) {
+    let mut f = std::fs::File::create(path).expect("create jsonl");
+    for (i, s) in samples.iter().enumerate() {
+        let line = serde_json::json!({ "log_ns": 1000 * i as u64, "sample": s });
+        writeln!(f, "{line}").expect("write jsonl");
+    }
+}
+
+/// A run from the start (0,0) towards the goal (2.5,2.5) on a bend, with odometry drifting,
+/// the vortex field active in cycles 15-24 and every stamp set.
+fn synthetic_run(dir: &Path) {
+    let log = dir.join("log");
+    std::fs::create_dir_all(&log).expect("mkdir");
+    let (mut tel, mut pose, mut set, mut rep) = (vec![], vec![], vec![], vec![]);
+    for c in 1..=CYCLES {
+        let f = c as f64 / CYCLES as f64;
+        let (x, y) = (2.5 * f + 0.4 * (f * 3.14).sin(), 2.5 * f - 0.4 * (f * 3.14).sin());
+        let mut stamps = shared_types::Stamps::default();
+        for (i, s) in Stamp::ALL.iter().enumerate() {
+            // 10 us, 20 us, ... apart, growing with the cycle.
+            stamps.set(*s, 1_000_000_000 * c + (i as u64) * (10_000 + 100 * c));
+        }
+        let header = shared_types::Header {
+            cycle: c,
+            seq: c,
+            stamps,
+        };
+        let mut t = Telemetry {
+            header,
+            n_periods: PERIODS,
+            status: STATUS_SIMULATED,
+            pi_period_s: 0.033,
+            lag_s: 0.051,
+            true_pose: PoseSample {
+                x_m: x,
+                y_m: y,
+                theta_rad: 0.0,
+            },
+            ..Default::default()
+        };
+        for i in 0..PERIODS as usize {
+            t.measured[i] = WheelPair {
+                right_rad_s: 5.0 + 0.1 * i as f64,
+                left_rad_s: 4.0 - 0.1 * i as f64,
+            };
+        }
+        tel.push(t);
+        let drifted = PoseSample {
+            x_m: x * 1.03,
+            y_m: y * 0.98,
+            theta_rad: 0.0,
+        };
+        pose.push(PoseEstimate {
+            header,
+            pose: drifted,
+            ..Default::default()
+        });
+        set.push(SetpointSample {
+            header,
+            wheels: WheelPair {
+                right_rad_s: 5.5,
+                left_rad_s: 3.5 + 0.02 * c as f64,
+            },
+            input_pose: drifted,
+            vortex_active: VORTEX.contains(&c) as u32,
+            ..Default::default()
+        });
+        rep.push(CycleReport {
+            header,
+            ..Default::default()
+        });
+    }
+    write_jsonl(&log.join("telemetry.jsonl"), &tel);
+    write_jsonl(&log.join("pose.jsonl"), &pose);
+    write_jsonl(&log.join("setpoint.jsonl"), &set);
+    write_jsonl(&log.join("cycle_report.jsonl"), &rep);
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Occurrences of `<tag` whose element text contains `needle`.
+fn count_elements(svg: &str, tag: &str, needle: &str) -> usize {
+    svg.split(&format!("<{tag}"))
+        .skip(1)
+        .filter(|e| e.split('>').next().is_some_and(|attrs| attrs.contains(needle)))
+        .count()
+}
+
+fn assert_svg(svg: &str) {
+    assert!(svg.trim_start().starts_with("<svg"), "not an SVG");
+    assert!(svg.trim_end().ends_with("</svg>"), "SVG not closed");
+}
+
+#[test]
+fn plot_run_writes_the_four_pictures() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let run = tmp.path().join("run-a");
+    synthetic_run(&run);
+    let files = plot_run(&run, &Scenario::paper()).expect("plots");
+    let names: Vec<String> = files
+        .iter()
+        .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .collect();
+    assert_eq!(
+        names,
+        ["trajectory.svg", "trajectory.png", "wheel_speeds.svg", "latency.svg"]
+    );
+    for f in &files {
+        let len = std::fs::metadata(f).map(|m| m.len()).unwrap_or(0);
+        assert!(len > 1000, "{} is {len} bytes", f.display());
+    }
+
+    // Trajectory: legend labels, influence circles as data-unit polylines, vortex markers.
+    let svg = read(&run.join("trajectory.svg"));
+    assert_svg(&svg);
+    for label in [
+        "run-a: true path",
+        "run-a: odometry",
+        "run-a: vortex field active",
+        "obstacle",
+        "start",
+        "goal, precision radius 0.1 m",
+        "influence radius rho0 = 1 m",
+    ] {
+        assert!(svg.contains(&format!(">{label}<")) || svg.contains(&format!(">\n{label}\n<")),
+            "legend label {label:?} missing");
+    }
+    // 3 influence circles + their legend line, all in the influence grey.
+    assert_eq!(count_elements(&svg, "polyline", "#969696"), 4);
+    // One marker per vortex cycle + the legend's.
+    assert_eq!(
+        count_elements(&svg, "circle", "#FF7F0E"),
+        VORTEX.count() + 1
+    );
+    // Obstacles: 3 + legend.
+    assert_eq!(count_elements(&svg, "circle", "#000000"), 4);
+
+    // The PNG: signature, and not blank.
+    let png = std::fs::read(run.join("trajectory.png")).expect("png");
+    assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"), "PNG signature");
+
+    // Wheel speeds: two panels, one point per PI period per panel (+ legend markers).
+    let svg = read(&run.join("wheel_speeds.svg"));
+    assert_svg(&svg);
+    assert!(svg.contains("right wheel") && svg.contains("left wheel"));
+    let measured = count_elements(&svg, "circle", "#D62728");
+    assert_eq!(measured, 2 * (CYCLES as usize * PERIODS as usize + 1));
+    assert_eq!(svg.matches(">setpoint<").count() + svg.matches(">\nsetpoint\n<").count(), 2);
+
+    // Latency: one panel per span, each with every cycle, and a budget line per panel.
+    let svg = read(&run.join("latency.svg"));
+    assert_svg(&svg);
+    for (name, _, _) in SPANS {
+        assert!(
+            svg.contains(&format!("{name}: n={CYCLES} ")),
+            "panel {name} missing or without {CYCLES} samples"
+        );
+    }
+    // 8 budget lines + 8 legend lines.
+    assert_eq!(count_elements(&svg, "polyline", "#FF0000"), 16);
+}
+
+#[test]
+fn two_runs_share_one_trajectory_picture() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    synthetic_run(&a);
+    synthetic_run(&b);
+    // Run b has no simulated telemetry: only its odometry is drawn.
+    std::fs::remove_file(b.join("log/telemetry.jsonl")).expect("rm");
+    let out = tmp.path().join("both.svg");
+    trajectory_svg(&[("first", &a), ("second", &b)], &Scenario::paper(), &out).expect("plot");
+    let svg = read(&out);
+    assert!(svg.contains("first: true path") && svg.contains("first: odometry"));
+    assert!(svg.contains("second: odometry"));
+    assert!(!svg.contains("second: true path"));
+    let png = tmp.path().join("both.png");
+    trajectory_png(&[("first", &a), ("second", &b)], &Scenario::paper(), &png).expect("png");
+    assert!(std::fs::read(&png).expect("png").starts_with(b"\x89PNG"));
+}
+
+#[test]
+fn equal_ranges_give_both_axes_the_same_scale() {
+    let pts = [(0.0, 0.0), (4.0, 1.0)];
+    let (x, y) = trajectory::equal_ranges(pts.into_iter(), (800, 600));
+    let (mx, my) = ((x.end - x.start) / 800.0, (y.end - y.start) / 600.0);
+    assert!((mx - my).abs() < 1e-12, "{mx} vs {my} m/px");
+    assert!(x.start < 0.0 && x.end > 4.0 && y.start < 0.0 && y.end > 1.0);
+    let ring = trajectory::circle_points(1.0, 2.0, 0.5, 100);
+    assert!(ring
+        .iter()
+        .all(|(px, py)| ((px - 1.0).hypot(py - 2.0) - 0.5).abs() < 1e-12));
+}
+
+#[test]
+fn a_bad_line_is_an_error_naming_file_and_line_but_a_cut_last_line_is_not() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    synthetic_run(tmp.path());
+    let pose = tmp.path().join("log/pose.jsonl");
+    let text = read(&pose);
+    // A cut last line (a killed logger) is skipped.
+    std::fs::write(&pose, format!("{text}{{\"log_ns\":5,\"sam")).expect("write");
+    let log = RunLog::read(tmp.path()).expect("a cut last line is fine");
+    assert_eq!(log.pose.len(), CYCLES as usize);
+    // A broken line in the middle is not.
+    let mut lines: Vec<&str> = text.lines().collect();
+    lines[2] = "{\"log_ns\": 1, \"sample\": 7}";
+    std::fs::write(&pose, lines.join("\n") + "\n").expect("write");
+    let err = plot_run(tmp.path(), &Scenario::paper()).expect_err("must fail");
+    let msg = err.to_string();
+    assert!(msg.contains("pose.jsonl") && msg.contains("line 3"), "{msg}");
+    // Not a run directory.
+    let err = plot_run(&tmp.path().join("nope"), &Scenario::paper()).expect_err("must fail");
+    assert!(err.to_string().contains("nope"), "{err}");
+}
+
+#[test]
+fn spans_match_the_stamp_order() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    synthetic_run(tmp.path());
+    let log = RunLog::read(tmp.path()).expect("read");
+    // Cycle 1: consecutive stamps 10.1 us apart, e2e 7 of them.
+    let hop = latency::span_us(&log, Stamp::TelemetryArrived, Stamp::TelemetryPublished);
+    assert!((hop[0] - 10.1).abs() < 1e-9, "{}", hop[0]);
+    let e2e = latency::span_us(&log, Stamp::TelemetryArrived, Stamp::SetpointApplied);
+    assert!((e2e[0] - 70.7).abs() < 1e-9, "{}", e2e[0]);
+    assert_eq!(budget_us(tmp.path(), &log), 480_000.0);
+    std::fs::write(tmp.path().join("summary.json"), r#"{"budget_us": 1000.0}"#).expect("write");
+    assert_eq!(budget_us(tmp.path(), &log), 1000.0);
+}

@@ -1,0 +1,121 @@
+//! Setpoint and measured speed of each wheel over robot time.
+
+use crate::data::RunLog;
+use crate::trajectory::PALETTE;
+use crate::{draw, ensure_font, PlotError};
+use plotters::prelude::*;
+use std::path::Path;
+
+const SIZE: (u32, u32) = (1100, 800);
+
+/// (time s, right, left) series of one run.
+struct Series {
+    /// Setpoints as steps: the planner's output for cycle c is in force from the end of cycle
+    /// c (time (c+1)·T) until the next one.
+    setpoint: Vec<(f64, f64, f64)>,
+    /// One point per PI period: time c·T + i·pi_period.
+    measured: Vec<(f64, f64, f64)>,
+}
+
+fn series(log: &RunLog) -> Series {
+    let cycle_s = log.cycle_s().unwrap_or(0.48);
+    let mut measured = Vec::new();
+    for t in &log.telemetry {
+        let n = (t.n_periods as usize).min(t.measured.len());
+        let start = t.header.cycle as f64 * cycle_s;
+        for (i, m) in t.measured[..n].iter().enumerate() {
+            measured.push((start + i as f64 * t.pi_period_s, m.right_rad_s, m.left_rad_s));
+        }
+    }
+    let mut setpoint = Vec::new();
+    let mut rows: Vec<_> = log.setpoint.iter().collect();
+    rows.sort_by_key(|s| s.header.cycle);
+    for (k, s) in rows.iter().enumerate() {
+        let from = (s.header.cycle + 1) as f64 * cycle_s;
+        let to = rows
+            .get(k + 1)
+            .map(|n| (n.header.cycle + 1) as f64 * cycle_s)
+            .unwrap_or(from + cycle_s);
+        let (r, l) = (s.wheels.right_rad_s, s.wheels.left_rad_s);
+        setpoint.push((from, r, l));
+        setpoint.push((to, r, l));
+    }
+    let ok = |p: &(f64, f64, f64)| p.0.is_finite() && p.1.is_finite() && p.2.is_finite();
+    measured.retain(ok);
+    setpoint.retain(ok);
+    Series { setpoint, measured }
+}
+
+pub(crate) fn wheel_speeds_svg_log(log: &RunLog, out: &Path) -> Result<(), PlotError> {
+    ensure_font()?;
+    let s = series(log);
+    let all = s.setpoint.iter().chain(&s.measured);
+    let (mut t1, mut v0, mut v1) = (0.0f64, 0.0f64, 0.0f64);
+    for p in all {
+        t1 = t1.max(p.0);
+        v0 = v0.min(p.1.min(p.2));
+        v1 = v1.max(p.1.max(p.2));
+    }
+    let pad = 0.05 * (v1 - v0).max(1.0);
+    let (v0, v1, t1) = (v0 - pad, v1 + pad, t1.max(1.0) * 1.02);
+
+    let root = SVGBackend::new(out, SIZE).into_drawing_area();
+    draw!(out, root.fill(&WHITE))?;
+    let root = draw!(out, root.titled("Wheel speeds", ("sans-serif", 24)))?;
+    let panels = root.split_evenly((2, 1));
+    for (panel, (name, pick)) in panels.iter().zip([
+        ("right wheel", (|p: &(f64, f64, f64)| (p.0, p.1)) as fn(&_) -> _),
+        ("left wheel", |p: &(f64, f64, f64)| (p.0, p.2)),
+    ]) {
+        let mut chart = draw!(
+            out,
+            ChartBuilder::on(panel)
+                .caption(name, ("sans-serif", 18))
+                .margin(15)
+                .x_label_area_size(40)
+                .y_label_area_size(60)
+                .build_cartesian_2d(0.0..t1, v0..v1)
+        )?;
+        draw!(
+            out,
+            chart
+                .configure_mesh()
+                .x_desc("robot time (s)")
+                .y_desc("speed (rad/s)")
+                .draw()
+        )?;
+        let set_c = PALETTE[0];
+        let meas_c = PALETTE[1];
+        draw!(
+            out,
+            chart.draw_series(LineSeries::new(s.setpoint.iter().map(pick), set_c.stroke_width(2)))
+        )?
+        .label("setpoint")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], set_c.stroke_width(2)));
+        draw!(
+            out,
+            chart.draw_series(
+                s.measured
+                    .iter()
+                    .map(|p| Circle::new(pick(p), 2, meas_c.filled()))
+            )
+        )?
+        .label("measured (per PI period)")
+        .legend(move |(x, y)| Circle::new((x + 10, y), 3, meas_c.filled()));
+        draw!(
+            out,
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .draw()
+        )?;
+    }
+    draw!(out, root.present())
+}
+
+/// Setpoint and measured speed of each wheel over robot time: two panels (right, left).
+pub fn wheel_speeds_svg(run_dir: &Path, out: &Path) -> Result<(), PlotError> {
+    wheel_speeds_svg_log(&RunLog::read(run_dir)?, out)
+}
