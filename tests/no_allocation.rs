@@ -104,11 +104,32 @@ fn a_pipeline_cycle_allocates_only_inside_iceoryx2_send() {
     let mut cycle = |count: bool| {
         counting(count);
         telemetry_out.publish(mcu.run_cycle()).expect("publish");
-        run_stage(&mut odometry, &telemetry_in, &mut pose_out, WaitStrategy::Event, &clock, &termination, Some(1), |_| {})
-            .expect("odometry");
-        run_stage(&mut planner, &pose_in, &mut setpoint_out, WaitStrategy::Event, &clock, &termination, Some(1), |_| {})
-            .expect("planner");
-        let s = setpoint_in.try_take().expect("receive").expect("a setpoint came back");
+        run_stage(
+            &mut odometry,
+            &telemetry_in,
+            &mut pose_out,
+            WaitStrategy::Event,
+            &clock,
+            &termination,
+            Some(1),
+            |_| {},
+        )
+        .expect("odometry");
+        run_stage(
+            &mut planner,
+            &pose_in,
+            &mut setpoint_out,
+            WaitStrategy::Event,
+            &clock,
+            &termination,
+            Some(1),
+            |_| {},
+        )
+        .expect("planner");
+        let s = setpoint_in
+            .try_take()
+            .expect("receive")
+            .expect("a setpoint came back");
         mcu.receive(&s).expect("finite setpoint");
         counting(false);
     };

@@ -69,7 +69,10 @@ fn assert_clean(s: &Value) {
     assert_eq!(s["leftover_resources"], serde_json::json!([]), "{s}");
     assert_eq!(s["log_dropped"], 0, "{s}");
     for slot in ["odometry", "planner"] {
-        assert_eq!(s["processes"][slot]["facts"]["counters"]["input_gaps"], 0, "{slot}");
+        assert_eq!(
+            s["processes"][slot]["facts"]["counters"]["input_gaps"], 0,
+            "{slot}"
+        );
     }
 }
 
@@ -81,8 +84,14 @@ fn in_process(experiment: &mission::MissionOptions) -> mission::Outcome {
 
 fn assert_matches_in_process(s: &Value, o: &mission::Outcome) {
     assert_eq!(s["end_reason"], o.end_reason.name(), "{s}");
-    assert!((f(&s["final_pose"]["x_m"]) - o.final_pose.x_m).abs() < 1e-3, "{s}\n{o:?}");
-    assert!((f(&s["final_pose"]["y_m"]) - o.final_pose.y_m).abs() < 1e-3, "{s}\n{o:?}");
+    assert!(
+        (f(&s["final_pose"]["x_m"]) - o.final_pose.x_m).abs() < 1e-3,
+        "{s}\n{o:?}"
+    );
+    assert!(
+        (f(&s["final_pose"]["y_m"]) - o.final_pose.y_m).abs() < 1e-3,
+        "{s}\n{o:?}"
+    );
     assert!((f(&s["min_centre_distance_m"]) - o.min_centre_distance_m).abs() < 1e-6);
 }
 
@@ -105,13 +114,23 @@ fn experiment_2_reaches_the_goal_through_the_pipeline() {
     assert_eq!(s["robot_stopped"], true);
     assert_matches_in_process(&s, &in_process(&mission::MissionOptions::EXPERIMENT_2));
     // Every cycle's latency was accounted.
-    assert!(s["latency_us"]["e2e"]["count"].as_u64().unwrap_or(0) >= 60, "{s}");
+    assert!(
+        s["latency_us"]["e2e"]["count"].as_u64().unwrap_or(0) >= 60,
+        "{s}"
+    );
     assert_clean(&s);
 }
 
 #[test]
 fn experiment_3_reaches_the_goal_with_the_larger_error() {
-    let (_, s) = run("exp3", &[LOCKSTEP, "odometry.predict=false", "odometry.lag_compensation=false"]);
+    let (_, s) = run(
+        "exp3",
+        &[
+            LOCKSTEP,
+            "odometry.predict=false",
+            "odometry.lag_compensation=false",
+        ],
+    );
     assert_eq!(s["reached"], true, "{s}");
     assert_matches_in_process(&s, &in_process(&mission::MissionOptions::EXPERIMENT_3));
     let e2 = in_process(&mission::MissionOptions::EXPERIMENT_2);
@@ -130,7 +149,9 @@ fn clocked_run_at_twenty_times_real_time_reaches_the_goal() {
 #[test]
 fn two_runs_at_once_stay_isolated() {
     let (a, b) = (temp_dir("iso-a"), temp_dir("iso-b"));
-    let mut ca = launch(&a, &[LOCKSTEP, "planner.vortex=false"]).spawn().expect("spawn a");
+    let mut ca = launch(&a, &[LOCKSTEP, "planner.vortex=false"])
+        .spawn()
+        .expect("spawn a");
     let mut cb = launch(&b, &[LOCKSTEP]).spawn().expect("spawn b");
     assert!(ca.wait().expect("a").success());
     assert!(cb.wait().expect("b").success());
@@ -154,13 +175,27 @@ fn two_runs_at_once_stay_isolated() {
 fn malformed_launch_file_is_refused_with_key_and_line() {
     let dir = temp_dir("bad");
     let bad = dir.join("launch.toml");
-    std::fs::write(&bad, "scenario = \"../scenarios/paper.toml\"\n[planner]\nvortx = false\n").expect("write");
-    let o = Command::new(EXE).arg("validate").arg(&bad).output().expect("runs");
+    std::fs::write(
+        &bad,
+        "scenario = \"../scenarios/paper.toml\"\n[planner]\nvortx = false\n",
+    )
+    .expect("write");
+    let o = Command::new(EXE)
+        .arg("validate")
+        .arg(&bad)
+        .output()
+        .expect("runs");
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("vortx") && err.contains("line 3"), "{err}");
     let out = dir.join("run");
-    let o = Command::new(EXE).arg("--config").arg(&bad).arg("--out").arg(&out).output().expect("runs");
+    let o = Command::new(EXE)
+        .arg("--config")
+        .arg(&bad)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .expect("runs");
     assert_eq!(o.status.code(), Some(1));
     assert!(!out.exists(), "nothing may start for a bad launch file");
     let o = Command::new(EXE)
@@ -174,7 +209,9 @@ fn malformed_launch_file_is_refused_with_key_and_line() {
 fn processes_of(namespace: &str) -> Vec<u32> {
     let mut pids = Vec::new();
     for e in std::fs::read_dir("/proc").expect("/proc").flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
         if let Ok(cmd) = std::fs::read(e.path().join("cmdline")) {
             if String::from_utf8_lossy(&cmd).contains(namespace) {
                 pids.push(pid);

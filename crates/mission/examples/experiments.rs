@@ -19,9 +19,19 @@ fn main() {
         if std::env::args().any(|a| a == "-v") {
             for r in records.iter().step_by(4) {
                 let p = r.true_pose();
-                println!("  c{:3} true ({:.3},{:.3},{:.2}) sp ({:.2},{:.2}) F ({:.2},{:.2}) v{} d {:.3}",
-                    r.telemetry.header.cycle, p.x_m, p.y_m, p.theta_rad, r.setpoint.wheels.right_rad_s,
-                    r.setpoint.wheels.left_rad_s, r.setpoint.force_x, r.setpoint.force_y, r.setpoint.vortex_active, r.setpoint.distance_to_goal_m);
+                println!(
+                    "  c{:3} true ({:.3},{:.3},{:.2}) sp ({:.2},{:.2}) F ({:.2},{:.2}) v{} d {:.3}",
+                    r.telemetry.header.cycle,
+                    p.x_m,
+                    p.y_m,
+                    p.theta_rad,
+                    r.setpoint.wheels.right_rad_s,
+                    r.setpoint.wheels.left_rad_s,
+                    r.setpoint.force_x,
+                    r.setpoint.force_y,
+                    r.setpoint.vortex_active,
+                    r.setpoint.distance_to_goal_m
+                );
             }
         }
     }

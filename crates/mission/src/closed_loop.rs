@@ -44,14 +44,11 @@ impl Simulation {
         self.tracker.on_telemetry(&telemetry);
         // The simulated link produces finite values, so the stages cannot refuse them; a refusal
         // would still be handled as on the real pipeline (the robot is stopped).
-        let pose = match self.odometry.step(&telemetry) {
-            Ok(p) => p,
-            Err(_) => PoseEstimate::default(),
-        };
+        let pose = self.odometry.step(&telemetry).unwrap_or_default();
         self.tracker.on_pose(&pose);
         let setpoint = match self.planner.step(&pose) {
             Ok(s) => s,
-            Err((stop, _)) => stop,
+            Err(_) => self.planner.stop_sample(&pose),
         };
         self.tracker.on_setpoint(&setpoint);
         if self.mcu.receive(&setpoint).is_err() {

@@ -110,7 +110,10 @@ impl OutcomeTracker {
 
     pub fn on_telemetry(&mut self, t: &Telemetry) {
         self.cycles = self.cycles.max(t.header.cycle + 1);
-        if t.status & STATUS_SIMULATED != 0 && t.true_pose.x_m.is_finite() && t.true_pose.y_m.is_finite() {
+        if t.status & STATUS_SIMULATED != 0
+            && t.true_pose.x_m.is_finite()
+            && t.true_pose.y_m.is_finite()
+        {
             let p: Pose2 = t.true_pose.into();
             self.observe_position(p);
             self.true_pose = Some(p);
@@ -141,7 +144,9 @@ impl OutcomeTracker {
     }
 
     fn observe_position(&mut self, p: Pose2) {
-        self.min_clearance_m = self.min_clearance_m.min(self.scenario.clearance_m(p.x_m, p.y_m));
+        self.min_clearance_m = self
+            .min_clearance_m
+            .min(self.scenario.clearance_m(p.x_m, p.y_m));
         self.min_centre_distance_m = self
             .min_centre_distance_m
             .min(self.scenario.centre_distance_m(p.x_m, p.y_m));

@@ -25,7 +25,10 @@ fn experiment_2_reaches_the_goal_around_the_obstacles() {
     // The odometry pose the planner stopped on is inside the precision circle.
     let s = Scenario::paper();
     let odo = (o.odometry_pose.x_m - s.goal.x_m).hypot(o.odometry_pose.y_m - s.goal.y_m);
-    assert!(odo <= s.goal.precision_radius_m + 0.02, "odometry {odo} m from the goal");
+    assert!(
+        odo <= s.goal.precision_radius_m + 0.02,
+        "odometry {odo} m from the goal"
+    );
     // The robot is at rest at the end.
     let last = records.last().expect("cycles ran").telemetry;
     assert_eq!(last.setpoint_in_force.right_rad_s, 0.0);
@@ -39,7 +42,10 @@ fn experiment_3_without_prediction_reaches_the_goal_with_a_larger_error() {
     let (e3, _) = simulate(&scenario, &MissionOptions::EXPERIMENT_3);
     assert!(e3.reached, "{e3:?}");
     // The paper's claim, which this model reproduces (see README, "Experiments").
-    assert!(e2.goal_error_m < e3.goal_error_m, "exp2 {e2:?}\nexp3 {e3:?}");
+    assert!(
+        e2.goal_error_m < e3.goal_error_m,
+        "exp2 {e2:?}\nexp3 {e3:?}"
+    );
 }
 
 #[test]

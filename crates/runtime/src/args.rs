@@ -33,12 +33,15 @@ pub struct CommonArgs {
 
 impl CommonArgs {
     pub fn namespace(&self) -> Result<String, RuntimeError> {
-        self.namespace.clone().or_else(namespace_from_env).ok_or_else(|| {
-            RuntimeError::new(
-                "no namespace",
-                "pass --namespace or set APFNAV_NAMESPACE (the launcher does both)",
-            )
-        })
+        self.namespace
+            .clone()
+            .or_else(namespace_from_env)
+            .ok_or_else(|| {
+                RuntimeError::new(
+                    "no namespace",
+                    "pass --namespace or set APFNAV_NAMESPACE (the launcher does both)",
+                )
+            })
     }
 
     /// Applies core pinning and priority, printing any warning, and opens the bus.
@@ -52,12 +55,7 @@ impl CommonArgs {
     }
 
     /// Writes the facts file if one was asked for.
-    pub fn finish(
-        &self,
-        process: &str,
-        scheduling: SchedulingReport,
-        counters: serde_json::Value,
-    ) {
+    pub fn finish(&self, process: &str, scheduling: SchedulingReport, counters: serde_json::Value) {
         let Some(path) = &self.facts else { return };
         let facts = ProcessFacts {
             process: process.to_string(),

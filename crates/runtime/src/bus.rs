@@ -82,8 +82,10 @@ impl Bus {
     /// Opens (or creates) the pub-sub service of `T` with the settings every process shares.
     pub(crate) fn pubsub<T: Sample>(
         &self,
-    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>, RuntimeError>
-    {
+    ) -> Result<
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
+        RuntimeError,
+    > {
         self.node
             .service_builder(&Self::service_name(T::SERVICE)?)
             .publish_subscribe::<T>()
@@ -99,7 +101,8 @@ impl Bus {
     /// Opens (or creates) the event service paired with `T`'s pub-sub service.
     pub(crate) fn event<T: Sample>(
         &self,
-    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, RuntimeError> {
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, RuntimeError>
+    {
         self.node
             .service_builder(&Self::service_name(T::SERVICE)?)
             .event()

@@ -3,10 +3,18 @@ use std::fmt;
 /// Why a scenario could not be used. Each variant names the file and, where it applies, the key.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ScenarioError {
-    Io { path: String, message: String },
-    Empty { origin: String },
+    Io {
+        path: String,
+        message: String,
+    },
+    Empty {
+        origin: String,
+    },
     /// TOML syntax, an unknown key or a wrong type; the message carries line and column.
-    Syntax { origin: String, message: String },
+    Syntax {
+        origin: String,
+        message: String,
+    },
     /// A value that parses but makes no sense.
     Invalid {
         origin: String,

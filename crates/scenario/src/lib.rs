@@ -69,13 +69,12 @@ impl Scenario {
             origin: origin.to_string(),
             message: e.to_string(),
         })?;
-        let warnings = validate::validate(&scenario).map_err(|(key, reason)| {
-            ScenarioError::Invalid {
+        let warnings =
+            validate::validate(&scenario).map_err(|(key, reason)| ScenarioError::Invalid {
                 origin: origin.to_string(),
                 key,
                 reason,
-            }
-        })?;
+            })?;
         Ok((scenario, warnings))
     }
 

@@ -53,8 +53,14 @@ fn bad_scenarios_are_refused_with_the_key_named() {
             Ok(_) => panic!("{what}: accepted"),
             Err(e) => {
                 let msg = e.to_string();
-                assert!(msg.contains(needle), "{what}: {msg:?} does not name {needle:?}");
-                assert!(msg.contains("case.toml"), "{what}: {msg:?} does not name the file");
+                assert!(
+                    msg.contains(needle),
+                    "{what}: {msg:?} does not name {needle:?}"
+                );
+                assert!(
+                    msg.contains("case.toml"),
+                    "{what}: {msg:?} does not name the file"
+                );
             }
         }
     }

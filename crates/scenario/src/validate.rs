@@ -8,7 +8,10 @@ fn finite(key: &str, v: f64) -> Result<f64, Failure> {
     if v.is_finite() {
         Ok(v)
     } else {
-        Err((key.to_string(), format!("is {v}: it must be a finite number")))
+        Err((
+            key.to_string(),
+            format!("is {v}: it must be a finite number"),
+        ))
     }
 }
 
@@ -17,7 +20,10 @@ fn positive(key: &str, v: f64) -> Result<f64, Failure> {
     if v > 0.0 {
         Ok(v)
     } else {
-        Err((key.to_string(), format!("is {v}: it must be greater than 0")))
+        Err((
+            key.to_string(),
+            format!("is {v}: it must be greater than 0"),
+        ))
     }
 }
 
@@ -49,7 +55,10 @@ pub fn validate(s: &Scenario) -> Result<Vec<String>, Failure> {
     if a.gamma <= 1.0 {
         return Err((
             "apf.gamma".into(),
-            format!("is {}: the decay rate must be greater than 1 (Eq. 4)", a.gamma),
+            format!(
+                "is {}: the decay rate must be greater than 1 (Eq. 4)",
+                a.gamma
+            ),
         ));
     }
 
@@ -82,7 +91,10 @@ pub fn validate(s: &Scenario) -> Result<Vec<String>, Failure> {
         non_negative(&format!("{name}.ki"), g.ki)?;
     }
     let m = &r.motor;
-    positive("robot.motor.speed_at_full_pwm_rad_s", m.speed_at_full_pwm_rad_s)?;
+    positive(
+        "robot.motor.speed_at_full_pwm_rad_s",
+        m.speed_at_full_pwm_rad_s,
+    )?;
     positive("robot.motor.time_constant_s", m.time_constant_s)?;
     positive("robot.motor.pwm_max", m.pwm_max)?;
     non_negative("robot.motor.dead_zone_pwm", m.dead_zone_pwm)?;

@@ -4,7 +4,7 @@ use clap::{Args, Parser, Subcommand};
 use mission::{simulate, MissionOptions};
 use scenario::Scenario;
 use std::ffi::OsString;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 #[derive(Debug, Parser)]
@@ -107,7 +107,7 @@ fn run_process(args: &[OsString]) -> i32 {
     }
 }
 
-fn validate(file: &PathBuf, sets: &[String], swaps: &[String]) -> i32 {
+fn validate(file: &Path, sets: &[String], swaps: &[String]) -> i32 {
     let launch = match Launch::load(file, sets, swaps) {
         Ok(l) => l,
         Err(e) => {
@@ -173,7 +173,7 @@ fn run_command(r: &RunArgs) -> i32 {
     }
 }
 
-fn simulate_command(path: &PathBuf, experiment: Option<u8>) -> i32 {
+fn simulate_command(path: &Path, experiment: Option<u8>) -> i32 {
     let scenario = match Scenario::load(path) {
         Ok((s, warnings)) => {
             for w in warnings {
@@ -188,8 +188,16 @@ fn simulate_command(path: &PathBuf, experiment: Option<u8>) -> i32 {
     };
     let all = [
         (1, "no vortex field", MissionOptions::EXPERIMENT_1),
-        (2, "vortex field and prediction", MissionOptions::EXPERIMENT_2),
-        (3, "vortex field, no prediction, no lag update", MissionOptions::EXPERIMENT_3),
+        (
+            2,
+            "vortex field and prediction",
+            MissionOptions::EXPERIMENT_2,
+        ),
+        (
+            3,
+            "vortex field, no prediction, no lag update",
+            MissionOptions::EXPERIMENT_3,
+        ),
     ];
     for (n, what, opts) in all {
         if experiment.is_some_and(|e| e != n) {

@@ -284,16 +284,14 @@ impl Launch {
             }
             apply_set(&mut table, &format!("{slot}.impl=\"{imp}\""), "--swap")?;
         }
-        let config: LaunchConfig = toml::Value::Table(table)
-            .try_into()
-            .map_err(|e| {
-                let given: Vec<String> = sets
-                    .iter()
-                    .map(|s| format!("--set {s}"))
-                    .chain(swaps.iter().map(|s| format!("--swap {s}")))
-                    .collect();
-                ConfigError(format!("{source} with overrides {}: {e}", given.join(" ")))
-            })?;
+        let config: LaunchConfig = toml::Value::Table(table).try_into().map_err(|e| {
+            let given: Vec<String> = sets
+                .iter()
+                .map(|s| format!("--set {s}"))
+                .chain(swaps.iter().map(|s| format!("--swap {s}")))
+                .collect();
+            ConfigError(format!("{source} with overrides {}: {e}", given.join(" ")))
+        })?;
         let launch = Self {
             config,
             base_dir,
@@ -311,18 +309,28 @@ impl Launch {
     /// Contradictions serde cannot see.
     fn check(&self) -> Result<(), ConfigError> {
         let c = &self.config;
-        let err = |key: &str, why: String| Err(ConfigError(format!("{}: `{key}` {why}", self.source)));
+        let err =
+            |key: &str, why: String| Err(ConfigError(format!("{}: `{key}` {why}", self.source)));
         if c.cycle.is_zero() {
             return err("cycle", "must be longer than 0".into());
         }
         if !(c.sim.time_scale.is_finite() && c.sim.time_scale > 0.0) {
-            return err("sim.time_scale", format!("is {}: it must be a positive number", c.sim.time_scale));
+            return err(
+                "sim.time_scale",
+                format!("is {}: it must be a positive number", c.sim.time_scale),
+            );
         }
         if !(c.sim.noise.is_finite() && c.sim.noise >= 0.0) {
-            return err("sim.noise", format!("is {}: it must be 0 or more", c.sim.noise));
+            return err(
+                "sim.noise",
+                format!("is {}: it must be 0 or more", c.sim.noise),
+            );
         }
         if c.sim.actuation_delay_cycles > 1 {
-            return err("sim.actuation_delay_cycles", format!("is {}: 0 or 1", c.sim.actuation_delay_cycles));
+            return err(
+                "sim.actuation_delay_cycles",
+                format!("is {}: 0 or 1", c.sim.actuation_delay_cycles),
+            );
         }
         match c.link.implementation {
             Implementation::Sim | Implementation::External => {}
@@ -343,25 +351,64 @@ impl Launch {
             }
         }
         for (slot, imp, command, priority) in [
-            ("link", c.link.implementation, &c.link.command, c.link.priority),
-            ("odometry", c.odometry.implementation, &c.odometry.command, c.odometry.priority),
-            ("planner", c.planner.implementation, &c.planner.command, c.planner.priority),
-            ("logger", c.logger.implementation, &c.logger.command, c.logger.priority),
+            (
+                "link",
+                c.link.implementation,
+                &c.link.command,
+                c.link.priority,
+            ),
+            (
+                "odometry",
+                c.odometry.implementation,
+                &c.odometry.command,
+                c.odometry.priority,
+            ),
+            (
+                "planner",
+                c.planner.implementation,
+                &c.planner.command,
+                c.planner.priority,
+            ),
+            (
+                "logger",
+                c.logger.implementation,
+                &c.logger.command,
+                c.logger.priority,
+            ),
         ] {
-            if slot != "link" && !matches!(imp, Implementation::Builtin | Implementation::External)
+            if slot != "link"
+                && !matches!(imp, Implementation::Builtin | Implementation::External)
                 && !(slot == "logger" && imp == Implementation::Off)
             {
-                return err(&format!("{slot}.impl"), format!("is {:?}: this slot takes \"builtin\" or \"external\"", imp.name()));
+                return err(
+                    &format!("{slot}.impl"),
+                    format!(
+                        "is {:?}: this slot takes \"builtin\" or \"external\"",
+                        imp.name()
+                    ),
+                );
             }
             if imp == Implementation::External && command.is_empty() {
-                return err(&format!("{slot}.command"), "is empty: an external process needs a command".into());
+                return err(
+                    &format!("{slot}.command"),
+                    "is empty: an external process needs a command".into(),
+                );
             }
             if imp != Implementation::External && !command.is_empty() {
-                return err(&format!("{slot}.command"), format!("is set but {slot}.impl is {:?}, not \"external\"", imp.name()));
+                return err(
+                    &format!("{slot}.command"),
+                    format!(
+                        "is set but {slot}.impl is {:?}, not \"external\"",
+                        imp.name()
+                    ),
+                );
             }
             if let Some(p) = priority {
                 if !(1..=99).contains(&p) {
-                    return err(&format!("{slot}.priority"), format!("is {p}: SCHED_FIFO priorities are 1-99"));
+                    return err(
+                        &format!("{slot}.priority"),
+                        format!("is {p}: SCHED_FIFO priorities are 1-99"),
+                    );
                 }
             }
         }
@@ -373,25 +420,31 @@ impl Launch {
 /// anything that is not valid TOML is taken as a string (`10ms`).
 fn apply_set(table: &mut toml::Table, assignment: &str, flag: &str) -> Result<(), ConfigError> {
     let (key, raw) = assignment.split_once('=').ok_or_else(|| {
-        ConfigError(format!("{flag} {assignment:?}: expected KEY=VALUE, e.g. planner.vortex=false"))
+        ConfigError(format!(
+            "{flag} {assignment:?}: expected KEY=VALUE, e.g. planner.vortex=false"
+        ))
     })?;
     let key = key.trim();
     let value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
-        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(raw.to_string())),
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or(toml::Value::String(raw.to_string())),
         Err(_) => toml::Value::String(raw.trim().to_string()),
     };
     let parts: Vec<&str> = key.split('.').collect();
     if parts.iter().any(|p| p.is_empty()) {
-        return Err(ConfigError(format!("{flag} {assignment:?}: bad key {key:?}")));
+        return Err(ConfigError(format!(
+            "{flag} {assignment:?}: bad key {key:?}"
+        )));
     }
     let mut current = table;
     for p in &parts[..parts.len() - 1] {
         let entry = current
             .entry(p.to_string())
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        current = entry.as_table_mut().ok_or_else(|| {
-            ConfigError(format!("{flag} {assignment:?}: `{p}` is not a table"))
-        })?;
+        current = entry
+            .as_table_mut()
+            .ok_or_else(|| ConfigError(format!("{flag} {assignment:?}: `{p}` is not a table")))?;
     }
     current.insert(parts[parts.len() - 1].to_string(), value);
     Ok(())

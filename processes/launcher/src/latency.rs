@@ -7,12 +7,32 @@ use shared_types::{CycleReport, Stamp};
 
 /// (name, from, to): the hops between processes and the compute inside each stage.
 pub const SPANS: [(&str, Stamp, Stamp); 7] = [
-    ("link_publish", Stamp::TelemetryArrived, Stamp::TelemetryPublished),
-    ("hop_link_odometry", Stamp::TelemetryPublished, Stamp::OdometryReceived),
-    ("odometry", Stamp::OdometryReceived, Stamp::OdometryPublished),
-    ("hop_odometry_planner", Stamp::OdometryPublished, Stamp::PlannerReceived),
+    (
+        "link_publish",
+        Stamp::TelemetryArrived,
+        Stamp::TelemetryPublished,
+    ),
+    (
+        "hop_link_odometry",
+        Stamp::TelemetryPublished,
+        Stamp::OdometryReceived,
+    ),
+    (
+        "odometry",
+        Stamp::OdometryReceived,
+        Stamp::OdometryPublished,
+    ),
+    (
+        "hop_odometry_planner",
+        Stamp::OdometryPublished,
+        Stamp::PlannerReceived,
+    ),
     ("planner", Stamp::PlannerReceived, Stamp::PlannerPublished),
-    ("hop_planner_link", Stamp::PlannerPublished, Stamp::LinkReceived),
+    (
+        "hop_planner_link",
+        Stamp::PlannerPublished,
+        Stamp::LinkReceived,
+    ),
     ("link_apply", Stamp::LinkReceived, Stamp::SetpointApplied),
 ];
 

@@ -24,10 +24,19 @@ pub fn latency_table(summary: &serde_json::Value) -> String {
     if let Some(stages) = summary["latency_us"].as_object() {
         for (name, v) in stages {
             let f = |k: &str| v[k].as_f64().map_or("-".to_string(), |x| format!("{x:.1}"));
-            let share = v["p50"].as_f64().map_or("-".into(), |x| format!("{:.4}%", 100.0 * x / budget));
+            let share = v["p50"]
+                .as_f64()
+                .map_or("-".into(), |x| format!("{:.4}%", 100.0 * x / budget));
             out.push_str(&format!(
                 "{:<22} {:>7} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9}\n",
-                name, v["count"], f("p50"), f("p90"), f("p99"), f("p999"), f("max"), share
+                name,
+                v["count"],
+                f("p50"),
+                f("p90"),
+                f("p99"),
+                f("p999"),
+                f("max"),
+                share
             ));
         }
     }

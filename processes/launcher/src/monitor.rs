@@ -27,7 +27,12 @@ pub struct Monitor {
 }
 
 impl Monitor {
-    pub fn open(bus: &Bus, scenario: &Scenario, cycle_s: f64, budget_ns: u64) -> Result<Self, RuntimeError> {
+    pub fn open(
+        bus: &Bus,
+        scenario: &Scenario,
+        cycle_s: f64,
+        budget_ns: u64,
+    ) -> Result<Self, RuntimeError> {
         Ok(Self {
             telemetry: bus.input(256)?,
             pose: bus.input(256)?,
@@ -46,7 +51,8 @@ impl Monitor {
 
     /// Blocks until a cycle report arrives or `timeout` passes, then takes everything pending.
     pub fn wait_and_drain(&mut self, timeout: Duration) -> Result<(), RuntimeError> {
-        self.report.wait(WaitStrategy::Event, timeout, &MonotonicClock)?;
+        self.report
+            .wait(WaitStrategy::Event, timeout, &MonotonicClock)?;
         self.drain()
     }
 

@@ -106,9 +106,20 @@ fn slot_spec(
                 "--wait".into(),
                 wait.strategy().name().into(),
                 "--facts".into(),
-                ctx.facts_dir.join(format!("{slot}.json")).display().to_string(),
+                ctx.facts_dir
+                    .join(format!("{slot}.json"))
+                    .display()
+                    .to_string(),
             ]);
-            Some(builtin(slot, &ctx.exe, &common, extra, restart, max_restarts, &ctx.env))
+            Some(builtin(
+                slot,
+                &ctx.exe,
+                &common,
+                extra,
+                restart,
+                max_restarts,
+                &ctx.env,
+            ))
         }
     }
 }
@@ -120,11 +131,18 @@ struct SpecContext {
     facts_dir: PathBuf,
 }
 
-fn plan(launch: &Launch, namespace: &str, run_dir: &Path, telemetry_subscribers: usize) -> Result<Plan, String> {
+fn plan(
+    launch: &Launch,
+    namespace: &str,
+    run_dir: &Path,
+    telemetry_subscribers: usize,
+) -> Result<Plan, String> {
     let c = &launch.config;
     let exe = std::env::current_exe().map_err(|e| format!("cannot find my own executable: {e}"))?;
     let scenario = launch.scenario_path();
-    let cycle = humantime::format_duration(c.cycle).to_string().replace(' ', "");
+    let cycle = humantime::format_duration(c.cycle)
+        .to_string()
+        .replace(' ', "");
     let ctx = SpecContext {
         exe,
         common: vec![
@@ -146,18 +164,44 @@ fn plan(launch: &Launch, namespace: &str, run_dir: &Path, telemetry_subscribers:
     let mut specs = Vec::new();
     let l = &c.logger;
     specs.extend(slot_spec(
-        "logger", l.implementation, &l.command, l.core, l.priority, l.wait, l.restart, l.max_restarts,
-        vec!["--out".into(), run_dir.display().to_string()], &ctx,
+        "logger",
+        l.implementation,
+        &l.command,
+        l.core,
+        l.priority,
+        l.wait,
+        l.restart,
+        l.max_restarts,
+        vec!["--out".into(), run_dir.display().to_string()],
+        &ctx,
     ));
     let p = &c.planner;
     specs.extend(slot_spec(
-        "planner", p.implementation, &p.command, p.core, p.priority, p.wait, p.restart, p.max_restarts,
-        vec![format!("--vortex={}", p.vortex)], &ctx,
+        "planner",
+        p.implementation,
+        &p.command,
+        p.core,
+        p.priority,
+        p.wait,
+        p.restart,
+        p.max_restarts,
+        vec![format!("--vortex={}", p.vortex)],
+        &ctx,
     ));
     let o = &c.odometry;
     specs.extend(slot_spec(
-        "odometry", o.implementation, &o.command, o.core, o.priority, o.wait, o.restart, o.max_restarts,
-        vec![format!("--predict={}", o.predict), format!("--lag-compensation={}", o.lag_compensation)],
+        "odometry",
+        o.implementation,
+        &o.command,
+        o.core,
+        o.priority,
+        o.wait,
+        o.restart,
+        o.max_restarts,
+        vec![
+            format!("--predict={}", o.predict),
+            format!("--lag-compensation={}", o.lag_compensation),
+        ],
         &ctx,
     ));
     let k = &c.link;
@@ -176,7 +220,16 @@ fn plan(launch: &Launch, namespace: &str, run_dir: &Path, telemetry_subscribers:
         other => other,
     };
     specs.extend(slot_spec(
-        "link", link_impl, &k.command, k.core, k.priority, k.wait, k.restart, k.max_restarts, link_args, &ctx,
+        "link",
+        link_impl,
+        &k.command,
+        k.core,
+        k.priority,
+        k.wait,
+        k.restart,
+        k.max_restarts,
+        link_args,
+        &ctx,
     ));
     // The multicall binary knows the link slot's builtin as sim-robot.
     for spec in &mut specs {
@@ -232,7 +285,9 @@ pub fn leftover_resources(namespace: &str) -> Vec<String> {
     for dir in ["/dev/shm", "/tmp/iceoryx2"] {
         let mut stack = vec![PathBuf::from(dir)];
         while let Some(d) = stack.pop() {
-            let Ok(entries) = std::fs::read_dir(&d) else { continue };
+            let Ok(entries) = std::fs::read_dir(&d) else {
+                continue;
+            };
             for e in entries.flatten() {
                 let path = e.path();
                 if path.is_dir() {
@@ -249,11 +304,15 @@ pub fn leftover_resources(namespace: &str) -> Vec<String> {
 
 pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
     let c = &launch.config;
-    let (scenario, warnings) = Scenario::load(&launch.scenario_path()).map_err(|e| e.to_string())?;
+    let (scenario, warnings) =
+        Scenario::load(&launch.scenario_path()).map_err(|e| e.to_string())?;
     for w in &warnings {
         eprintln!("warning: {w}");
     }
-    let run_dir = options.out.clone().unwrap_or_else(|| default_run_dir(launch));
+    let run_dir = options
+        .out
+        .clone()
+        .unwrap_or_else(|| default_run_dir(launch));
     for d in [run_dir.clone(), run_dir.join("facts"), run_dir.join("logs")] {
         std::fs::create_dir_all(&d).map_err(|e| format!("cannot create {}: {e}", d.display()))?;
     }
@@ -264,9 +323,14 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
     let termination = Termination::install().map_err(|e| format!("signal handlers: {e}"))?;
     let bus = Bus::open(&namespace, "launcher").map_err(|e| e.to_string())?;
     let cycle_s = c.cycle.as_secs_f64();
-    let time_scale = if c.link.implementation == Implementation::Sim { c.sim.time_scale } else { 1.0 };
+    let time_scale = if c.link.implementation == Implementation::Sim {
+        c.sim.time_scale
+    } else {
+        1.0
+    };
     let budget_ns = (cycle_s / time_scale * 1e9) as u64;
-    let mut monitor = Monitor::open(&bus, &scenario, cycle_s, budget_ns).map_err(|e| e.to_string())?;
+    let mut monitor =
+        Monitor::open(&bus, &scenario, cycle_s, budget_ns).map_err(|e| e.to_string())?;
 
     let logger_on = c.logger.implementation != Implementation::Off;
     // Telemetry readers: the launcher, odometry, and the logger.
@@ -278,13 +342,27 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
     let startup = (|| -> Result<(), String> {
         for spec in plan.specs.clone() {
             let slot = spec.slot;
-            let before_t = bus.subscriber_count::<Telemetry>().map_err(|e| e.to_string())?;
-            let before_p = bus.subscriber_count::<PoseEstimate>().map_err(|e| e.to_string())?;
+            let before_t = bus
+                .subscriber_count::<Telemetry>()
+                .map_err(|e| e.to_string())?;
+            let before_p = bus
+                .subscriber_count::<PoseEstimate>()
+                .map_err(|e| e.to_string())?;
             let mut m = Managed::start(spec, &log_dir)?;
             let timeout = Duration::from_secs(20);
             match slot {
-                "logger" | "odometry" => wait_ready(&mut m, before_t, || bus.subscriber_count::<Telemetry>().unwrap_or(0), timeout)?,
-                "planner" => wait_ready(&mut m, before_p, || bus.subscriber_count::<PoseEstimate>().unwrap_or(0), timeout)?,
+                "logger" | "odometry" => wait_ready(
+                    &mut m,
+                    before_t,
+                    || bus.subscriber_count::<Telemetry>().unwrap_or(0),
+                    timeout,
+                )?,
+                "planner" => wait_ready(
+                    &mut m,
+                    before_p,
+                    || bus.subscriber_count::<PoseEstimate>().unwrap_or(0),
+                    timeout,
+                )?,
                 _ => {}
             }
             procs.push(m);
@@ -308,7 +386,9 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
     let mut last_cycle_seen = Instant::now();
     let mut last_cycle_value = None;
     while end.is_none() {
-        monitor.wait_and_drain(Duration::from_millis(100)).map_err(|e| e.to_string())?;
+        monitor
+            .wait_and_drain(Duration::from_millis(100))
+            .map_err(|e| e.to_string())?;
         if monitor.last_telemetry_cycle != last_cycle_value {
             last_cycle_value = monitor.last_telemetry_cycle;
             last_cycle_seen = Instant::now();
@@ -319,12 +399,21 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
         }
         // Children that ended on their own.
         for p in procs.iter_mut() {
-            let Some(status) = p.poll_exit() else { continue };
+            let Some(status) = p.poll_exit() else {
+                continue;
+            };
             let msg = format!("{} exited unexpectedly ({status})", p.spec.slot);
-            eprintln!("\n{msg}; last lines of {}:\n{}", p.log_path.display(), p.log_tail(10));
+            eprintln!(
+                "\n{msg}; last lines of {}:\n{}",
+                p.log_path.display(),
+                p.log_tail(10)
+            );
             events.push(msg);
             match p.restart(&log_dir) {
-                Ok(true) => events.push(format!("{} restarted ({} of {})", p.spec.slot, p.restarts, p.spec.max_restarts)),
+                Ok(true) => events.push(format!(
+                    "{} restarted ({} of {})",
+                    p.spec.slot, p.restarts, p.spec.max_restarts
+                )),
                 Ok(false) => end = Some(EndReason::Fault),
                 Err(e) => {
                     events.push(e);
@@ -347,7 +436,8 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
             end = Some(EndReason::Timeout);
         }
         if started.elapsed() > Duration::from_secs(5)
-            && last_cycle_seen.elapsed() > Duration::from_secs_f64((10.0 * budget_ns as f64 / 1e9).max(5.0))
+            && last_cycle_seen.elapsed()
+                > Duration::from_secs_f64((10.0 * budget_ns as f64 / 1e9).max(5.0))
         {
             events.push("no telemetry for 10 cycles: the link is silent".into());
             end = Some(EndReason::Fault);
@@ -366,7 +456,8 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
     // Stop: the robot first, then the processes upstream to downstream, the logger last.
     let stop_started = Instant::now();
     let _ = monitor.command_stop();
-    let stop_deadline = Instant::now() + Duration::from_secs_f64(2.0 * budget_ns as f64 / 1e9 + 0.5);
+    let stop_deadline =
+        Instant::now() + Duration::from_secs_f64(2.0 * budget_ns as f64 / 1e9 + 0.5);
     while !monitor.link_stopped && Instant::now() < stop_deadline {
         let _ = monitor.wait_and_drain(Duration::from_millis(20));
     }
@@ -441,7 +532,10 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
     }
     summary["leftover_resources"] = json!(leftover_resources(&namespace));
     let path = run_dir.join("summary.json");
-    std::fs::write(&path, serde_json::to_vec_pretty(&summary).map_err(|e| e.to_string())?)
-        .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    std::fs::write(
+        &path,
+        serde_json::to_vec_pretty(&summary).map_err(|e| e.to_string())?,
+    )
+    .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     Ok(RunResult { summary, run_dir })
 }

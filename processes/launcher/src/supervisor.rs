@@ -100,7 +100,8 @@ impl Managed {
 
     /// Starts the process again under its restart policy. Returns false when not allowed.
     pub fn restart(&mut self, log_dir: &Path) -> Result<bool, String> {
-        if self.spec.restart != RestartPolicy::OnFailure || self.restarts >= self.spec.max_restarts {
+        if self.spec.restart != RestartPolicy::OnFailure || self.restarts >= self.spec.max_restarts
+        {
             return Ok(false);
         }
         // Back off a little more each time, so a crash loop does not spin.

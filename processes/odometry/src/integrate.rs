@@ -104,7 +104,11 @@ mod tests {
     #[test]
     fn pi_periods_sum_measured_speeds() {
         // Two periods of 6 rad/s straight then nothing: 2 * 0.034 * 6 * 0.033 = 0.013464 m.
-        let m = [WheelSpeeds::new(6.0, 6.0), WheelSpeeds::new(6.0, 6.0), WheelSpeeds::ZERO];
+        let m = [
+            WheelSpeeds::new(6.0, 6.0),
+            WheelSpeeds::new(6.0, 6.0),
+            WheelSpeeds::ZERO,
+        ];
         let p = integrate_pi_periods(&G, Pose2::default(), &m, 0.033);
         assert!((p.x_m - 0.013464).abs() < 1e-12);
     }

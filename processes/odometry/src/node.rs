@@ -27,7 +27,10 @@ impl Stage for OdometryStage {
 }
 
 #[derive(Debug, Parser)]
-#[command(name = "odometry", about = "Odometry (Eq. 2) with lag update and prediction")]
+#[command(
+    name = "odometry",
+    about = "Odometry (Eq. 2) with lag update and prediction"
+)]
 pub struct Args {
     #[command(flatten)]
     pub common: CommonArgs,

@@ -82,12 +82,21 @@ mod tests {
             n_periods: 13,
             pi_period_s: 0.033,
             lag_s: 0.051,
-            setpoint_in_force: WheelPair { right_rad_s: speed, left_rad_s: speed },
-            setpoint_next: WheelPair { right_rad_s: speed, left_rad_s: speed },
+            setpoint_in_force: WheelPair {
+                right_rad_s: speed,
+                left_rad_s: speed,
+            },
+            setpoint_next: WheelPair {
+                right_rad_s: speed,
+                left_rad_s: speed,
+            },
             ..Default::default()
         };
         for m in &mut t.measured[..13] {
-            *m = WheelPair { right_rad_s: speed, left_rad_s: speed };
+            *m = WheelPair {
+                right_rad_s: speed,
+                left_rad_s: speed,
+            };
         }
         t
     }

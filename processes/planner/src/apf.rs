@@ -59,7 +59,11 @@ pub struct Repulsion {
 }
 
 /// Total repulsive force F_r = -grad U_r = sum over obstacles of F_ri (Eq. 6-7).
-pub fn total_repulsive_force(params: &ApfParams, position: Vec2, obstacles: &[Obstacle]) -> Repulsion {
+pub fn total_repulsive_force(
+    params: &ApfParams,
+    position: Vec2,
+    obstacles: &[Obstacle],
+) -> Repulsion {
     let mut force = Vec2::zeros();
     let mut closest: Option<(usize, f64)> = None;
     for (i, o) in obstacles.iter().enumerate() {

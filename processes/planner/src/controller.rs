@@ -47,8 +47,14 @@ mod tests {
         // F = (0, 1), theta = 0: along = 0, error = pi/2, 2L * error = 0.147 * pi/2 = 0.230907...
         // phi_R = 3 * 0.230907 = 0.692721, phi_L = -0.692721.
         let w = wheel_speeds_from_force(&C, &RobotGeometry::PAPER, Vec2::new(0.0, 1.0), 0.0);
-        assert!((w.right_rad_s - 0.692_721_180_116_549_3).abs() < 1e-9, "{w:?}");
-        assert!((w.left_rad_s + 0.692_721_180_116_549_3).abs() < 1e-9, "{w:?}");
+        assert!(
+            (w.right_rad_s - 0.692_721_180_116_549_3).abs() < 1e-9,
+            "{w:?}"
+        );
+        assert!(
+            (w.left_rad_s + 0.692_721_180_116_549_3).abs() < 1e-9,
+            "{w:?}"
+        );
     }
 
     #[test]

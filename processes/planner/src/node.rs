@@ -17,16 +17,19 @@ impl Stage for PlannerStage {
         match PlannerStage::step(self, input) {
             Ok(s) => StepOutcome::Publish(s),
             // A refused pose still produces an explicit stop for the link.
-            Err((stop, error)) => StepOutcome::Refused {
+            Err(error) => StepOutcome::Refused {
                 error,
-                fallback: Some(stop),
+                fallback: Some(self.stop_sample(input)),
             },
         }
     }
 }
 
 #[derive(Debug, Parser)]
-#[command(name = "planner", about = "APF planner with vortex field and trajectory controller")]
+#[command(
+    name = "planner",
+    about = "APF planner with vortex field and trajectory controller"
+)]
 pub struct Args {
     #[command(flatten)]
     pub common: CommonArgs,

@@ -56,10 +56,10 @@ impl PlannerStage {
 
     /// One cycle: pose estimate in, setpoints out. A sample with non-finite values is refused:
     /// the planner latches a fault and commands a stop from then on.
-    pub fn step(&mut self, input: &PoseEstimate) -> Result<SetpointSample, (SetpointSample, SampleError)> {
+    pub fn step(&mut self, input: &PoseEstimate) -> Result<SetpointSample, SampleError> {
         if let Err(e) = input.check() {
             self.monitor.fault();
-            return Err((self.stop_sample(input), e));
+            return Err(e);
         }
         let pose: Pose2 = if input.use_predicted != 0 {
             input.predicted.into()
@@ -89,7 +89,8 @@ impl PlannerStage {
         })
     }
 
-    fn stop_sample(&self, input: &PoseEstimate) -> SetpointSample {
+    /// The explicit stop sent in place of a refused input.
+    pub fn stop_sample(&self, input: &PoseEstimate) -> SetpointSample {
         SetpointSample {
             header: input.header,
             state: MissionState::Fault as u32,

@@ -176,7 +176,11 @@ mod tests {
         assert_eq!(l.begin_cycle(), A);
         assert_eq!(l.begin_cycle(), A);
         assert!(!l.watchdog_tripped());
-        assert_eq!(l.begin_cycle(), WheelSpeeds::ZERO, "third cycle without a setpoint");
+        assert_eq!(
+            l.begin_cycle(),
+            WheelSpeeds::ZERO,
+            "third cycle without a setpoint"
+        );
         assert!(l.watchdog_tripped());
         assert_eq!(l.watchdog_trips(), 1);
         l.receive(B);

@@ -57,7 +57,11 @@ impl SimMicrocontroller {
             true_pose: result.true_pose.into(),
             ..Default::default()
         };
-        for (dst, src) in t.measured.iter_mut().zip(&result.measured[..result.n_periods]) {
+        for (dst, src) in t
+            .measured
+            .iter_mut()
+            .zip(&result.measured[..result.n_periods])
+        {
             *dst = WheelPair::from(*src);
         }
         if self.latch.watchdog_tripped() {

@@ -82,7 +82,9 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         let mut t = mcu.run_cycle();
         let now = clock.now_ns();
         t.header.stamps.set(Stamp::TelemetryArrived, now);
-        t.header.stamps.set(Stamp::TelemetryPublished, clock.now_ns());
+        t.header
+            .stamps
+            .set(Stamp::TelemetryPublished, clock.now_ns());
         let cycle = t.header.cycle;
         telemetry_out.publish(t)?;
         cycles += 1;
@@ -129,7 +131,11 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
             if now >= deadline {
                 break;
             }
-            setpoints.wait(args.common.wait, Duration::from_nanos(deadline - now), &clock)?;
+            setpoints.wait(
+                args.common.wait,
+                Duration::from_nanos(deadline - now),
+                &clock,
+            )?;
         }
         if args.lockstep {
             next_cycle_ns = clock.now_ns();
@@ -138,7 +144,9 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     // Whatever ended the loop, the robot ends stopped.
     mcu.stop();
     let mut last = mcu.run_cycle();
-    last.header.stamps.set(Stamp::TelemetryArrived, clock.now_ns());
+    last.header
+        .stamps
+        .set(Stamp::TelemetryArrived, clock.now_ns());
     telemetry_out.publish(last)?;
     args.common.finish(
         "sim-robot",

@@ -53,7 +53,13 @@ mod tests {
     #[test]
     fn proportional_and_integral_parts() {
         // Kp 25.64, Ki 756, error 1 rad/s over 33 ms: 25.64 + 756 * 0.033 = 50.588 PWM.
-        let mut pi = PiController::new(PiGains { kp: 25.64, ki: 756.0 }, 255.0);
+        let mut pi = PiController::new(
+            PiGains {
+                kp: 25.64,
+                ki: 756.0,
+            },
+            255.0,
+        );
         assert!((pi.update(3.0, 2.0, 0.033) - 50.588).abs() < 1e-9);
         // Integral keeps 24.948; same error again: 25.64 + 2 * 24.948 = 75.536.
         assert!((pi.update(3.0, 2.0, 0.033) - 75.536).abs() < 1e-9);
@@ -61,7 +67,13 @@ mod tests {
 
     #[test]
     fn saturates_without_winding_up() {
-        let mut pi = PiController::new(PiGains { kp: 25.64, ki: 756.0 }, 255.0);
+        let mut pi = PiController::new(
+            PiGains {
+                kp: 25.64,
+                ki: 756.0,
+            },
+            255.0,
+        );
         for _ in 0..100 {
             assert_eq!(pi.update(10.0, 0.0, 0.033), 255.0);
         }
@@ -74,7 +86,13 @@ mod tests {
 
     #[test]
     fn zero_setpoint_stops_and_clears() {
-        let mut pi = PiController::new(PiGains { kp: 25.64, ki: 756.0 }, 255.0);
+        let mut pi = PiController::new(
+            PiGains {
+                kp: 25.64,
+                ki: 756.0,
+            },
+            255.0,
+        );
         pi.update(5.0, 0.0, 0.033);
         assert_eq!(pi.update(0.0, 3.0, 0.033), 0.0);
         // Cleared integrator: the next step is proportional plus one fresh integral step.

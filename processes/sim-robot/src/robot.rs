@@ -15,7 +15,9 @@ struct Wheel {
 
 impl Wheel {
     fn pi_tick(&mut self, setpoint_rad_s: f64, dt_s: f64) {
-        self.pwm = self.pi.update(setpoint_rad_s, self.last_measured_rad_s, dt_s);
+        self.pwm = self
+            .pi
+            .update(setpoint_rad_s, self.last_measured_rad_s, dt_s);
     }
 
     /// Advances the motor by `dt_s`; returns the wheel's true speed.
@@ -87,7 +89,8 @@ impl SimRobot {
         let mid = self.pose.theta_rad + 0.5 * v.angular_rad_s * dt_s;
         self.pose.x_m += v.linear_m_s * dt_s * mid.cos();
         self.pose.y_m += v.linear_m_s * dt_s * mid.sin();
-        self.pose.theta_rad = kinematics::wrap_angle_rad(self.pose.theta_rad + v.angular_rad_s * dt_s);
+        self.pose.theta_rad =
+            kinematics::wrap_angle_rad(self.pose.theta_rad + v.angular_rad_s * dt_s);
     }
 
     fn advance_for(&mut self, duration_s: f64) {
@@ -118,7 +121,10 @@ impl SimRobot {
             self.advance_for(t_pi);
             self.right.last_measured_rad_s = self.right.encoder.read_speed_rad_s(t_pi);
             self.left.last_measured_rad_s = self.left.encoder.read_speed_rad_s(t_pi);
-            *m = WheelSpeeds::new(self.right.last_measured_rad_s, self.left.last_measured_rad_s);
+            *m = WheelSpeeds::new(
+                self.right.last_measured_rad_s,
+                self.left.last_measured_rad_s,
+            );
         }
         self.advance_for(lag);
         self.right.encoder.discard();

@@ -1,6 +1,7 @@
 use super::*;
 
-const GOOD: &str = "cycle = \"480ms\"\nscenario = \"scenarios/paper.toml\"\n\n[planner]\nvortex = true\n";
+const GOOD: &str =
+    "cycle = \"480ms\"\nscenario = \"scenarios/paper.toml\"\n\n[planner]\nvortex = true\n";
 
 fn parse(text: &str, sets: &[&str], swaps: &[&str]) -> Result<Launch, ConfigError> {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
@@ -21,7 +22,12 @@ fn the_shipped_launch_file_is_valid() {
 fn overrides_reach_their_keys() {
     let l = parse(
         GOOD,
-        &["planner.vortex=false", "odometry.predict=false", "cycle=10ms", "sim.time_scale=20"],
+        &[
+            "planner.vortex=false",
+            "odometry.predict=false",
+            "cycle=10ms",
+            "sim.time_scale=20",
+        ],
         &["link=sim"],
     )
     .expect("valid");
@@ -35,26 +41,136 @@ fn overrides_reach_their_keys() {
 /// the file itself, the line).
 #[test]
 fn bad_launch_files_are_refused_with_key_and_line() {
-    let cases: &[(&str, &str, &[&str], &[&str], &[&str])] = &[
-        ("unknown top-level key", "scenario = \"s\"\ncolour = 1\n", &[], &[], &["colour", "line 2"]),
-        ("unknown slot key", "scenario = \"s\"\n[planner]\nvortx = false\n", &[], &[], &["vortx", "line 3"]),
-        ("bad wait strategy", "scenario = \"s\"\n[odometry]\nwait = \"sleep\"\n", &[], &[], &["sleep", "line 3"]),
-        ("bad cycle", "scenario = \"s\"\ncycle = \"fast\"\n", &[], &[], &["cycle", "line 2"]),
-        ("zero cycle", "scenario = \"s\"\ncycle = \"0ms\"\n", &[], &[], &["cycle"]),
-        ("missing scenario", "cycle = \"480ms\"\n", &[], &[], &["scenario"]),
-        ("bad restart", "scenario = \"s\"\n[planner]\nrestart = \"sometimes\"\n", &[], &[], &["sometimes", "line 3"]),
-        ("wrong type", "scenario = \"s\"\n[planner]\nvortex = \"yes\"\n", &[], &[], &["vortex", "line 3"]),
+    // (what, file text, --set, --swap, words the message must contain)
+    type Case<'a> = (
+        &'a str,
+        &'a str,
+        &'a [&'a str],
+        &'a [&'a str],
+        &'a [&'a str],
+    );
+    let cases: &[Case] = &[
+        (
+            "unknown top-level key",
+            "scenario = \"s\"\ncolour = 1\n",
+            &[],
+            &[],
+            &["colour", "line 2"],
+        ),
+        (
+            "unknown slot key",
+            "scenario = \"s\"\n[planner]\nvortx = false\n",
+            &[],
+            &[],
+            &["vortx", "line 3"],
+        ),
+        (
+            "bad wait strategy",
+            "scenario = \"s\"\n[odometry]\nwait = \"sleep\"\n",
+            &[],
+            &[],
+            &["sleep", "line 3"],
+        ),
+        (
+            "bad cycle",
+            "scenario = \"s\"\ncycle = \"fast\"\n",
+            &[],
+            &[],
+            &["cycle", "line 2"],
+        ),
+        (
+            "zero cycle",
+            "scenario = \"s\"\ncycle = \"0ms\"\n",
+            &[],
+            &[],
+            &["cycle"],
+        ),
+        (
+            "missing scenario",
+            "cycle = \"480ms\"\n",
+            &[],
+            &[],
+            &["scenario"],
+        ),
+        (
+            "bad restart",
+            "scenario = \"s\"\n[planner]\nrestart = \"sometimes\"\n",
+            &[],
+            &[],
+            &["sometimes", "line 3"],
+        ),
+        (
+            "wrong type",
+            "scenario = \"s\"\n[planner]\nvortex = \"yes\"\n",
+            &[],
+            &[],
+            &["vortex", "line 3"],
+        ),
         ("syntax", "scenario = \"s\n", &[], &[], &["line 1"]),
-        ("external without command", "scenario = \"s\"\n[planner]\nimpl = \"external\"\n", &[], &[], &["planner.command"]),
-        ("command without external", "scenario = \"s\"\n[planner]\ncommand = [\"x\"]\n", &[], &[], &["planner.command"]),
-        ("sim as planner", "scenario = \"s\"\n[planner]\nimpl = \"sim\"\n", &[], &[], &["planner.impl"]),
-        ("priority out of range", "scenario = \"s\"\n[planner]\npriority = 120\n", &[], &[], &["planner.priority"]),
-        ("negative time scale", "scenario = \"s\"\n[sim]\ntime_scale = -2.0\n", &[], &[], &["sim.time_scale"]),
-        ("unknown key via --set", GOOD, &["planner.vortx=false"], &[], &["vortx", "--set", "overrides"]),
-        ("bad value via --set", GOOD, &["cycle=soon"], &[], &["cycle"]),
-        ("--set without =", GOOD, &["planner.vortex"], &[], &["KEY=VALUE"]),
+        (
+            "external without command",
+            "scenario = \"s\"\n[planner]\nimpl = \"external\"\n",
+            &[],
+            &[],
+            &["planner.command"],
+        ),
+        (
+            "command without external",
+            "scenario = \"s\"\n[planner]\ncommand = [\"x\"]\n",
+            &[],
+            &[],
+            &["planner.command"],
+        ),
+        (
+            "sim as planner",
+            "scenario = \"s\"\n[planner]\nimpl = \"sim\"\n",
+            &[],
+            &[],
+            &["planner.impl"],
+        ),
+        (
+            "priority out of range",
+            "scenario = \"s\"\n[planner]\npriority = 120\n",
+            &[],
+            &[],
+            &["planner.priority"],
+        ),
+        (
+            "negative time scale",
+            "scenario = \"s\"\n[sim]\ntime_scale = -2.0\n",
+            &[],
+            &[],
+            &["sim.time_scale"],
+        ),
+        (
+            "unknown key via --set",
+            GOOD,
+            &["planner.vortx=false"],
+            &[],
+            &["vortx", "--set", "overrides"],
+        ),
+        (
+            "bad value via --set",
+            GOOD,
+            &["cycle=soon"],
+            &[],
+            &["cycle"],
+        ),
+        (
+            "--set without =",
+            GOOD,
+            &["planner.vortex"],
+            &[],
+            &["KEY=VALUE"],
+        ),
         ("--swap unknown slot", GOOD, &[], &["brain=sim"], &["brain"]),
-        ("--swap unknown impl", GOOD, &[], &["link=teleport"], &["teleport"]),
+        (
+            "--swap unknown impl",
+            GOOD,
+            &[],
+            &["link=teleport"],
+            &["teleport"],
+        ),
     ];
     for (what, text, sets, swaps, needles) in cases {
         match parse(text, sets, swaps) {

@@ -42,7 +42,10 @@ fn repulsion_eq4() {
     // rho = 0.8: (1.25 - 1) = 0.25; U = 5/3 * 0.25^3 = 0.026041666; |F| = 5 * 0.0625 / 0.64.
     let p = Vec2::new(0.0, 0.8);
     assert!((repulsive_potential(&P, p, &o) - 0.026_041_666_666_666_668).abs() < 1e-12);
-    assert!(close(repulsive_force(&P, p, &o), Vec2::new(0.0, 0.488_281_25)));
+    assert!(close(
+        repulsive_force(&P, p, &o),
+        Vec2::new(0.0, 0.488_281_25)
+    ));
     // Beyond rho_0 there is no field at all.
     let p = Vec2::new(1.2, 0.0);
     assert_eq!(repulsive_potential(&P, p, &o), 0.0);
@@ -56,7 +59,10 @@ fn body_radius_measures_from_the_surface() {
         y_m: 0.0,
         radius_m: 0.3,
     };
-    assert!(close(repulsive_force(&P, Vec2::new(0.8, 0.0), &o), Vec2::new(20.0, 0.0)));
+    assert!(close(
+        repulsive_force(&P, Vec2::new(0.8, 0.0), &o),
+        Vec2::new(20.0, 0.0)
+    ));
 }
 
 #[test]
@@ -84,7 +90,10 @@ fn vortex_direction_eq9() {
 fn vortex_force_eq8() {
     // F_r = (-dU/dx, -dU/dy) = (3, 4); F_v = delta (dU/dy, -dU/dx) = delta (-4, 3).
     assert_eq!(vortex_force(1.0, Vec2::new(3.0, 4.0)), Vec2::new(-4.0, 3.0));
-    assert_eq!(vortex_force(-1.0, Vec2::new(3.0, 4.0)), Vec2::new(4.0, -3.0));
+    assert_eq!(
+        vortex_force(-1.0, Vec2::new(3.0, 4.0)),
+        Vec2::new(4.0, -3.0)
+    );
 }
 
 #[test]
@@ -95,7 +104,10 @@ fn resultant_switches_on_beta_eq10_11() {
     // F_r = (-17.420980, 3.484196), F_a = (3, -0.2), delta = -1 -> F = (6.484196, 17.220980).
     let front = resultant_force(&P, true, Vec2::new(0.5, 0.1), g, &obstacles);
     assert!(front.vortex_active);
-    assert!(close(front.force, Vec2::new(6.484_196_026_191_705_5, 17.220_980_130_958_53)));
+    assert!(close(
+        front.force,
+        Vec2::new(6.484_196_026_191_705_5, 17.220_980_130_958_53)
+    ));
     // Without the vortex (experiment 1): F = F_a + F_r = (-14.420980, 3.284196).
     let classic = resultant_force(&P, false, Vec2::new(0.5, 0.1), g, &obstacles);
     assert!(!classic.vortex_active);
