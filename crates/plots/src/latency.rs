@@ -11,12 +11,32 @@ const BINS: usize = 40;
 
 /// (name, from, to): the hops between processes, the compute inside each stage, end to end.
 pub const SPANS: [(&str, Stamp, Stamp); 8] = [
-    ("link_publish", Stamp::TelemetryArrived, Stamp::TelemetryPublished),
-    ("hop_link_odometry", Stamp::TelemetryPublished, Stamp::OdometryReceived),
-    ("odometry", Stamp::OdometryReceived, Stamp::OdometryPublished),
-    ("hop_odometry_planner", Stamp::OdometryPublished, Stamp::PlannerReceived),
+    (
+        "link_publish",
+        Stamp::TelemetryArrived,
+        Stamp::TelemetryPublished,
+    ),
+    (
+        "hop_link_odometry",
+        Stamp::TelemetryPublished,
+        Stamp::OdometryReceived,
+    ),
+    (
+        "odometry",
+        Stamp::OdometryReceived,
+        Stamp::OdometryPublished,
+    ),
+    (
+        "hop_odometry_planner",
+        Stamp::OdometryPublished,
+        Stamp::PlannerReceived,
+    ),
     ("planner", Stamp::PlannerReceived, Stamp::PlannerPublished),
-    ("hop_planner_link", Stamp::PlannerPublished, Stamp::LinkReceived),
+    (
+        "hop_planner_link",
+        Stamp::PlannerPublished,
+        Stamp::LinkReceived,
+    ),
     ("link_apply", Stamp::LinkReceived, Stamp::SetpointApplied),
     ("e2e", Stamp::TelemetryArrived, Stamp::SetpointApplied),
 ];
@@ -26,7 +46,10 @@ pub fn span_us(log: &RunLog, from: Stamp, to: Stamp) -> Vec<f64> {
     log.cycle_report
         .iter()
         .filter_map(|r| {
-            let (a, b) = (r.header.stamps.ns[from as usize], r.header.stamps.ns[to as usize]);
+            let (a, b) = (
+                r.header.stamps.ns[from as usize],
+                r.header.stamps.ns[to as usize],
+            );
             (a != 0 && b != 0 && b >= a).then(|| (b - a) as f64 / 1000.0)
         })
         .collect()
@@ -63,13 +86,26 @@ pub(crate) fn latency_svg_log(log: &RunLog, budget_us: f64, out: &Path) -> Resul
         let lo_data = v.first().copied().unwrap_or(1.0).max(0.01);
         let hi_data = v.last().copied().unwrap_or(1.0).max(lo_data);
         let budget = budget_us.is_finite() && budget_us > 0.0;
-        let lo = if budget { lo_data.min(budget_us) } else { lo_data } / 1.5;
-        let hi = if budget { hi_data.max(budget_us) } else { hi_data } * 1.5;
-        let (l0, l1) = (lo_data.log10(), (hi_data * 1.0001).log10().max(lo_data.log10() + 1e-3));
+        let lo = if budget {
+            lo_data.min(budget_us)
+        } else {
+            lo_data
+        } / 1.5;
+        let hi = if budget {
+            hi_data.max(budget_us)
+        } else {
+            hi_data
+        } * 1.5;
+        let (l0, l1) = (
+            lo_data.log10(),
+            (hi_data * 1.0001).log10().max(lo_data.log10() + 1e-3),
+        );
         let width = (l1 - l0) / BINS as f64;
         let mut counts = [0u32; BINS];
         for x in &v {
-            let b = ((x.max(0.01).log10() - l0) / width).floor().clamp(0.0, (BINS - 1) as f64);
+            let b = ((x.max(0.01).log10() - l0) / width)
+                .floor()
+                .clamp(0.0, (BINS - 1) as f64);
             counts[b as usize] += 1;
         }
         let top = counts.iter().copied().max().unwrap_or(0).max(1);
@@ -94,13 +130,17 @@ pub(crate) fn latency_svg_log(log: &RunLog, budget_us: f64, out: &Path) -> Resul
         let bar = RGBColor(31, 119, 180);
         draw!(
             out,
-            chart.draw_series(counts.iter().enumerate().filter(|(_, c)| **c > 0).map(
-                |(i, c)| {
-                    let a = 10f64.powf(l0 + i as f64 * width);
-                    let b = 10f64.powf(l0 + (i + 1) as f64 * width);
-                    Rectangle::new([(a, 0), (b, *c)], bar.filled())
-                }
-            ))
+            chart.draw_series(
+                counts
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, c)| **c > 0)
+                    .map(|(i, c)| {
+                        let a = 10f64.powf(l0 + i as f64 * width);
+                        let b = 10f64.powf(l0 + (i + 1) as f64 * width);
+                        Rectangle::new([(a, 0), (b, *c)], bar.filled())
+                    })
+            )
         )?;
         if budget {
             draw!(

@@ -19,11 +19,21 @@ use std::path::{Path, PathBuf};
 /// Why a picture could not be made; each names the file.
 #[derive(Debug, Clone, PartialEq)]
 pub enum PlotError {
-    Io { path: String, message: String },
+    Io {
+        path: String,
+        message: String,
+    },
     /// A line of a JSON Lines file that is not a sample.
-    Parse { path: String, line: usize, message: String },
+    Parse {
+        path: String,
+        line: usize,
+        message: String,
+    },
     /// The drawing backend failed.
-    Draw { path: String, message: String },
+    Draw {
+        path: String,
+        message: String,
+    },
     Font(String),
 }
 

@@ -25,7 +25,10 @@ fn synthetic_run(dir: &Path) {
     let (mut tel, mut pose, mut set, mut rep) = (vec![], vec![], vec![], vec![]);
     for c in 1..=CYCLES {
         let f = c as f64 / CYCLES as f64;
-        let (x, y) = (2.5 * f + 0.4 * (f * 3.14).sin(), 2.5 * f - 0.4 * (f * 3.14).sin());
+        let (x, y) = (
+            2.5 * f + 0.4 * (f * std::f64::consts::PI).sin(),
+            2.5 * f - 0.4 * (f * std::f64::consts::PI).sin(),
+        );
         let mut stamps = shared_types::Stamps::default();
         for (i, s) in Stamp::ALL.iter().enumerate() {
             // 10 us, 20 us, ... apart, growing with the cycle.
@@ -95,7 +98,11 @@ fn read(path: &Path) -> String {
 fn count_elements(svg: &str, tag: &str, needle: &str) -> usize {
     svg.split(&format!("<{tag}"))
         .skip(1)
-        .filter(|e| e.split('>').next().is_some_and(|attrs| attrs.contains(needle)))
+        .filter(|e| {
+            e.split('>')
+                .next()
+                .is_some_and(|attrs| attrs.contains(needle))
+        })
         .count()
 }
 
@@ -107,7 +114,11 @@ fn assert_svg(svg: &str) {
 #[test]
 fn plot_run_writes_the_four_pictures() {
     let tmp = tempfile::tempdir().expect("temp dir");
-    let run = tmp.path().join("run-a");
+    // PLOTS_KEEP=DIR keeps the pictures there to look at.
+    let keep = std::env::var_os("PLOTS_KEEP").map(std::path::PathBuf::from);
+    let run = keep
+        .unwrap_or_else(|| tmp.path().to_path_buf())
+        .join("run-a");
     synthetic_run(&run);
     let files = plot_run(&run, &Scenario::paper()).expect("plots");
     let names: Vec<String> = files
@@ -116,7 +127,12 @@ fn plot_run_writes_the_four_pictures() {
         .collect();
     assert_eq!(
         names,
-        ["trajectory.svg", "trajectory.png", "wheel_speeds.svg", "latency.svg"]
+        [
+            "trajectory.svg",
+            "trajectory.png",
+            "wheel_speeds.svg",
+            "latency.svg"
+        ]
     );
     for f in &files {
         let len = std::fs::metadata(f).map(|m| m.len()).unwrap_or(0);
@@ -135,8 +151,10 @@ fn plot_run_writes_the_four_pictures() {
         "goal, precision radius 0.1 m",
         "influence radius rho0 = 1 m",
     ] {
-        assert!(svg.contains(&format!(">{label}<")) || svg.contains(&format!(">\n{label}\n<")),
-            "legend label {label:?} missing");
+        assert!(
+            svg.contains(&format!(">{label}<")) || svg.contains(&format!(">\n{label}\n<")),
+            "legend label {label:?} missing"
+        );
     }
     // 3 influence circles + their legend line, all in the influence grey.
     assert_eq!(count_elements(&svg, "polyline", "#969696"), 4);
@@ -158,7 +176,10 @@ fn plot_run_writes_the_four_pictures() {
     assert!(svg.contains("right wheel") && svg.contains("left wheel"));
     let measured = count_elements(&svg, "circle", "#D62728");
     assert_eq!(measured, 2 * (CYCLES as usize * PERIODS as usize + 1));
-    assert_eq!(svg.matches(">setpoint<").count() + svg.matches(">\nsetpoint\n<").count(), 2);
+    assert_eq!(
+        svg.matches(">setpoint<").count() + svg.matches(">\nsetpoint\n<").count(),
+        2
+    );
 
     // Latency: one panel per span, each with every cycle, and a budget line per panel.
     let svg = read(&run.join("latency.svg"));
@@ -221,7 +242,10 @@ fn a_bad_line_is_an_error_naming_file_and_line_but_a_cut_last_line_is_not() {
     std::fs::write(&pose, lines.join("\n") + "\n").expect("write");
     let err = plot_run(tmp.path(), &Scenario::paper()).expect_err("must fail");
     let msg = err.to_string();
-    assert!(msg.contains("pose.jsonl") && msg.contains("line 3"), "{msg}");
+    assert!(
+        msg.contains("pose.jsonl") && msg.contains("line 3"),
+        "{msg}"
+    );
     // Not a run directory.
     let err = plot_run(&tmp.path().join("nope"), &Scenario::paper()).expect_err("must fail");
     assert!(err.to_string().contains("nope"), "{err}");
@@ -237,7 +261,7 @@ fn spans_match_the_stamp_order() {
     assert!((hop[0] - 10.1).abs() < 1e-9, "{}", hop[0]);
     let e2e = latency::span_us(&log, Stamp::TelemetryArrived, Stamp::SetpointApplied);
     assert!((e2e[0] - 70.7).abs() < 1e-9, "{}", e2e[0]);
-    assert_eq!(budget_us(tmp.path(), &log), 480_000.0);
+    assert!((budget_us(tmp.path(), &log) - 480_000.0).abs() < 1e-6);
     std::fs::write(tmp.path().join("summary.json"), r#"{"budget_us": 1000.0}"#).expect("write");
     assert_eq!(budget_us(tmp.path(), &log), 1000.0);
 }

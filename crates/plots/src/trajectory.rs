@@ -115,7 +115,10 @@ fn builder<'a, 'b, DB: DrawingBackend>(
 fn plotting_px(title: &str, path: &Path) -> Result<(u32, u32), PlotError> {
     let mut scratch = String::new();
     let root = SVGBackend::with_string(&mut scratch, SIZE).into_drawing_area();
-    let chart = draw!(path, builder(&root, title).build_cartesian_2d(0.0..1.0, 0.0..1.0))?;
+    let chart = draw!(
+        path,
+        builder(&root, title).build_cartesian_2d(0.0..1.0, 0.0..1.0)
+    )?;
     Ok(chart.plotting_area().dim_in_pixel())
 }
 
@@ -137,11 +140,20 @@ fn draw_on<DB: DrawingBackend>(
         })
         .chain([(s.start.x_m, s.start.y_m)])
         .chain([
-            (s.goal.x_m - s.goal.precision_radius_m, s.goal.y_m - s.goal.precision_radius_m),
-            (s.goal.x_m + s.goal.precision_radius_m, s.goal.y_m + s.goal.precision_radius_m),
+            (
+                s.goal.x_m - s.goal.precision_radius_m,
+                s.goal.y_m - s.goal.precision_radius_m,
+            ),
+            (
+                s.goal.x_m + s.goal.precision_radius_m,
+                s.goal.y_m + s.goal.precision_radius_m,
+            ),
         ]);
     let all = scene
-        .chain(runs.iter().flat_map(|r| r.truth.iter().chain(&r.odometry).copied()))
+        .chain(
+            runs.iter()
+                .flat_map(|r| r.truth.iter().chain(&r.odometry).copied()),
+        )
         .collect::<Vec<_>>();
     let (xr, yr) = equal_ranges(all.into_iter(), px);
 
@@ -183,11 +195,11 @@ fn draw_on<DB: DrawingBackend>(
     if !s.obstacles.is_empty() {
         draw!(
             path,
-            chart.draw_series(
-                s.obstacles
-                    .iter()
-                    .map(|o| Circle::new((o.x_m, o.y_m), 5, BLACK.filled())),
-            )
+            chart.draw_series(s.obstacles.iter().map(|o| Circle::new(
+                (o.x_m, o.y_m),
+                5,
+                BLACK.filled()
+            )),)
         )?
         .label("obstacle")
         .legend(|(x, y)| Circle::new((x + 10, y), 5, BLACK.filled()));
@@ -240,11 +252,11 @@ fn draw_on<DB: DrawingBackend>(
         if !r.vortex.is_empty() {
             draw!(
                 path,
-                chart.draw_series(
-                    r.vortex
-                        .iter()
-                        .map(|&p| Circle::new(p, 3, VORTEX.mix(0.8).filled()))
-                )
+                chart.draw_series(r.vortex.iter().map(|&p| Circle::new(
+                    p,
+                    3,
+                    VORTEX.mix(0.8).filled()
+                )))
             )?
             .label(format!("{}: vortex field active", r.label))
             .legend(|(x, y)| Circle::new((x + 10, y), 3, VORTEX.filled()));

@@ -24,7 +24,11 @@ fn series(log: &RunLog) -> Series {
         let n = (t.n_periods as usize).min(t.measured.len());
         let start = t.header.cycle as f64 * cycle_s;
         for (i, m) in t.measured[..n].iter().enumerate() {
-            measured.push((start + i as f64 * t.pi_period_s, m.right_rad_s, m.left_rad_s));
+            measured.push((
+                start + i as f64 * t.pi_period_s,
+                m.right_rad_s,
+                m.left_rad_s,
+            ));
         }
     }
     let mut setpoint = Vec::new();
@@ -64,7 +68,10 @@ pub(crate) fn wheel_speeds_svg_log(log: &RunLog, out: &Path) -> Result<(), PlotE
     let root = draw!(out, root.titled("Wheel speeds", ("sans-serif", 24)))?;
     let panels = root.split_evenly((2, 1));
     for (panel, (name, pick)) in panels.iter().zip([
-        ("right wheel", (|p: &(f64, f64, f64)| (p.0, p.1)) as fn(&_) -> _),
+        (
+            "right wheel",
+            (|p: &(f64, f64, f64)| (p.0, p.1)) as fn(&_) -> _,
+        ),
         ("left wheel", |p: &(f64, f64, f64)| (p.0, p.2)),
     ]) {
         let mut chart = draw!(
@@ -88,7 +95,10 @@ pub(crate) fn wheel_speeds_svg_log(log: &RunLog, out: &Path) -> Result<(), PlotE
         let meas_c = PALETTE[1];
         draw!(
             out,
-            chart.draw_series(LineSeries::new(s.setpoint.iter().map(pick), set_c.stroke_width(2)))
+            chart.draw_series(LineSeries::new(
+                s.setpoint.iter().map(pick),
+                set_c.stroke_width(2)
+            ))
         )?
         .label("setpoint")
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], set_c.stroke_width(2)));

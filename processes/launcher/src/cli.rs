@@ -33,6 +33,17 @@ enum Cmd {
         #[arg(long = "swap", value_name = "SLOT=IMPL")]
         swaps: Vec<String>,
     },
+    /// Draw the pictures of one or more run directories (several: trajectories overlaid).
+    Plot {
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        /// Scenario of the runs (default: the copy in the first run directory).
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+        /// Where the overlay picture goes when several runs are given.
+        #[arg(long, default_value = "trajectories.svg")]
+        out: PathBuf,
+    },
     /// Run the paper's experiments in-process (no iceoryx2), faster than real time.
     Simulate {
         #[arg(long, default_value = "scenarios/paper.toml")]
@@ -86,6 +97,7 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
             scenario,
             experiment,
         }) => simulate_command(&scenario, experiment),
+        Some(Cmd::Plot { runs, scenario, out }) => plot_command(&runs, scenario.as_deref(), &out),
     }
 }
 
@@ -209,6 +221,48 @@ fn simulate_command(path: &Path, experiment: Option<u8>) -> i32 {
             o.end_reason.name(), o.cycles, o.duration_s, o.final_pose.x_m, o.final_pose.y_m,
             o.goal_error_m, o.min_centre_distance_m
         );
+    }
+    0
+}
+
+fn plot_command(runs: &[PathBuf], scenario: Option<&Path>, out: &Path) -> i32 {
+    let scenario_path = scenario
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| runs[0].join("scenario.toml"));
+    let scenario = match Scenario::load(&scenario_path) {
+        Ok((s, _)) => s,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 1;
+        }
+    };
+    for run in runs {
+        match plots::plot_run(run, &scenario) {
+            Ok(files) => {
+                for f in files {
+                    println!("{}", f.display());
+                }
+            }
+            Err(e) => {
+                eprintln!("error: {}: {e}", run.display());
+                return 1;
+            }
+        }
+    }
+    if runs.len() > 1 {
+        let labelled: Vec<(String, &Path)> = runs
+            .iter()
+            .map(|r| {
+                let label = r.file_name().map_or_else(|| r.display().to_string(), |n| n.to_string_lossy().into_owned());
+                (label, r.as_path())
+            })
+            .collect();
+        let refs: Vec<(&str, &Path)> = labelled.iter().map(|(l, p)| (l.as_str(), *p)).collect();
+        if let Err(e) = plots::trajectory_svg(&refs, &scenario, out) {
+            eprintln!("error: {}: {e}", out.display());
+            return 1;
+        }
+        println!("{}", out.display());
     }
     0
 }

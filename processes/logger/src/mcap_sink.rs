@@ -7,7 +7,7 @@
 //! `mcap recover`, or a linear reader that stops at the first incomplete record).
 //! [`McapSink::finish`] writes the summary section.
 
-use mcap::records::{Metadata, MessageHeader};
+use mcap::records::{MessageHeader, Metadata};
 use mcap::{Attachment, WriteOptions, Writer};
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -97,7 +97,13 @@ impl McapSink {
         Ok(())
     }
 
-    pub fn attach(&mut self, name: &str, media_type: &str, data: &[u8], now_ns: u64) -> Result<(), String> {
+    pub fn attach(
+        &mut self,
+        name: &str,
+        media_type: &str,
+        data: &[u8],
+        now_ns: u64,
+    ) -> Result<(), String> {
         self.writer
             .attach(&Attachment {
                 log_time: now_ns,
@@ -109,7 +115,11 @@ impl McapSink {
             .map_err(|e| err(&self.path, "attaching to", e))
     }
 
-    pub fn metadata(&mut self, name: &str, entries: BTreeMap<String, String>) -> Result<(), String> {
+    pub fn metadata(
+        &mut self,
+        name: &str,
+        entries: BTreeMap<String, String>,
+    ) -> Result<(), String> {
         self.writer
             .write_metadata(&Metadata {
                 name: name.to_string(),

@@ -106,7 +106,13 @@ impl<T: Sample + serde::Serialize> Channel<T> {
                 .filter(|&ns| ns != 0)
                 .unwrap_or(log_ns);
             // The MCAP sequence field is 32 bits; the full seq is in the JSON.
-            mcap.write(self.mcap_channel, header.seq as u32, log_ns, publish_ns, &json)?;
+            mcap.write(
+                self.mcap_channel,
+                header.seq as u32,
+                log_ns,
+                publish_ns,
+                &json,
+            )?;
         }
         Ok(())
     }
@@ -142,7 +148,10 @@ fn run_metadata(args: &Args) -> BTreeMap<String, String> {
         ("wait", c.wait.name().to_string()),
         ("core", opt(c.core.map(|v| v.to_string()))),
         ("fifo_priority", opt(c.fifo_priority.map(|v| v.to_string()))),
-        ("facts", opt(c.facts.as_ref().map(|p| p.display().to_string()))),
+        (
+            "facts",
+            opt(c.facts.as_ref().map(|p| p.display().to_string())),
+        ),
         ("out", args.out.display().to_string()),
         (
             "launch_file",

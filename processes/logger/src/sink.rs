@@ -63,7 +63,10 @@ mod tests {
         sb.write_json(42, &json).expect("write");
         sa.flush().expect("flush");
         sb.flush().expect("flush");
-        let (ta, tb) = (std::fs::read(&a).expect("read"), std::fs::read(&b).expect("read"));
+        let (ta, tb) = (
+            std::fs::read(&a).expect("read"),
+            std::fs::read(&b).expect("read"),
+        );
         assert_eq!(String::from_utf8_lossy(&ta), String::from_utf8_lossy(&tb));
         assert!(ta.starts_with(b"{\"log_ns\":42,\"sample\":{"));
     }

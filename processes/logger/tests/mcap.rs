@@ -16,7 +16,11 @@ use std::time::{Duration, Instant};
 static N: AtomicU32 = AtomicU32::new(0);
 
 fn namespace() -> String {
-    format!("t{}x{}", std::process::id(), N.fetch_add(1, Ordering::Relaxed))
+    format!(
+        "t{}x{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    )
 }
 
 fn scenario_file() -> PathBuf {
@@ -98,7 +102,9 @@ fn stamped<T: Sample>(cycle: u64) -> T {
     let mut s = T::default();
     s.header_mut().cycle = cycle;
     for (i, stamp) in Stamp::ALL.iter().enumerate() {
-        s.header_mut().stamps.set(*stamp, 1_000_000 * cycle + 1000 * (i as u64 + 1));
+        s.header_mut()
+            .stamps
+            .set(*stamp, 1_000_000 * cycle + 1000 * (i as u64 + 1));
     }
     s
 }
@@ -139,11 +145,9 @@ impl Publishers {
 
 /// Messages of a (possibly truncated) file, read linearly up to the first unreadable record.
 fn read_messages(bytes: &[u8]) -> (Vec<mcap::Message<'static>>, Option<String>) {
-    let stream = mcap::MessageStream::new_with_options(
-        bytes,
-        mcap::read::Options::IgnoreEndMagic.into(),
-    )
-    .expect("the file starts with the MCAP magic");
+    let stream =
+        mcap::MessageStream::new_with_options(bytes, mcap::read::Options::IgnoreEndMagic.into())
+            .expect("the file starts with the MCAP magic");
     let mut messages = Vec::new();
     for m in stream {
         match m {
@@ -293,10 +297,14 @@ fn a_file_cut_after_a_complete_chunk_keeps_that_chunks_messages() {
             .iter()
             .filter_map(|v| v["header"]["cycle"].as_u64())
             .collect();
-        assert!(cycles.starts_with(&(1..11).collect::<Vec<_>>()), "{service}: {cycles:?}");
+        assert!(
+            cycles.starts_with(&(1..11).collect::<Vec<_>>()),
+            "{service}: {cycles:?}"
+        );
     }
     assert!(
-        mcap::Summary::read(&bytes[..cut]).is_err() || matches!(mcap::Summary::read(&bytes[..cut]), Ok(None)),
+        mcap::Summary::read(&bytes[..cut]).is_err()
+            || matches!(mcap::Summary::read(&bytes[..cut]), Ok(None)),
         "a cut file has no summary"
     );
 
@@ -325,7 +333,10 @@ fn the_process_finishes_on_sigterm_and_survives_sigkill() {
         let deadline = Instant::now() + Duration::from_secs(10);
         while !matches!(bus.subscriber_count::<Command>(), Ok(n) if n >= 1) {
             assert!(Instant::now() < deadline, "the logger did not subscribe");
-            assert!(child.try_wait().ok().flatten().is_none(), "the logger exited");
+            assert!(
+                child.try_wait().ok().flatten().is_none(),
+                "the logger exited"
+            );
             std::thread::sleep(Duration::from_millis(10));
         }
         let mut p = Publishers::open(&bus);
@@ -352,7 +363,12 @@ fn the_process_finishes_on_sigterm_and_survives_sigkill() {
             let summary = summary.expect("summary readable").expect("summary present");
             assert_eq!(summary.stats.map(|s| s.message_count), Some(5 * 15 + 1));
         } else {
-            assert!(!matches!(summary, Ok(Some(_))), "a killed logger wrote no summary");
+            assert!(
+                !matches!(summary, Ok(Some(_))),
+                "a killed logger wrote no summary"
+            );
+            // What the killed logger left in shared memory.
+            bus.cleanup_dead_nodes();
         }
     }
 }
