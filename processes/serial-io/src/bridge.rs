@@ -213,7 +213,11 @@ mod tests {
         let mut w = CycleCounter::default();
         assert_eq!(w.next(u32::MAX), u64::from(u32::MAX));
         assert_eq!(w.next(0), u64::from(u32::MAX) + 1, "u32 wrap");
-        assert_eq!(w.next(0), u64::from(u32::MAX) + 2, "a repeat is not a step back");
+        assert_eq!(
+            w.next(0),
+            u64::from(u32::MAX) + 2,
+            "a repeat is not a step back"
+        );
     }
 
     #[test]

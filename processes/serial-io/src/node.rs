@@ -12,8 +12,8 @@ use crate::bridge::{telemetry_sample, wheel_pair, wire_time_ns, CycleCounter, Se
 use clap::Parser;
 use iceoryx2::prelude::FileDescriptorBased;
 use link_protocol::{
-    encode, handshake_check, DecodeError, Decoder, Frame, HostHello, McuHello, Message,
-    SeqClass, SequenceTracker, WheelSpeeds as WireSpeeds, MAX_FRAME_LEN,
+    encode, handshake_check, DecodeError, Decoder, Frame, HostHello, McuHello, Message, SeqClass,
+    SequenceTracker, WheelSpeeds as WireSpeeds, MAX_FRAME_LEN,
 };
 use runtime::{Clock, CommonArgs, Input, MonotonicClock, Output, RuntimeError, Termination};
 use serialport::{ClearBuffer, SerialPort, TTYPort};
@@ -27,7 +27,10 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 #[derive(Debug, Clone, Parser)]
-#[command(name = "serial-io", about = "Serial link to the robot's microcontroller")]
+#[command(
+    name = "serial-io",
+    about = "Serial link to the robot's microcontroller"
+)]
 pub struct Args {
     #[command(flatten)]
     pub common: CommonArgs,
@@ -83,6 +86,54 @@ struct Counters {
     open_failures: u64,
 }
 
+/// Rejected frames by kind (the `DecoderCounters` kinds), split by link state.
+#[derive(Debug, Clone, Copy, Default)]
+struct BadFrames {
+    oversize: u64,
+    bad_cobs: u64,
+    truncated: u64,
+    bad_crc: u64,
+    bad_length: u64,
+    unknown_type: u64,
+}
+
+impl BadFrames {
+    fn count(&mut self, e: &DecodeError) {
+        let c = match e {
+            DecodeError::Oversize { .. } => &mut self.oversize,
+            DecodeError::BadCobs => &mut self.bad_cobs,
+            DecodeError::Truncated { .. } => &mut self.truncated,
+            DecodeError::BadCrc { .. } => &mut self.bad_crc,
+            DecodeError::LengthMismatch { .. } | DecodeError::BadPayloadLength { .. } => {
+                &mut self.bad_length
+            }
+            DecodeError::UnknownType(_) => &mut self.unknown_type,
+        };
+        *c += 1;
+    }
+
+    fn total(&self) -> u64 {
+        self.oversize
+            + self.bad_cobs
+            + self.truncated
+            + self.bad_crc
+            + self.bad_length
+            + self.unknown_type
+    }
+
+    fn to_json(self) -> serde_json::Value {
+        serde_json::json!({
+            "total": self.total(),
+            "bad_crc": self.bad_crc,
+            "bad_cobs": self.bad_cobs,
+            "truncated": self.truncated,
+            "oversize": self.oversize,
+            "bad_length": self.bad_length,
+            "unknown_type": self.unknown_type,
+        })
+    }
+}
+
 #[derive(Debug, Clone, Copy)]
 enum State {
     Down { retry_at: u64 },
@@ -114,6 +165,10 @@ struct Link {
     streaming: bool,
     silence_ns: u64,
     counters: Counters,
+    /// Bad frames while linked, and before a handshake (a port opened mid-frame starts with a
+    /// partial one, which the protocol says to discard).
+    bad_linked: BadFrames,
+    bad_unlinked: BadFrames,
 }
 
 impl Link {
@@ -150,6 +205,8 @@ impl Link {
             streaming: false,
             silence_ns: silence,
             counters: Counters::default(),
+            bad_linked: BadFrames::default(),
+            bad_unlinked: BadFrames::default(),
         })
     }
 
@@ -198,6 +255,9 @@ impl Link {
         );
         self.port = None;
         self.counters.link_losses += 1;
+        // The MCU's own watchdog covers the outage; the fail-safe re-arms with the first
+        // setpoint after the reconnect (a cycle gap across the outage is not a stale stream).
+        self.last_setpoint_cycle = None;
         self.state = State::Down {
             retry_at: now + self.backoff_ns,
         };
@@ -209,7 +269,7 @@ impl Link {
         let opened = serialport::new(&self.port_name, self.args.baud)
             .timeout(Duration::from_millis(100))
             .open_native()
-            .and_then(|mut p| {
+            .and_then(|p| {
                 p.clear(ClearBuffer::Input)?;
                 Ok(p)
             });
@@ -288,7 +348,9 @@ impl Link {
                     self.lose(now, &format!("writing HostHello: {e}"));
                 }
             }
-            State::Up { last_frame_ns, .. } if now.saturating_sub(last_frame_ns) > self.silence_ns => {
+            State::Up { last_frame_ns, .. }
+                if now.saturating_sub(last_frame_ns) > self.silence_ns =>
+            {
                 let why = format!(
                     "no frame for {} ms",
                     now.saturating_sub(last_frame_ns) / 1_000_000
@@ -352,7 +414,14 @@ impl Link {
                 self.frame_bytes = 0;
                 match result {
                     Some(Ok(frame)) => self.on_frame(frame, len, clock, telemetry_out)?,
-                    Some(Err(e)) => self.report_bad_frame(&e),
+                    Some(Err(e)) => {
+                        if matches!(self.state, State::Up { .. }) {
+                            self.bad_linked.count(&e);
+                            self.report_bad_frame(&e);
+                        } else {
+                            self.bad_unlinked.count(&e);
+                        }
+                    }
                     None => {}
                 }
             }
@@ -361,8 +430,8 @@ impl Link {
     }
 
     fn report_bad_frame(&self, e: &DecodeError) {
-        let bad = self.decoder.counters().errors();
-        if bad <= 5 || bad % 100 == 0 {
+        let bad = self.bad_linked.total();
+        if bad <= 5 || bad.is_multiple_of(100) {
             eprintln!(
                 "serial-io: bad frame from {} ({e}); {bad} so far, resynchronised",
                 self.port_name
@@ -456,11 +525,12 @@ impl Link {
                         self.send_stop(arrived);
                     }
                 }
-                if self.streaming
-                    || telemetry_out.subscriber_count() >= self.args.wait_subscribers
+                if self.streaming || telemetry_out.subscriber_count() >= self.args.wait_subscribers
                 {
                     self.streaming = true;
-                    t.header.stamps.set(Stamp::TelemetryPublished, clock.now_ns());
+                    t.header
+                        .stamps
+                        .set(Stamp::TelemetryPublished, clock.now_ns());
                     telemetry_out.publish(t)?;
                     self.counters.telemetry_published += 1;
                 } else {
@@ -551,16 +621,14 @@ impl Link {
             "reconnects": c.reconnects,
             "open_failures": c.open_failures,
             "frames_good": d.frames_ok,
-            "frames_bad": {
-                "total": d.errors(),
-                "bad_crc": d.bad_crc,
-                "bad_cobs": d.bad_cobs,
-                "truncated": d.truncated,
-                "oversize": d.oversize,
-                "bad_length": d.bad_length,
-                "unknown_type": d.unknown_type,
+            "frames_bad": self.bad_linked.to_json(),
+            "frames_bad_before_handshake": self.bad_unlinked.to_json(),
+            "decoder": {
+                "bytes": d.bytes,
+                "frames_ok": d.frames_ok,
+                "errors": d.errors(),
+                "empty_frames": d.empty_frames,
             },
-            "empty_frames": d.empty_frames,
         })
     }
 }
@@ -650,7 +718,9 @@ fn run(args: Args) -> Result<(), Box<dyn Error>> {
             }
             loop {
                 let received = clock.now_ns();
-                let Some(s) = setpoints.try_take()? else { break };
+                let Some(s) = setpoints.try_take()? else {
+                    break;
+                };
                 link.on_setpoint(&s, received, &clock, &mut reports)?;
             }
         }

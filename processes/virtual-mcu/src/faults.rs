@@ -158,7 +158,7 @@ impl FaultInjector {
     /// 32 random bytes if a noise burst is due after `cycle` cycles.
     pub fn noise_burst(&mut self, cycles_done: u64) -> Option<[u8; 32]> {
         let every = self.config.noise_burst_every;
-        if every == 0 || cycles_done == 0 || cycles_done % every != 0 {
+        if every == 0 || cycles_done == 0 || !cycles_done.is_multiple_of(every) {
             return None;
         }
         let mut out = [0u8; 32];

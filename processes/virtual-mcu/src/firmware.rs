@@ -248,7 +248,10 @@ mod tests {
         };
         assert_eq!(h.protocol_version, PROTOCOL_VERSION);
         assert_eq!(h.max_periods, 13);
-        assert!((h.pi_period_us as f64 - 0.48 * 1e6 * 0.0688).abs() < 2000.0, "{h:?}");
+        assert!(
+            (h.pi_period_us as f64 - 0.48 * 1e6 * 0.0688).abs() < 2000.0,
+            "{h:?}"
+        );
         assert_eq!(h.watchdog_cycles, 2);
     }
 
@@ -262,7 +265,11 @@ mod tests {
         );
         let mut last = None;
         for k in 0..8u16 {
-            let ev = send(&mut fw, 1 + k, Message::Setpoint(WireSpeeds::new(3000, 3000)));
+            let ev = send(
+                &mut fw,
+                1 + k,
+                Message::Setpoint(WireSpeeds::new(3000, 3000)),
+            );
             assert_eq!(ev, vec![RxEvent::Setpoint]);
             let (t, n) = fw.run_cycle(&mut buf);
             let Message::Telemetry(w) = decode(&buf[..n]).unwrap().message else {
@@ -279,7 +286,10 @@ mod tests {
         assert!((p.left_mrad_s - 3000).abs() < 300, "{w:?}");
         assert!(!w.status.contains(StatusFlags::WATCHDOG_TRIPPED));
         // A duplicate is not applied.
-        assert_eq!(send(&mut fw, 8, Message::Setpoint(WireSpeeds::ZERO)), vec![]);
+        assert_eq!(
+            send(&mut fw, 8, Message::Setpoint(WireSpeeds::ZERO)),
+            vec![]
+        );
         assert_eq!(fw.counters.stale_setpoints, 1);
         // Stop is immediate.
         assert_eq!(send(&mut fw, 9, Message::Stop), vec![RxEvent::Stop]);
@@ -312,9 +322,18 @@ mod tests {
     #[test]
     fn a_host_of_another_version_stops_the_mcu() {
         let mut fw = firmware();
-        send(&mut fw, 0, Message::HostHello(HostHello { protocol_version: 9 }));
+        send(
+            &mut fw,
+            0,
+            Message::HostHello(HostHello {
+                protocol_version: 9,
+            }),
+        );
         assert_eq!(fw.counters.version_mismatches, 1);
-        assert_eq!(send(&mut fw, 1, Message::Setpoint(WireSpeeds::new(1, 1))), vec![]);
+        assert_eq!(
+            send(&mut fw, 1, Message::Setpoint(WireSpeeds::new(1, 1))),
+            vec![]
+        );
         assert_eq!(fw.counters.setpoints_ignored_version, 1);
         assert!(fw.mcu().latch().stopped());
     }

@@ -16,7 +16,10 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 #[derive(Debug, Clone, Parser)]
-#[command(name = "virtual-mcu", about = "Simulated microcontroller behind a pseudo-terminal")]
+#[command(
+    name = "virtual-mcu",
+    about = "Simulated microcontroller behind a pseudo-terminal"
+)]
 pub struct Args {
     #[command(flatten)]
     pub common: CommonArgs,
@@ -241,9 +244,13 @@ pub fn run(args: &Args, termination: &Termination) -> Result<RunReport, Box<dyn 
             cycles += 1;
             if let Some(w) = truth.as_mut() {
                 let p = t.true_pose;
-                writeln!(w, "{} {:.9} {:.9} {:.9}", t.header.cycle, p.x_m, p.y_m, p.theta_rad)
-                    .and_then(|_| w.flush())
-                    .map_err(|e| format!("virtual-mcu: writing the truth file: {e}"))?;
+                writeln!(
+                    w,
+                    "{} {:.9} {:.9} {:.9}",
+                    t.header.cycle, p.x_m, p.y_m, p.theta_rad
+                )
+                .and_then(|_| w.flush())
+                .map_err(|e| format!("virtual-mcu: writing the truth file: {e}"))?;
             }
             if link.pty.is_some() {
                 if !faults.drop_tx_frame() {

@@ -24,7 +24,8 @@ impl Pty {
         let pair = nix::pty::openpty(None, None).map_err(|e| err("openpty", e))?;
         // Raw mode on the slave before anything is written: a fresh pty is cooked (echo, CR/LF
         // translation, XON/XOFF swallowing 0x11/0x13).
-        let mut t = tcgetattr(pair.slave.as_fd()).map_err(|e| err("tcgetattr on the pty slave", e))?;
+        let mut t =
+            tcgetattr(pair.slave.as_fd()).map_err(|e| err("tcgetattr on the pty slave", e))?;
         cfmakeraw(&mut t);
         tcsetattr(pair.slave.as_fd(), SetArg::TCSANOW, &t)
             .map_err(|e| err("tcsetattr (raw mode) on the pty slave", e))?;
@@ -35,8 +36,8 @@ impl Pty {
             FcntlArg::F_SETFL(OFlag::from_bits_truncate(flags) | OFlag::O_NONBLOCK),
         )
         .map_err(|e| err("fcntl(O_NONBLOCK) on the pty master", e))?;
-        let slave_path =
-            nix::unistd::ttyname(pair.slave.as_fd()).map_err(|e| err("ttyname of the pty slave", e))?;
+        let slave_path = nix::unistd::ttyname(pair.slave.as_fd())
+            .map_err(|e| err("ttyname of the pty slave", e))?;
         Ok(Self {
             master: pair.master,
             _slave: pair.slave,
@@ -82,8 +83,12 @@ impl Pty {
                 e,
             )
         })?;
-        std::fs::rename(&tmp, link)
-            .map_err(|e| err(&format!("rename {} to {}", tmp.display(), link.display()), e))
+        std::fs::rename(&tmp, link).map_err(|e| {
+            err(
+                &format!("rename {} to {}", tmp.display(), link.display()),
+                e,
+            )
+        })
     }
 }
 

@@ -1,0 +1,600 @@
+//! serial-io and virtual-mcu end to end: the virtual MCU runs on a thread of the test (its
+//! library entry), serial-io as the real binary, both over a real pseudo-terminal, and the test
+//! acts as the planner on a real iceoryx2 bus in a namespace of its own.
+
+use clap::Parser;
+use runtime::{Bus, Clock, Input, MonotonicClock, Termination, WaitStrategy};
+use shared_types::{
+    CycleReport, SetpointSample, Stamp, Telemetry, WheelPair, STATUS_SIMULATED, STATUS_WATCHDOG,
+};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+static COUNTER: AtomicU32 = AtomicU32::new(0);
+
+/// A namespace and a scratch directory no other test (or run) shares.
+fn unique() -> (String, PathBuf) {
+    let ns = format!(
+        "t{}x{}",
+        std::process::id(),
+        COUNTER.fetch_add(1, Ordering::Relaxed)
+    );
+    let dir = std::env::temp_dir().join(format!("serial-io-test-{ns}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    (ns, dir)
+}
+
+fn scenario() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper.toml")
+}
+
+/// The fast cycle of the tests: 480 ms of robot time in 48 ms.
+const CYCLE: &str = "480ms";
+const TIME_SCALE: &str = "10";
+const WALL_CYCLE: Duration = Duration::from_millis(48);
+
+struct Mcu {
+    termination: Termination,
+    thread: JoinHandle<Result<serde_json::Value, String>>,
+    link: PathBuf,
+    truth: PathBuf,
+}
+
+fn start_mcu(dir: &Path, extra: &[&str]) -> Mcu {
+    let link = dir.join("mcu.pty");
+    let truth = dir.join("truth.txt");
+    let mut argv: Vec<String> = [
+        "virtual-mcu",
+        "--pty-link",
+        link.to_str().unwrap(),
+        "--truth",
+        truth.to_str().unwrap(),
+        "--scenario",
+        scenario().to_str().unwrap(),
+        "--cycle",
+        CYCLE,
+        "--time-scale",
+        TIME_SCALE,
+        "--facts",
+        dir.join("virtual-mcu.json").to_str().unwrap(),
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    argv.extend(extra.iter().map(|s| s.to_string()));
+    let args = virtual_mcu::node::Args::try_parse_from(argv).unwrap();
+    let termination = Termination::manual();
+    let t = termination.clone();
+    let thread = std::thread::spawn(move || {
+        virtual_mcu::node::run(&args, &t)
+            .map(|r| r.counters)
+            .map_err(|e| e.to_string())
+    });
+    // The launcher waits for the symlink the same way.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while std::fs::symlink_metadata(&link).is_err() {
+        assert!(
+            Instant::now() < deadline,
+            "virtual-mcu never created {link:?}"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    Mcu {
+        termination,
+        thread,
+        link,
+        truth,
+    }
+}
+
+impl Mcu {
+    fn finish(self) -> serde_json::Value {
+        self.termination.request();
+        self.thread.join().unwrap().unwrap()
+    }
+}
+
+fn spawn_serial_io(ns: &str, dir: &Path, port: &Path, extra: &[&str]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_serial-io"))
+        .args(["--namespace", ns, "--port", port.to_str().unwrap()])
+        .args([
+            "--cycle",
+            CYCLE,
+            "--facts",
+            dir.join("serial-io.json").to_str().unwrap(),
+        ])
+        .args(extra)
+        .stdout(Stdio::null())
+        .stderr(Stdio::from(
+            std::fs::File::create(dir.join("serial-io.stderr")).unwrap(),
+        ))
+        .spawn()
+        .unwrap()
+}
+
+fn wait_exit(child: &mut Child, within: Duration) -> std::process::ExitStatus {
+    let deadline = Instant::now() + within;
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("serial-io did not exit within {within:?}");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// SIGTERM, clean exit, and the facts file it wrote.
+fn terminate(mut child: Child, dir: &Path) -> serde_json::Value {
+    // SAFETY: plain kill(2) on our own child's pid.
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
+    let status = wait_exit(&mut child, Duration::from_secs(10));
+    let stderr = std::fs::read_to_string(dir.join("serial-io.stderr")).unwrap_or_default();
+    assert!(
+        status.success(),
+        "serial-io exited with {status}:\n{stderr}"
+    );
+    let facts: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("serial-io.json")).unwrap()).unwrap();
+    facts["counters"].clone()
+}
+
+/// The test's stand-in for odometry + planner.
+struct Planner {
+    telemetry: Input<Telemetry>,
+    reports: Input<CycleReport>,
+    setpoints: runtime::Output<SetpointSample>,
+    _bus: Bus,
+}
+
+impl Planner {
+    fn new(ns: &str) -> Self {
+        let bus = Bus::open(ns, "test-planner").unwrap();
+        Self {
+            telemetry: bus.input::<Telemetry>(64).unwrap(),
+            reports: bus.input::<CycleReport>(64).unwrap(),
+            setpoints: bus.output::<SetpointSample>().unwrap(),
+            _bus: bus,
+        }
+    }
+
+    /// The next telemetry sample, waiting on the event; `None` after `timeout`.
+    fn next(&self, timeout: Duration) -> Option<Telemetry> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(t) = self.telemetry.try_take().unwrap() {
+                return Some(t);
+            }
+            let left = deadline.checked_duration_since(Instant::now())?;
+            self.telemetry
+                .wait(WaitStrategy::Event, left, &MonotonicClock)
+                .unwrap();
+        }
+    }
+
+    /// Answers a telemetry sample as the pipeline would: same cycle, stamps carried along.
+    fn answer(&mut self, t: &Telemetry, wheels: WheelPair) {
+        let clock = MonotonicClock;
+        let mut s = SetpointSample {
+            wheels,
+            ..Default::default()
+        };
+        s.header.cycle = t.header.cycle;
+        s.header.stamps = t.header.stamps;
+        for stamp in [
+            Stamp::OdometryReceived,
+            Stamp::OdometryPublished,
+            Stamp::PlannerReceived,
+            Stamp::PlannerPublished,
+        ] {
+            s.header.stamps.set(stamp, clock.now_ns());
+        }
+        self.setpoints.publish(s).unwrap();
+    }
+
+    fn drain_reports(&self) -> Vec<CycleReport> {
+        let mut v = Vec::new();
+        while let Some(r) = self.reports.try_take().unwrap() {
+            v.push(r);
+        }
+        v
+    }
+}
+
+fn mean_speeds(t: &Telemetry) -> (f64, f64) {
+    let m = &t.measured[..t.n_periods as usize];
+    let n = m.len().max(1) as f64;
+    (
+        m.iter().map(|w| w.right_rad_s).sum::<f64>() / n,
+        m.iter().map(|w| w.left_rad_s).sum::<f64>() / n,
+    )
+}
+
+const THREE: WheelPair = WheelPair {
+    right_rad_s: 3.0,
+    left_rad_s: 3.0,
+};
+
+/// Generous bound for "within a cycle or so": scheduling jitter on a loaded 2-core machine.
+const SAMPLE_TIMEOUT: Duration = Duration::from_secs(5);
+
+#[test]
+fn closed_loop_through_the_serial_link_then_watchdog() {
+    let (ns, dir) = unique();
+    let mcu = start_mcu(&dir, &[]);
+    let mut planner = Planner::new(&ns);
+    let child = spawn_serial_io(&ns, &dir, &mcu.link, &["--stale-setpoint-cycles", "2"]);
+
+    // Phase 1: answer every cycle with 3 rad/s on both wheels.
+    let mut prev: Option<Telemetry> = None;
+    let mut intervals = Vec::new();
+    let mut answered = 0u64;
+    let mut last = Telemetry::default();
+    for _ in 0..40 {
+        let t = planner
+            .next(SAMPLE_TIMEOUT)
+            .expect("telemetry stopped arriving while the planner answered every cycle");
+        t.check().unwrap();
+        assert_eq!(t.n_periods, 13, "{t:?}");
+        assert_eq!(
+            t.status & STATUS_SIMULATED,
+            0,
+            "a real link knows no true pose"
+        );
+        assert!((t.pi_period_s - 0.033).abs() < 1e-6, "{}", t.pi_period_s);
+        assert!((t.lag_s - 0.051).abs() < 1e-5, "{}", t.lag_s);
+        assert_ne!(t.header.stamps.get(Stamp::TelemetryArrived), 0);
+        assert!(
+            t.header.stamps.get(Stamp::TelemetryPublished)
+                >= t.header.stamps.get(Stamp::TelemetryArrived)
+        );
+        if let Some(p) = prev {
+            assert_eq!(t.header.cycle, p.header.cycle + 1, "a cycle is missing");
+            intervals.push(
+                t.header.stamps.get(Stamp::TelemetryArrived)
+                    - p.header.stamps.get(Stamp::TelemetryArrived),
+            );
+        }
+        planner.answer(&t, THREE);
+        answered += 1;
+        prev = Some(t);
+        last = t;
+    }
+    let (r, l) = mean_speeds(&last);
+    assert!(
+        (r - 3.0).abs() < 0.15 && (l - 3.0).abs() < 0.15,
+        "measured {r:.3}/{l:.3} rad/s, setpoint 3: {last:?}"
+    );
+    assert_eq!(last.setpoint_in_force, THREE);
+    assert_eq!(last.setpoint_next, THREE);
+    assert_eq!(last.status & STATUS_WATCHDOG, 0);
+    assert!(last.last_setpoint_seq > 0 && last.last_setpoint_seq <= planner.setpoints.last_seq());
+    intervals.sort_unstable();
+    eprintln!(
+        "telemetry interval at the host: median {:.2} ms, min {:.2}, max {:.2} (wall cycle {:?})",
+        intervals[intervals.len() / 2] as f64 / 1e6,
+        intervals[0] as f64 / 1e6,
+        intervals[intervals.len() - 1] as f64 / 1e6,
+        WALL_CYCLE
+    );
+
+    // Every setpoint written comes back as a complete cycle report.
+    std::thread::sleep(WALL_CYCLE);
+    let reports = planner.drain_reports();
+    assert!(
+        reports.len() as u64 >= answered - 1,
+        "{} reports",
+        reports.len()
+    );
+    let expected_wire = 92 * 10 * 1_000_000_000u64 / 115_200; // 80 B telemetry + 12 B setpoint
+    let mut link_ns = Vec::new();
+    for rep in &reports {
+        let s = rep.header.stamps;
+        for stamp in Stamp::ALL {
+            assert_ne!(s.get(stamp), 0, "{} missing in {rep:?}", stamp.name());
+        }
+        for pair in Stamp::ALL.windows(2) {
+            assert!(
+                s.get(pair[0]) <= s.get(pair[1]),
+                "{pair:?} out of order: {s:?}"
+            );
+        }
+        assert_eq!(rep.wire_time_ns, expected_wire);
+        assert!(rep.setpoint_seq > 0);
+        link_ns.push(
+            s.span_ns(Stamp::LinkReceived, Stamp::SetpointApplied)
+                .unwrap(),
+        );
+    }
+    link_ns.sort_unstable();
+    eprintln!(
+        "setpoint received -> written: median {:.1} us, max {:.1} us",
+        link_ns[link_ns.len() / 2] as f64 / 1e3,
+        link_ns[link_ns.len() - 1] as f64 / 1e3
+    );
+
+    // Phase 2: the planner goes quiet. The MCU's watchdog (and serial-io's fail-safe Stop) must
+    // show within a few cycles, and the wheels must come to rest.
+    let quiet_from = last.header.cycle;
+    let mut watchdog_at = None;
+    let mut rest_at = None;
+    for _ in 0..12 {
+        let t = planner
+            .next(SAMPLE_TIMEOUT)
+            .expect("telemetry must keep coming after the planner went quiet");
+        let (r, l) = mean_speeds(&t);
+        let peak = t.measured[..t.n_periods as usize]
+            .iter()
+            .map(|w| w.right_rad_s.abs().max(w.left_rad_s.abs()))
+            .fold(0.0, f64::max);
+        if t.status & STATUS_WATCHDOG != 0 && watchdog_at.is_none() {
+            watchdog_at = Some(t.header.cycle - quiet_from);
+        }
+        if peak < 0.05 && rest_at.is_none() {
+            rest_at = Some(t.header.cycle - quiet_from);
+        }
+        eprintln!(
+            "quiet +{}: status {:#x} mean {r:.3}/{l:.3} peak {peak:.3}",
+            t.header.cycle - quiet_from,
+            t.status
+        );
+    }
+    let watchdog_at = watchdog_at.expect("no STATUS_WATCHDOG after the planner went quiet");
+    assert!(
+        watchdog_at <= 5,
+        "watchdog only {watchdog_at} cycles after the last setpoint"
+    );
+    let rest_at = rest_at.expect("the wheels never came to rest");
+    assert!(
+        rest_at <= 8,
+        "wheels at rest only {rest_at} cycles after the last setpoint"
+    );
+
+    let c = terminate(child, &dir);
+    eprintln!("serial-io counters: {c:#}");
+    assert_eq!(c["frames_bad"]["total"], 0, "{c}");
+    // Opening the port mid-frame may cost one partial frame before the handshake, no more.
+    assert!(
+        c["frames_bad_before_handshake"]["total"].as_u64().unwrap() <= 1,
+        "{c}"
+    );
+    assert_eq!(c["duplicates"], 0);
+    assert_eq!(c["setpoints_written"], answered);
+    assert_eq!(c["stale_setpoint_stops"], 1);
+    assert!(
+        c["stop_frames_sent"].as_u64().unwrap() >= 6,
+        "fail-safe + shutdown"
+    );
+    assert!(c["telemetry_published"].as_u64().unwrap() >= 52);
+    assert!(c["bytes_in"].as_u64().unwrap() >= 52 * 80);
+
+    let truth_path = mcu.truth.clone();
+    let m = mcu.finish();
+    eprintln!("virtual-mcu counters: {m:#}");
+    assert!(m["setpoints_applied"].as_u64().unwrap() >= answered - 1);
+    assert!(m["stops"].as_u64().unwrap() >= 1);
+    assert_eq!(m["bad_frames"], 0);
+    let truth = std::fs::read_to_string(truth_path).unwrap();
+    let lines: Vec<Vec<f64>> = truth
+        .lines()
+        .map(|l| l.split(' ').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(lines.len() as u64, m["cycles"].as_u64().unwrap());
+    let (a, b) = (&lines[0], &lines[lines.len() - 1]);
+    let moved = ((b[1] - a[1]).powi(2) + (b[2] - a[2]).powi(2)).sqrt();
+    assert!(moved > 0.5, "the robot moved only {moved} m");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn corrupted_bytes_are_counted_and_the_run_goes_on() {
+    let (ns, dir) = unique();
+    let mcu = start_mcu(&dir, &["--corrupt-rate", "0.003", "--fault-seed", "7"]);
+    let mut planner = Planner::new(&ns);
+    let child = spawn_serial_io(&ns, &dir, &mcu.link, &["--stale-setpoint-cycles", "1000"]);
+    let mut got = 0u64;
+    let mut first_cycle = None;
+    let mut last_cycle = 0;
+    let mut best = 0.0f64;
+    while got < 60 {
+        let t = planner
+            .next(SAMPLE_TIMEOUT)
+            .expect("telemetry stopped arriving on a noisy link");
+        t.check().unwrap();
+        first_cycle.get_or_insert(t.header.cycle);
+        assert!(
+            t.header.cycle > last_cycle || got == 0,
+            "cycle numbers went back"
+        );
+        last_cycle = t.header.cycle;
+        best = best.max(mean_speeds(&t).0);
+        planner.answer(&t, THREE);
+        got += 1;
+    }
+    let c = terminate(child, &dir);
+    let m = mcu.finish();
+    eprintln!(
+        "serial-io counters: {c:#}\nvirtual-mcu faults: {:#}",
+        m["faults"]
+    );
+    let bad = c["frames_bad"]["total"].as_u64().unwrap();
+    assert!(bad > 0, "no bad frame counted: {c}");
+    assert!(m["faults"]["corrupted_tx_bytes"].as_u64().unwrap() > 0);
+    assert!(c["telemetry_published"].as_u64().unwrap() >= 60);
+    let skipped = last_cycle - first_cycle.unwrap() + 1 - got;
+    eprintln!(
+        "{bad} bad frames, {skipped} cycles missing of {}",
+        got + skipped
+    );
+    assert!(
+        best > 2.5,
+        "the robot never got going through the noise: best {best}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn the_port_vanishes_and_the_link_comes_back() {
+    let (ns, dir) = unique();
+    let mcu = start_mcu(&dir, &["--vanish-at-cycle", "15", "--vanish-for", "300ms"]);
+    let mut planner = Planner::new(&ns);
+    // The default fail-safe (2 cycles) must not mistake the outage for a stale planner.
+    let child = spawn_serial_io(&ns, &dir, &mcu.link, &["--stale-setpoint-cycles", "2"]);
+    let mut cycles = Vec::new();
+    while cycles.len() < 40 {
+        let t = planner
+            .next(SAMPLE_TIMEOUT)
+            .expect("telemetry did not come back after the port vanished");
+        cycles.push(t.header.cycle);
+        planner.answer(&t, THREE);
+    }
+    let c = terminate(child, &dir);
+    let m = mcu.finish();
+    eprintln!("serial-io counters: {c:#}");
+    assert_eq!(m["faults"]["vanishes"], 1);
+    assert!(c["link_losses"].as_u64().unwrap() >= 1, "{c}");
+    assert!(c["reconnects"].as_u64().unwrap() >= 1, "{c}");
+    let gap = cycles.windows(2).map(|w| w[1] - w[0]).max().unwrap();
+    assert!(
+        gap >= 3,
+        "no outage visible in the cycle numbers: {cycles:?}"
+    );
+    assert!(cycles.windows(2).all(|w| w[1] > w[0]), "{cycles:?}");
+    assert_eq!(c["stale_setpoint_stops"], 0, "{c}");
+    assert_eq!(
+        c["stop_frames_sent"], 3,
+        "only the Stop frames at shutdown: {c}"
+    );
+    assert!(
+        m["stops"].as_u64().unwrap() >= 1,
+        "the shutdown Stop reached the MCU"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_version_mismatch_is_refused_naming_both_versions() {
+    let (ns, dir) = unique();
+    let mcu = start_mcu(&dir, &["--announce-version", "2"]);
+    let _planner = Planner::new(&ns);
+    let mut child = spawn_serial_io(&ns, &dir, &mcu.link, &[]);
+    let status = wait_exit(&mut child, Duration::from_secs(10));
+    let stderr = std::fs::read_to_string(dir.join("serial-io.stderr")).unwrap();
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("microcontroller speaks protocol v2, host speaks v1"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("mcu.pty"),
+        "the error names the port: {stderr}"
+    );
+    let m = mcu.finish();
+    assert_eq!(
+        m["setpoints_applied"], 0,
+        "no setpoint after a refused handshake"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_silent_port_fails_the_handshake_with_a_clear_error() {
+    let (ns, dir) = unique();
+    // A pty nobody answers on.
+    let pty = virtual_mcu::Pty::open().unwrap();
+    let mut child = spawn_serial_io(&ns, &dir, pty.slave_path(), &["--hello-timeout", "600ms"]);
+    let status = wait_exit(&mut child, Duration::from_secs(10));
+    let stderr = std::fs::read_to_string(dir.join("serial-io.stderr")).unwrap();
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("no McuHello from"), "{stderr}");
+    assert!(
+        stderr.contains(pty.slave_path().to_str().unwrap()),
+        "{stderr}"
+    );
+    // It asked: at least the first HostHello and one repeat (every 500 ms) reached the pty.
+    let mut buf = [0u8; 256];
+    let n = pty.read(&mut buf).unwrap();
+    let hellos = link_protocol::Decoder::new()
+        .feed(&buf[..n])
+        .filter(|f| matches!(f, Ok(f) if matches!(f.message, link_protocol::Message::HostHello(_))))
+        .count();
+    assert!(
+        hellos >= 2,
+        "{hellos} HostHello frames in {:02X?}",
+        &buf[..n]
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_missing_port_is_a_clear_error() {
+    let (ns, dir) = unique();
+    let mut child = spawn_serial_io(&ns, &dir, &dir.join("no-such-port"), &[]);
+    let status = wait_exit(&mut child, Duration::from_secs(10));
+    let stderr = std::fs::read_to_string(dir.join("serial-io.stderr")).unwrap();
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("opening serial port") && stderr.contains("no-such-port"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_stop_command_stops_the_wheels_at_once() {
+    let (ns, dir) = unique();
+    let mcu = start_mcu(&dir, &[]);
+    let mut planner = Planner::new(&ns);
+    let bus = Bus::open(&ns, "test-launcher").unwrap();
+    let mut commands = bus.output::<shared_types::Command>().unwrap();
+    let child = spawn_serial_io(&ns, &dir, &mcu.link, &[]);
+    let mut stop_cycle = None;
+    let mut stopped_seen = None;
+    for _ in 0..30 {
+        let t = planner
+            .next(SAMPLE_TIMEOUT)
+            .expect("telemetry stopped arriving");
+        if stop_cycle.is_none() && t.header.cycle >= 10 && mean_speeds(&t).0 > 2.5 {
+            commands
+                .publish(shared_types::Command {
+                    kind: shared_types::CommandKind::Stop as u32,
+                    ..Default::default()
+                })
+                .unwrap();
+            stop_cycle = Some(t.header.cycle);
+        }
+        if let Some(s) = stop_cycle {
+            if t.status & shared_types::STATUS_STOPPED != 0 && stopped_seen.is_none() {
+                stopped_seen = Some(t.header.cycle - s);
+                assert_eq!(t.setpoint_in_force, WheelPair::default());
+            }
+        }
+        // The planner keeps answering: serial-io must not forward anything after the Stop.
+        planner.answer(&t, THREE);
+    }
+    let stop_cycle = stop_cycle.expect("the robot never reached speed");
+    let after = stopped_seen.expect("STATUS_STOPPED never showed after the Stop command");
+    assert!(after <= 2, "stopped only {after} cycles after the command");
+    let c = terminate(child, &dir);
+    let m = mcu.finish();
+    assert_eq!(c["stopped_by_command"], true);
+    assert!(c["setpoints_after_stop"].as_u64().unwrap() >= 10, "{c}");
+    // Every answer was either written before the Stop or withheld after it.
+    assert_eq!(
+        c["setpoints_written"].as_u64().unwrap() + c["setpoints_after_stop"].as_u64().unwrap(),
+        30,
+        "{c}"
+    );
+    assert!(
+        c["setpoints_written"].as_u64().unwrap() >= 3,
+        "stopped at cycle {stop_cycle}: {c}"
+    );
+    assert!(m["stops"].as_u64().unwrap() >= 1);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
