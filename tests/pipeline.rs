@@ -163,12 +163,13 @@ fn two_runs_at_once_stay_isolated() {
     assert_eq!(sb["end_reason"], "goal_reached");
     assert_clean(&sa);
     assert_clean(&sb);
-    let cycles = |s: &Value| s["cycles"].as_u64().unwrap_or(0);
-    assert_eq!(
-        sb["processes"]["logger"]["facts"]["counters"]["telemetry"]["received"].as_u64(),
-        Some(cycles(&sb)),
-        "{sb}"
-    );
+    // The logger got every telemetry sample its own link sent (the cycles, plus the final
+    // one the link sends once stopped), no more and no less.
+    for s in [&sa, &sb] {
+        let sent = s["processes"]["link"]["facts"]["counters"]["cycles"].as_u64().map(|c| c + 1);
+        let logged = s["processes"]["logger"]["facts"]["counters"]["telemetry"]["received"].as_u64();
+        assert_eq!(logged, sent, "{s}");
+    }
 }
 
 #[test]
@@ -247,5 +248,25 @@ fn ctrl_c_mid_run_stops_the_robot_and_leaves_nothing_behind() {
     assert_eq!(s["reached"], false);
     assert_eq!(s["robot_stopped"], true, "{s}");
     assert!(processes_of(s["namespace"].as_str().expect("ns")).is_empty());
+    assert_clean(&s);
+}
+
+#[test]
+fn experiment_2_reaches_the_goal_over_the_virtual_serial_link() {
+    // serial-io against the virtual microcontroller on a pseudo-terminal: every byte of the
+    // cycle crosses a real pty at the paced wire speed of 115200 baud.
+    let (_, s) = run(
+        "vserial",
+        &["link.impl=\"virtual-serial\"", "sim.time_scale=10"],
+    );
+    assert_eq!(s["reached"], true, "{s}");
+    assert_eq!(s["config"]["link"], "virtual-serial");
+    // Scored on the microcontroller's true pose, not on odometry.
+    assert!(f(&s["goal_error_m"]) < 0.3, "{s}");
+    assert!(f(&s["min_centre_distance_m"]) > 0.3, "{s}");
+    assert_eq!(s["robot_stopped"], true, "{s}");
+    // The wire time of the frames is part of every cycle's end-to-end latency.
+    assert!(f(&s["latency_us"]["e2e"]["p50"]) > 7_000.0, "{s}");
+    assert_eq!(f(&s["budget_us"]), 48_000.0);
     assert_clean(&s);
 }

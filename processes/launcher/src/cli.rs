@@ -97,13 +97,17 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
             scenario,
             experiment,
         }) => simulate_command(&scenario, experiment),
-        Some(Cmd::Plot { runs, scenario, out }) => plot_command(&runs, scenario.as_deref(), &out),
+        Some(Cmd::Plot {
+            runs,
+            scenario,
+            out,
+        }) => plot_command(&runs, scenario.as_deref(), &out),
     }
 }
 
 fn run_process(args: &[OsString]) -> i32 {
     let Some(name) = args.first().and_then(|a| a.to_str()) else {
-        eprintln!("apf-nav __process: which process? (sim-robot, odometry, planner, logger)");
+        eprintln!("apf-nav __process: which process? (sim-robot, serial-io, virtual-mcu, odometry, planner, logger)");
         return 2;
     };
     let args = args.to_vec();
@@ -112,6 +116,8 @@ fn run_process(args: &[OsString]) -> i32 {
         "odometry" => odometry::node::main_entry(args),
         "planner" => planner::node::main_entry(args),
         "logger" => logger::node::main_entry(args),
+        "serial-io" => serial_io::node::main_entry(args),
+        "virtual-mcu" => virtual_mcu::node::main_entry(args),
         other => {
             eprintln!("apf-nav __process: unknown process {other:?}");
             2
@@ -253,7 +259,10 @@ fn plot_command(runs: &[PathBuf], scenario: Option<&Path>, out: &Path) -> i32 {
         let labelled: Vec<(String, &Path)> = runs
             .iter()
             .map(|r| {
-                let label = r.file_name().map_or_else(|| r.display().to_string(), |n| n.to_string_lossy().into_owned());
+                let label = r.file_name().map_or_else(
+                    || r.display().to_string(),
+                    |n| n.to_string_lossy().into_owned(),
+                );
                 (label, r.as_path())
             })
             .collect();

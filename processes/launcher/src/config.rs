@@ -179,6 +179,11 @@ impl Default for SimOptions {
 pub struct SerialOptions {
     pub port: String,
     pub baud: u32,
+    /// How long to wait for the microcontroller's hello after opening the port (it resets).
+    #[serde(with = "humantime_serde")]
+    pub hello_timeout: Duration,
+    /// Cycles without a fresh setpoint before serial-io commands a stop.
+    pub stale_setpoint_cycles: u32,
 }
 
 impl Default for SerialOptions {
@@ -186,6 +191,8 @@ impl Default for SerialOptions {
         Self {
             port: "/dev/ttyACM0".into(),
             baud: 115_200,
+            hello_timeout: Duration::from_secs(3),
+            stale_setpoint_cycles: 2,
         }
     }
 }
@@ -333,16 +340,10 @@ impl Launch {
             );
         }
         match c.link.implementation {
-            Implementation::Sim | Implementation::External => {}
-            Implementation::Serial | Implementation::VirtualSerial => {
-                return err(
-                    "link.impl",
-                    format!(
-                        "is {:?}: the serial link is not part of this build yet; use \"sim\" or \"external\"",
-                        c.link.implementation.name()
-                    ),
-                )
-            }
+            Implementation::Sim
+            | Implementation::External
+            | Implementation::Serial
+            | Implementation::VirtualSerial => {}
             other => {
                 return err(
                     "link.impl",

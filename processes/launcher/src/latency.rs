@@ -172,38 +172,6 @@ impl LatencyBook {
         m.insert("e2e".into(), summarize(&self.e2e));
         Value::Object(m)
     }
-
-    /// The table printed at the end of a run.
-    pub fn table(&self) -> String {
-        let mut out = format!(
-            "{:<22} {:>7} {:>10} {:>10} {:>10} {:>10} {:>10} {:>9}\n",
-            "stage (us)", "count", "p50", "p90", "p99", "p99.9", "max", "% budget"
-        );
-        let rows = SPANS
-            .iter()
-            .map(|(n, _, _)| *n)
-            .zip(self.spans.iter())
-            .chain(std::iter::once(("e2e", &self.e2e)));
-        for (name, h) in rows {
-            if h.is_empty() {
-                out.push_str(&format!("{name:<22} {:>7}\n", 0));
-                continue;
-            }
-            let q = |x| us(h.value_at_quantile(x));
-            out.push_str(&format!(
-                "{:<22} {:>7} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>8.3}%\n",
-                name,
-                h.len(),
-                q(0.5),
-                q(0.9),
-                q(0.99),
-                q(0.999),
-                us(h.max()),
-                100.0 * q(0.5) / self.budget_us().max(1e-9),
-            ));
-        }
-        out
-    }
 }
 
 #[cfg(test)]
@@ -224,7 +192,9 @@ mod tests {
         let mut b = LatencyBook::new(1_000_000); // 1 ms budget
         b.record(&report(0, [100, 101, 141, 143, 183, 184, 224, 225]));
         assert_eq!(b.misses(), 0);
-        assert_eq!(b.span("hop_link_odometry").map(|h| h.max()), Some(40_000));
+        // 3 significant figures: within 0.1 % of the 40 us hop.
+        let hop = b.span("hop_link_odometry").map_or(0, |h| h.max());
+        assert!((39_960..=40_040).contains(&hop), "{hop}");
         assert!((b.last_e2e_us() - 125.0).abs() < 0.2);
         // A cycle whose planner took 2 ms misses and names the planner.
         b.record(&report(1, [100, 101, 141, 143, 183, 2183, 2224, 2225]));

@@ -45,6 +45,11 @@ fn default_run_dir(launch: &Launch) -> PathBuf {
         .join(format!("{stamp}-{}", std::process::id()))
 }
 
+/// The virtual microcontroller's pseudo-terminal (a symlink in the run directory).
+const MCU_PTY: &str = "mcu.pty";
+/// The virtual microcontroller's true pose, one `cycle x y theta` line per cycle.
+const TRUTH_FILE: &str = "truth.txt";
+
 struct Plan {
     specs: Vec<ProcessSpec>,
 }
@@ -206,35 +211,99 @@ fn plan(
     ));
     let k = &c.link;
     let s = &c.sim;
-    let link_args = vec![
+    let sim_args = vec![
         format!("--time-scale={}", s.time_scale),
-        format!("--lockstep={}", s.lockstep),
         format!("--noise={}", s.noise),
         format!("--seed={}", s.seed),
         format!("--actuation-delay-cycles={}", s.actuation_delay_cycles),
         format!("--watchdog-cycles={}", s.watchdog_cycles),
-        format!("--wait-subscribers={telemetry_subscribers}"),
     ];
-    let link_impl = match k.implementation {
-        Implementation::Sim => Implementation::Builtin,
-        other => other,
+    let serial = &c.serial;
+    let serial_args = |port: String| {
+        vec![
+            "--port".to_string(),
+            port,
+            format!("--baud={}", serial.baud),
+            format!(
+                "--hello-timeout={}",
+                humantime::format_duration(serial.hello_timeout)
+            )
+            .replace(' ', ""),
+            format!("--stale-setpoint-cycles={}", serial.stale_setpoint_cycles),
+            format!("--wait-subscribers={telemetry_subscribers}"),
+        ]
     };
-    specs.extend(slot_spec(
-        "link",
-        link_impl,
-        &k.command,
-        k.core,
-        k.priority,
-        k.wait,
-        k.restart,
-        k.max_restarts,
-        link_args,
-        &ctx,
-    ));
-    // The multicall binary knows the link slot's builtin as sim-robot.
-    for spec in &mut specs {
-        if spec.slot == "link" && spec.args.first().is_some_and(|a| a == "__process") {
-            spec.args[1] = "sim-robot".into();
+    let link = |process: &str, args: Vec<String>| {
+        slot_spec(
+            "link",
+            Implementation::Builtin,
+            &k.command,
+            k.core,
+            k.priority,
+            k.wait,
+            k.restart,
+            k.max_restarts,
+            args,
+            &ctx,
+        )
+        .map(|mut spec| {
+            spec.args[1] = process.to_string();
+            spec
+        })
+    };
+    match k.implementation {
+        Implementation::Sim => {
+            let mut args = sim_args;
+            args.push(format!("--lockstep={}", s.lockstep));
+            args.push(format!("--wait-subscribers={telemetry_subscribers}"));
+            specs.extend(link("sim-robot", args));
+        }
+        Implementation::VirtualSerial => {
+            // The "hardware": a simulated microcontroller behind a pseudo-terminal.
+            let mut args = vec![
+                "__process".to_string(),
+                "virtual-mcu".to_string(),
+                "--pty-link".into(),
+                run_dir.join(MCU_PTY).display().to_string(),
+                "--truth".into(),
+                run_dir.join(TRUTH_FILE).display().to_string(),
+                format!("--baud={}", serial.baud),
+            ];
+            args.extend(ctx.common.iter().cloned());
+            args.extend([
+                "--facts".into(),
+                ctx.facts_dir.join("mcu.json").display().to_string(),
+            ]);
+            args.extend(sim_args);
+            specs.push(ProcessSpec {
+                slot: "mcu",
+                program: ctx.exe.clone(),
+                args,
+                env: ctx.env.clone(),
+                restart: RestartPolicy::Never,
+                max_restarts: 0,
+            });
+            specs.extend(link(
+                "serial-io",
+                serial_args(run_dir.join(MCU_PTY).display().to_string()),
+            ));
+        }
+        Implementation::Serial => {
+            specs.extend(link("serial-io", serial_args(serial.port.clone())));
+        }
+        _ => {
+            specs.extend(slot_spec(
+                "link",
+                k.implementation,
+                &k.command,
+                k.core,
+                k.priority,
+                k.wait,
+                k.restart,
+                k.max_restarts,
+                Vec::new(),
+                &ctx,
+            ));
         }
     }
     Ok(Plan { specs })
@@ -276,6 +345,45 @@ fn read_facts(path: &Path) -> Value {
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok())
         .unwrap_or(Value::Null)
+}
+
+/// The true poses a virtual microcontroller wrote, if any.
+fn read_truth(path: &Path) -> Option<Vec<(f64, f64, f64)>> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let poses: Vec<(f64, f64, f64)> = text
+        .lines()
+        .filter_map(|l| {
+            let v: Vec<f64> = l
+                .split_whitespace()
+                .skip(1)
+                .filter_map(|x| x.parse().ok())
+                .collect();
+            (v.len() == 3 && v.iter().all(|x| x.is_finite())).then(|| (v[0], v[1], v[2]))
+        })
+        .collect();
+    (!poses.is_empty()).then_some(poses)
+}
+
+/// Scores the run on the true poses instead of odometry.
+fn apply_truth(outcome: &mut mission::Outcome, truth: &[(f64, f64, f64)], scenario: &Scenario) {
+    if let Some(&(x, y, th)) = truth.last() {
+        outcome.final_pose = mission::PoseJson {
+            x_m: x,
+            y_m: y,
+            theta_rad: th,
+        };
+        outcome.goal_error_m = (x - scenario.goal.x_m).hypot(y - scenario.goal.y_m);
+    }
+    let start = scenario.start_pose();
+    let points =
+        std::iter::once((start.x_m, start.y_m)).chain(truth.iter().map(|&(x, y, _)| (x, y)));
+    let (mut clearance, mut centre) = (f64::INFINITY, f64::INFINITY);
+    for (x, y) in points {
+        clearance = clearance.min(scenario.clearance_m(x, y));
+        centre = centre.min(scenario.centre_distance_m(x, y));
+    }
+    outcome.min_clearance_m = clearance;
+    outcome.min_centre_distance_m = centre;
 }
 
 /// Shared-memory files of this namespace still present (should be none after a run).
@@ -323,10 +431,9 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
     let termination = Termination::install().map_err(|e| format!("signal handlers: {e}"))?;
     let bus = Bus::open(&namespace, "launcher").map_err(|e| e.to_string())?;
     let cycle_s = c.cycle.as_secs_f64();
-    let time_scale = if c.link.implementation == Implementation::Sim {
-        c.sim.time_scale
-    } else {
-        1.0
+    let time_scale = match c.link.implementation {
+        Implementation::Sim | Implementation::VirtualSerial => c.sim.time_scale,
+        _ => 1.0,
     };
     let budget_ns = (cycle_s / time_scale * 1e9) as u64;
     let mut monitor =
@@ -464,7 +571,7 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
     let robot_stop_ms = stop_started.elapsed().as_secs_f64() * 1e3;
     let robot_stopped = monitor.link_stopped;
     let grace = Duration::from_secs(3);
-    for slot in ["link", "odometry", "planner"] {
+    for slot in ["link", "mcu", "odometry", "planner"] {
         if let Some(p) = procs.iter_mut().find(|p| p.spec.slot == slot) {
             p.stop(grace);
         }
@@ -476,7 +583,10 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
     let _ = monitor.drain();
     let wall_s = started.elapsed().as_secs_f64();
 
-    let outcome = monitor.tracker.outcome(end);
+    let mut outcome = monitor.tracker.outcome(end);
+    if let Some(truth) = read_truth(&run_dir.join(TRUTH_FILE)) {
+        apply_truth(&mut outcome, &truth, &scenario);
+    }
     let mut processes = serde_json::Map::new();
     for p in &procs {
         processes.insert(
