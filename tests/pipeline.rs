@@ -166,8 +166,11 @@ fn two_runs_at_once_stay_isolated() {
     // The logger got every telemetry sample its own link sent (the cycles, plus the final
     // one the link sends once stopped), no more and no less.
     for s in [&sa, &sb] {
-        let sent = s["processes"]["link"]["facts"]["counters"]["cycles"].as_u64().map(|c| c + 1);
-        let logged = s["processes"]["logger"]["facts"]["counters"]["telemetry"]["received"].as_u64();
+        let sent = s["processes"]["link"]["facts"]["counters"]["cycles"]
+            .as_u64()
+            .map(|c| c + 1);
+        let logged =
+            s["processes"]["logger"]["facts"]["counters"]["telemetry"]["received"].as_u64();
         assert_eq!(logged, sent, "{s}");
     }
 }
