@@ -80,3 +80,39 @@ pub struct Header {
     pub seq: u64,
     pub stamps: Stamps,
 }
+
+/// The named spans of a cycle's stamp trail, in pipeline order: each stage's publish, the hops
+/// between processes, the compute inside odometry and planner, and last the whole cycle (`e2e`).
+pub const SPANS: [(&str, Stamp, Stamp); 8] = [
+    (
+        "link_publish",
+        Stamp::TelemetryArrived,
+        Stamp::TelemetryPublished,
+    ),
+    (
+        "hop_link_odometry",
+        Stamp::TelemetryPublished,
+        Stamp::OdometryReceived,
+    ),
+    (
+        "odometry",
+        Stamp::OdometryReceived,
+        Stamp::OdometryPublished,
+    ),
+    (
+        "hop_odometry_planner",
+        Stamp::OdometryPublished,
+        Stamp::PlannerReceived,
+    ),
+    ("planner", Stamp::PlannerReceived, Stamp::PlannerPublished),
+    (
+        "hop_planner_link",
+        Stamp::PlannerPublished,
+        Stamp::LinkReceived,
+    ),
+    ("link_apply", Stamp::LinkReceived, Stamp::SetpointApplied),
+    ("e2e", Stamp::TelemetryArrived, Stamp::SetpointApplied),
+];
+
+/// The spans between consecutive stamps (all of [`SPANS`] but the last, `e2e`).
+pub const STAGE_SPAN_COUNT: usize = 7;

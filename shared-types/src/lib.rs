@@ -11,7 +11,7 @@ mod samples;
 pub mod services;
 
 pub use check::SampleError;
-pub use header::{Header, Stamp, Stamps, STAMP_COUNT};
+pub use header::{Header, Stamp, Stamps, SPANS, STAGE_SPAN_COUNT, STAMP_COUNT};
 pub use samples::{
     Command, CommandKind, CycleReport, MissionState, PoseEstimate, PoseSample, Sample,
     SetpointSample, Telemetry, WheelPair, MAX_PI_PERIODS, STATUS_FAULT, STATUS_SIMULATED,

@@ -9,37 +9,7 @@ use std::path::Path;
 const SIZE: (u32, u32) = (1200, 1300);
 const BINS: usize = 40;
 
-/// (name, from, to): the hops between processes, the compute inside each stage, end to end.
-pub const SPANS: [(&str, Stamp, Stamp); 8] = [
-    (
-        "link_publish",
-        Stamp::TelemetryArrived,
-        Stamp::TelemetryPublished,
-    ),
-    (
-        "hop_link_odometry",
-        Stamp::TelemetryPublished,
-        Stamp::OdometryReceived,
-    ),
-    (
-        "odometry",
-        Stamp::OdometryReceived,
-        Stamp::OdometryPublished,
-    ),
-    (
-        "hop_odometry_planner",
-        Stamp::OdometryPublished,
-        Stamp::PlannerReceived,
-    ),
-    ("planner", Stamp::PlannerReceived, Stamp::PlannerPublished),
-    (
-        "hop_planner_link",
-        Stamp::PlannerPublished,
-        Stamp::LinkReceived,
-    ),
-    ("link_apply", Stamp::LinkReceived, Stamp::SetpointApplied),
-    ("e2e", Stamp::TelemetryArrived, Stamp::SetpointApplied),
-];
+pub use shared_types::SPANS;
 
 /// The span in microseconds of each cycle report where both stamps are set and in order.
 pub fn span_us(log: &RunLog, from: Stamp, to: Stamp) -> Vec<f64> {

@@ -6,35 +6,9 @@ use serde_json::{json, Map, Value};
 use shared_types::{CycleReport, Stamp};
 
 /// (name, from, to): the hops between processes and the compute inside each stage.
-pub const SPANS: [(&str, Stamp, Stamp); 7] = [
-    (
-        "link_publish",
-        Stamp::TelemetryArrived,
-        Stamp::TelemetryPublished,
-    ),
-    (
-        "hop_link_odometry",
-        Stamp::TelemetryPublished,
-        Stamp::OdometryReceived,
-    ),
-    (
-        "odometry",
-        Stamp::OdometryReceived,
-        Stamp::OdometryPublished,
-    ),
-    (
-        "hop_odometry_planner",
-        Stamp::OdometryPublished,
-        Stamp::PlannerReceived,
-    ),
-    ("planner", Stamp::PlannerReceived, Stamp::PlannerPublished),
-    (
-        "hop_planner_link",
-        Stamp::PlannerPublished,
-        Stamp::LinkReceived,
-    ),
-    ("link_apply", Stamp::LinkReceived, Stamp::SetpointApplied),
-];
+pub fn stage_spans() -> &'static [(&'static str, Stamp, Stamp)] {
+    &shared_types::SPANS[..shared_types::STAGE_SPAN_COUNT]
+}
 
 /// The iceoryx2 hops a cycle crosses (link -> odometry -> planner -> link).
 pub const HOPS: u32 = 3;
@@ -91,7 +65,7 @@ pub fn summarize(h: &Histogram<u64>) -> Value {
 impl LatencyBook {
     pub fn new(budget_ns: u64) -> Self {
         Self {
-            spans: SPANS.iter().map(|_| histogram()).collect(),
+            spans: stage_spans().iter().map(|_| histogram()).collect(),
             e2e: histogram(),
             budget_ns,
             misses: 0,
@@ -104,7 +78,7 @@ impl LatencyBook {
     pub fn record(&mut self, report: &CycleReport) {
         let s = &report.header.stamps;
         let mut slowest = ("", 0u64);
-        for ((name, from, to), h) in SPANS.iter().zip(self.spans.iter_mut()) {
+        for ((name, from, to), h) in stage_spans().iter().zip(self.spans.iter_mut()) {
             if let Some(ns) = s.span_ns(*from, *to) {
                 h.saturating_record(ns.max(1));
                 if ns > slowest.1 {
@@ -157,7 +131,7 @@ impl LatencyBook {
     }
 
     pub fn span(&self, name: &str) -> Option<&Histogram<u64>> {
-        SPANS
+        stage_spans()
             .iter()
             .position(|(n, _, _)| *n == name)
             .map(|i| &self.spans[i])
@@ -166,7 +140,7 @@ impl LatencyBook {
     /// The `latency_us` object of summary.json: one entry per span and `e2e`.
     pub fn json(&self) -> Value {
         let mut m = Map::new();
-        for ((name, _, _), h) in SPANS.iter().zip(&self.spans) {
+        for ((name, _, _), h) in stage_spans().iter().zip(&self.spans) {
             m.insert(name.to_string(), summarize(h));
         }
         m.insert("e2e".into(), summarize(&self.e2e));
