@@ -140,8 +140,20 @@ fn a_pipeline_cycle_allocates_only_inside_iceoryx2_send() {
     for _ in 0..1000 {
         cycle(true);
     }
+    let counted = allocations() - before;
+    drop((
+        telemetry_out,
+        telemetry_in,
+        pose_out,
+        pose_in,
+        setpoint_out,
+        setpoint_in,
+        bus,
+    ));
+    // Nothing of this test's namespace may stay in /dev/shm.
+    let _ = Bus::remove_namespace_segment(&ns);
     assert_eq!(
-        allocations() - before,
+        counted,
         1000 * PUBLISHES_PER_CYCLE,
         "heap allocations in 1,000 cycles"
     );
