@@ -137,7 +137,8 @@ impl OutcomeTracker {
             if !self.state.is_final() {
                 self.state = state;
                 if state.is_final() {
-                    self.mission_cycles = Some(s.header.cycle + 1);
+                    // A sample's cycle comes from outside: never count past what the link ran.
+                    self.mission_cycles = Some((s.header.cycle + 1).min(self.cycles.max(1)));
                 }
             }
         }

@@ -44,6 +44,33 @@ enum Cmd {
         #[arg(long, default_value = "trajectories.svg")]
         out: PathBuf,
     },
+    /// Profile the simulated pipeline at a fast cycle against the bare iceoryx2 hop.
+    Profile {
+        #[arg(long, default_value = "launch.toml")]
+        config: PathBuf,
+        #[arg(long, default_value = "10ms", value_parser = humantime::parse_duration)]
+        cycle: Duration,
+        #[arg(long, default_value_t = 10_000)]
+        cycles: u64,
+        /// event, spin or hybrid (for every process).
+        #[arg(long, default_value = "event")]
+        wait: String,
+        /// Write the results here as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Samples of the bare hop (default: a quarter of the cycles, at most 2,500).
+        #[arg(long)]
+        bare_samples: Option<u64>,
+    },
+    /// Show a running (or finished) launch: processes, restarts, the live line.
+    Status {
+        /// Its run directory (default: the newest under runs/).
+        run: Option<PathBuf>,
+    },
     /// Run the paper's experiments in-process (no iceoryx2), faster than real time.
     Simulate {
         #[arg(long, default_value = "scenarios/paper.toml")]
@@ -74,6 +101,9 @@ struct RunArgs {
     /// No live status line.
     #[arg(long)]
     quiet: bool,
+    /// iceoryx2 namespace of the run (default: a fresh one); a second launch on it is refused.
+    #[arg(long)]
+    namespace: Option<String>,
 }
 
 /// Entry of the `apf-nav` binary.
@@ -102,6 +132,44 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
             scenario,
             out,
         }) => plot_command(&runs, scenario.as_deref(), &out),
+        Some(Cmd::Profile {
+            config,
+            cycle,
+            cycles,
+            wait,
+            json,
+            out,
+            sets,
+            bare_samples,
+        }) => profile_command(&crate::profile::ProfileOptions {
+            config,
+            cycle,
+            cycles,
+            bare_samples: bare_samples.unwrap_or((cycles / 4).clamp(1, 2500)),
+            wait,
+            json,
+            out,
+            sets,
+        }),
+        Some(Cmd::Status { run }) => status_command(run),
+    }
+}
+
+fn status_command(run: Option<PathBuf>) -> i32 {
+    let dir = run.or_else(|| crate::status::newest_run(Path::new("runs")));
+    let Some(dir) = dir else {
+        eprintln!("error: no run directory given and none with a status.json under runs/");
+        return 1;
+    };
+    match crate::status::render(&dir) {
+        Ok(text) => {
+            print!("{text}");
+            0
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            1
+        }
     }
 }
 
@@ -118,6 +186,8 @@ fn run_process(args: &[OsString]) -> i32 {
         "logger" => logger::node::main_entry(args),
         "serial-io" => serial_io::node::main_entry(args),
         "virtual-mcu" => virtual_mcu::node::main_entry(args),
+        "bare-hop-pub" => crate::barehop::publisher_entry(args),
+        "bare-hop-sub" => crate::barehop::subscriber_entry(args),
         other => {
             eprintln!("apf-nav __process: unknown process {other:?}");
             2
@@ -166,6 +236,8 @@ fn run_command(r: &RunArgs) -> i32 {
         out: r.out.clone(),
         max_duration: r.max_duration,
         quiet: r.quiet,
+        namespace: r.namespace.clone(),
+        until_link_exits: false,
     };
     match run(&launch, &options) {
         Ok(result) => {
@@ -274,4 +346,39 @@ fn plot_command(runs: &[PathBuf], scenario: Option<&Path>, out: &Path) -> i32 {
         println!("{}", out.display());
     }
     0
+}
+
+fn profile_command(opts: &crate::profile::ProfileOptions) -> i32 {
+    match crate::profile::profile(opts) {
+        Ok(p) => {
+            println!("{}", crate::latency_table(&p));
+            let f =
+                |v: &serde_json::Value| v.as_f64().map_or("-".to_string(), |x| format!("{x:.1}"));
+            println!(
+                "bare iceoryx2 hop ({} samples, wait {}): p50 {} us, p99 {} us, max {} us",
+                p["bare_hop_samples"],
+                p["wait_strategy"].as_str().unwrap_or("?"),
+                f(&p["bare_hop_us"]["p50"]),
+                f(&p["bare_hop_us"]["p99"]),
+                f(&p["bare_hop_us"]["max"])
+            );
+            println!(
+                "overhead: pipeline e2e p50 / ({} x bare hop p50) = {}",
+                p["hops"],
+                p["overhead_ratio"]
+                    .as_f64()
+                    .map_or("-".into(), |r| format!("{r:.2}"))
+            );
+            println!(
+                "cycles {}  deadline misses {}  peak RSS (KiB) {}",
+                p["cycles"], p["deadline_misses"], p["max_rss_kib"]
+            );
+            println!("run directory: {}", p["run_dir"].as_str().unwrap_or("?"));
+            0
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            1
+        }
+    }
 }

@@ -158,6 +158,8 @@ pub struct SimOptions {
     pub seed: u64,
     pub actuation_delay_cycles: u32,
     pub watchdog_cycles: u32,
+    /// Stop the simulated robot after this many cycles (profiling, soak).
+    pub max_cycles: Option<u64>,
 }
 
 impl Default for SimOptions {
@@ -169,6 +171,7 @@ impl Default for SimOptions {
             seed: 1,
             actuation_delay_cycles: 1,
             watchdog_cycles: 2,
+            max_cycles: None,
         }
     }
 }

@@ -5,11 +5,16 @@
 //! loop; `apf-nav __process NAME ...` is how the launcher starts its children from this same
 //! binary, so `cargo run` needs nothing built separately.
 
+pub mod barehop;
 pub mod cli;
 pub mod config;
 pub mod latency;
+pub mod lock;
 pub mod monitor;
+pub mod plan;
+pub mod profile;
 pub mod run;
+pub mod status;
 pub mod supervisor;
 
 pub use cli::main_entry;

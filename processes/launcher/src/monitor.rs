@@ -9,7 +9,7 @@ use shared_types::{
     Command, CommandKind, CycleReport, Header, PoseEstimate, SetpointSample, Telemetry,
     STATUS_STOPPED, STATUS_WATCHDOG,
 };
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 pub struct Monitor {
     telemetry: Input<Telemetry>,
@@ -21,6 +21,10 @@ pub struct Monitor {
     pub tracker: OutcomeTracker,
     pub latency: LatencyBook,
     pub last_telemetry_cycle: Option<u64>,
+    pub last_pose_cycle: Option<u64>,
+    pub last_setpoint_cycle: Option<u64>,
+    last_pose_at: Instant,
+    last_setpoint_at: Instant,
     pub link_stopped: bool,
     pub watchdog_seen: u64,
     pub telemetry_count: u64,
@@ -43,6 +47,10 @@ impl Monitor {
             tracker: OutcomeTracker::new(scenario, cycle_s),
             latency: LatencyBook::new(budget_ns),
             last_telemetry_cycle: None,
+            last_pose_cycle: None,
+            last_setpoint_cycle: None,
+            last_pose_at: Instant::now(),
+            last_setpoint_at: Instant::now(),
             link_stopped: false,
             watchdog_seen: 0,
             telemetry_count: 0,
@@ -67,9 +75,13 @@ impl Monitor {
             }
         }
         while let Some(p) = self.pose.try_take()? {
+            self.last_pose_cycle = self.last_pose_cycle.max(Some(p.header.cycle));
+            self.last_pose_at = Instant::now();
             self.tracker.on_pose(&p);
         }
         while let Some(s) = self.setpoint.try_take()? {
+            self.last_setpoint_cycle = self.last_setpoint_cycle.max(Some(s.header.cycle));
+            self.last_setpoint_at = Instant::now();
             self.tracker.on_setpoint(&s);
         }
         while let Some(r) = self.report.try_take()? {
@@ -85,6 +97,30 @@ impl Monitor {
             kind: CommandKind::Stop as u32,
         })?;
         self.link_waker.wake()
+    }
+
+    /// A stage that stopped answering: the telemetry moved on by more than `cycles` while the
+    /// stage published nothing for at least `silence`. Returns the slot and its lag in cycles.
+    pub fn hung_stage(&self, cycles: u64, silence: Duration) -> Option<(&'static str, u64)> {
+        let t = self.last_telemetry_cycle?;
+        let behind = |c: Option<u64>| c.map_or(t + 1, |c| t.saturating_sub(c));
+        let pose_lag = behind(self.last_pose_cycle);
+        let setpoint_lag = behind(self.last_setpoint_cycle);
+        if pose_lag > cycles && self.last_pose_at.elapsed() >= silence {
+            Some(("odometry", pose_lag))
+        } else if setpoint_lag > cycles && self.last_setpoint_at.elapsed() >= silence {
+            Some(("planner", setpoint_lag))
+        } else {
+            None
+        }
+    }
+
+    /// Forgives the stages' silence so far (after a restart).
+    pub fn reset_liveness(&mut self) {
+        self.last_pose_cycle = self.last_telemetry_cycle;
+        self.last_setpoint_cycle = self.last_telemetry_cycle;
+        self.last_pose_at = Instant::now();
+        self.last_setpoint_at = Instant::now();
     }
 
     pub fn status_line(&self) -> String {

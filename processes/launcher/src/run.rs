@@ -1,11 +1,14 @@
 //! One run: start the processes in dependency order, watch them and the mission, stop them
 //! safely (the robot first), and write the run directory.
 
-use crate::config::{Implementation, Launch, RestartPolicy};
+use crate::config::{Implementation, Launch};
+use crate::lock::NamespaceLock;
 use crate::monitor::Monitor;
-use crate::supervisor::{Managed, ProcessSpec};
+use crate::plan::{plan, MCU_PTY, TRUTH_FILE};
+use crate::status;
+use crate::supervisor::Managed;
 use mission::EndReason;
-use runtime::{Bus, Termination, NAMESPACE_ENV};
+use runtime::{Bus, Termination};
 use scenario::Scenario;
 use serde_json::{json, Value};
 use shared_types::{PoseEstimate, Telemetry};
@@ -17,6 +20,10 @@ use std::time::{Duration, Instant};
 #[derive(Debug, Clone, Default)]
 pub struct RunOptions {
     pub out: Option<PathBuf>,
+    /// Use this namespace instead of a fresh one (refused while another launch holds it).
+    pub namespace: Option<String>,
+    /// Profiling: run until the link has done its cycles, not until the mission ends.
+    pub until_link_exits: bool,
     pub max_duration: Option<Duration>,
     pub quiet: bool,
 }
@@ -43,270 +50,6 @@ fn default_run_dir(launch: &Launch) -> PathBuf {
         .base_dir
         .join(&launch.config.runs_dir)
         .join(format!("{stamp}-{}", std::process::id()))
-}
-
-/// The virtual microcontroller's pseudo-terminal (a symlink in the run directory).
-const MCU_PTY: &str = "mcu.pty";
-/// The virtual microcontroller's true pose, one `cycle x y theta` line per cycle.
-const TRUTH_FILE: &str = "truth.txt";
-
-struct Plan {
-    specs: Vec<ProcessSpec>,
-}
-
-fn builtin(
-    slot: &'static str,
-    exe: &Path,
-    common: &[String],
-    extra: Vec<String>,
-    restart: RestartPolicy,
-    max_restarts: u32,
-    env: &[(String, String)],
-) -> ProcessSpec {
-    let mut args = vec!["__process".to_string(), slot.to_string()];
-    args.extend_from_slice(common);
-    args.extend(extra);
-    ProcessSpec {
-        slot,
-        program: exe.to_path_buf(),
-        args,
-        env: env.to_vec(),
-        restart,
-        max_restarts,
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-fn slot_spec(
-    slot: &'static str,
-    implementation: Implementation,
-    command: &[String],
-    core: Option<usize>,
-    priority: Option<i32>,
-    wait: crate::config::WaitKind,
-    restart: RestartPolicy,
-    max_restarts: u32,
-    extra: Vec<String>,
-    ctx: &SpecContext,
-) -> Option<ProcessSpec> {
-    match implementation {
-        Implementation::Off => None,
-        Implementation::External => Some(ProcessSpec {
-            slot,
-            program: PathBuf::from(&command[0]),
-            args: command[1..].to_vec(),
-            env: ctx.env.clone(),
-            restart,
-            max_restarts,
-        }),
-        _ => {
-            let mut common = ctx.common.clone();
-            if let Some(c) = core {
-                common.extend(["--core".into(), c.to_string()]);
-            }
-            if let Some(p) = priority {
-                common.extend(["--fifo-priority".into(), p.to_string()]);
-            }
-            common.extend([
-                "--wait".into(),
-                wait.strategy().name().into(),
-                "--facts".into(),
-                ctx.facts_dir
-                    .join(format!("{slot}.json"))
-                    .display()
-                    .to_string(),
-            ]);
-            Some(builtin(
-                slot,
-                &ctx.exe,
-                &common,
-                extra,
-                restart,
-                max_restarts,
-                &ctx.env,
-            ))
-        }
-    }
-}
-
-struct SpecContext {
-    exe: PathBuf,
-    common: Vec<String>,
-    env: Vec<(String, String)>,
-    facts_dir: PathBuf,
-}
-
-fn plan(
-    launch: &Launch,
-    namespace: &str,
-    run_dir: &Path,
-    telemetry_subscribers: usize,
-) -> Result<Plan, String> {
-    let c = &launch.config;
-    let exe = std::env::current_exe().map_err(|e| format!("cannot find my own executable: {e}"))?;
-    let scenario = launch.scenario_path();
-    let cycle = humantime::format_duration(c.cycle)
-        .to_string()
-        .replace(' ', "");
-    let ctx = SpecContext {
-        exe,
-        common: vec![
-            "--namespace".into(),
-            namespace.into(),
-            "--scenario".into(),
-            scenario.display().to_string(),
-            "--cycle".into(),
-            cycle.clone(),
-        ],
-        env: vec![
-            (NAMESPACE_ENV.into(), namespace.into()),
-            ("APFNAV_SCENARIO".into(), scenario.display().to_string()),
-            ("APFNAV_CYCLE".into(), cycle),
-            ("APFNAV_RUN_DIR".into(), run_dir.display().to_string()),
-        ],
-        facts_dir: run_dir.join("facts"),
-    };
-    let mut specs = Vec::new();
-    let l = &c.logger;
-    specs.extend(slot_spec(
-        "logger",
-        l.implementation,
-        &l.command,
-        l.core,
-        l.priority,
-        l.wait,
-        l.restart,
-        l.max_restarts,
-        vec!["--out".into(), run_dir.display().to_string()],
-        &ctx,
-    ));
-    let p = &c.planner;
-    specs.extend(slot_spec(
-        "planner",
-        p.implementation,
-        &p.command,
-        p.core,
-        p.priority,
-        p.wait,
-        p.restart,
-        p.max_restarts,
-        vec![format!("--vortex={}", p.vortex)],
-        &ctx,
-    ));
-    let o = &c.odometry;
-    specs.extend(slot_spec(
-        "odometry",
-        o.implementation,
-        &o.command,
-        o.core,
-        o.priority,
-        o.wait,
-        o.restart,
-        o.max_restarts,
-        vec![
-            format!("--predict={}", o.predict),
-            format!("--lag-compensation={}", o.lag_compensation),
-        ],
-        &ctx,
-    ));
-    let k = &c.link;
-    let s = &c.sim;
-    let sim_args = vec![
-        format!("--time-scale={}", s.time_scale),
-        format!("--noise={}", s.noise),
-        format!("--seed={}", s.seed),
-        format!("--actuation-delay-cycles={}", s.actuation_delay_cycles),
-        format!("--watchdog-cycles={}", s.watchdog_cycles),
-    ];
-    let serial = &c.serial;
-    let serial_args = |port: String| {
-        vec![
-            "--port".to_string(),
-            port,
-            format!("--baud={}", serial.baud),
-            format!(
-                "--hello-timeout={}",
-                humantime::format_duration(serial.hello_timeout)
-            )
-            .replace(' ', ""),
-            format!("--stale-setpoint-cycles={}", serial.stale_setpoint_cycles),
-            format!("--wait-subscribers={telemetry_subscribers}"),
-        ]
-    };
-    let link = |process: &str, args: Vec<String>| {
-        slot_spec(
-            "link",
-            Implementation::Builtin,
-            &k.command,
-            k.core,
-            k.priority,
-            k.wait,
-            k.restart,
-            k.max_restarts,
-            args,
-            &ctx,
-        )
-        .map(|mut spec| {
-            spec.args[1] = process.to_string();
-            spec
-        })
-    };
-    match k.implementation {
-        Implementation::Sim => {
-            let mut args = sim_args;
-            args.push(format!("--lockstep={}", s.lockstep));
-            args.push(format!("--wait-subscribers={telemetry_subscribers}"));
-            specs.extend(link("sim-robot", args));
-        }
-        Implementation::VirtualSerial => {
-            // The "hardware": a simulated microcontroller behind a pseudo-terminal.
-            let mut args = vec![
-                "__process".to_string(),
-                "virtual-mcu".to_string(),
-                "--pty-link".into(),
-                run_dir.join(MCU_PTY).display().to_string(),
-                "--truth".into(),
-                run_dir.join(TRUTH_FILE).display().to_string(),
-                format!("--baud={}", serial.baud),
-            ];
-            args.extend(ctx.common.iter().cloned());
-            args.extend([
-                "--facts".into(),
-                ctx.facts_dir.join("mcu.json").display().to_string(),
-            ]);
-            args.extend(sim_args);
-            specs.push(ProcessSpec {
-                slot: "mcu",
-                program: ctx.exe.clone(),
-                args,
-                env: ctx.env.clone(),
-                restart: RestartPolicy::Never,
-                max_restarts: 0,
-            });
-            specs.extend(link(
-                "serial-io",
-                serial_args(run_dir.join(MCU_PTY).display().to_string()),
-            ));
-        }
-        Implementation::Serial => {
-            specs.extend(link("serial-io", serial_args(serial.port.clone())));
-        }
-        _ => {
-            specs.extend(slot_spec(
-                "link",
-                k.implementation,
-                &k.command,
-                k.core,
-                k.priority,
-                k.wait,
-                k.restart,
-                k.max_restarts,
-                Vec::new(),
-                &ctx,
-            ));
-        }
-    }
-    Ok(Plan { specs })
 }
 
 /// Waits until `count()` exceeds `before` (the new process subscribed), or fails naming why.
@@ -427,9 +170,15 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
     let _ = std::fs::write(run_dir.join("launch.toml"), &launch.text);
     let _ = std::fs::copy(launch.scenario_path(), run_dir.join("scenario.toml"));
 
-    let namespace = unique_namespace();
+    let namespace = options.namespace.clone().unwrap_or_else(unique_namespace);
+    let _lock = NamespaceLock::acquire(&namespace, &run_dir)?;
     let termination = Termination::install().map_err(|e| format!("signal handlers: {e}"))?;
     let bus = Bus::open(&namespace, "launcher").map_err(|e| e.to_string())?;
+    // A reused namespace may hold what a killed run left; clean it before anything starts.
+    let cleaned = bus.cleanup_dead_nodes();
+    if cleaned > 0 {
+        eprintln!("cleaned {cleaned} dead node(s) left in namespace {namespace}");
+    }
     let cycle_s = c.cycle.as_secs_f64();
     let time_scale = match c.link.implementation {
         Implementation::Sim | Implementation::VirtualSerial => c.sim.time_scale,
@@ -455,24 +204,25 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
             let before_p = bus
                 .subscriber_count::<PoseEstimate>()
                 .map_err(|e| e.to_string())?;
-            let mut m = Managed::start(spec, &log_dir)?;
+            procs.push(Managed::start(spec, &log_dir)?);
+            let Some(m) = procs.last_mut() else { break };
             let timeout = Duration::from_secs(20);
             match slot {
                 "logger" | "odometry" => wait_ready(
-                    &mut m,
+                    m,
                     before_t,
                     || bus.subscriber_count::<Telemetry>().unwrap_or(0),
                     timeout,
                 )?,
                 "planner" => wait_ready(
-                    &mut m,
+                    m,
                     before_p,
                     || bus.subscriber_count::<PoseEstimate>().unwrap_or(0),
                     timeout,
                 )?,
+                "mcu" => wait_ready(m, 0, || run_dir.join(MCU_PTY).exists() as usize, timeout)?,
                 _ => {}
             }
-            procs.push(m);
         }
         Ok(())
     })();
@@ -492,6 +242,13 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
     let mut last_status = Instant::now();
     let mut last_cycle_seen = Instant::now();
     let mut last_cycle_value = None;
+    let mut last_status_file = Instant::now() - Duration::from_secs(1);
+    let mut resources = ResourceWatch::default();
+    // A stage is hung when its output lags the telemetry by more than this many cycles.
+    let hang_cycles = c.sim.watchdog_cycles as u64 + 2;
+    // ... and has been silent this long (so a host stall at a 10 ms cycle is not a hang).
+    let hang_silence =
+        Duration::from_secs_f64((hang_cycles as f64 * budget_ns as f64 / 1e9).max(0.5));
     while end.is_none() {
         monitor
             .wait_and_drain(Duration::from_millis(100))
@@ -504,11 +261,34 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
             end = Some(EndReason::Interrupted);
             break;
         }
+        // A stage that stopped answering (e.g. SIGSTOPped) is treated as failed.
+        if let Some((slot, lag)) = monitor.hung_stage(hang_cycles, hang_silence) {
+            if let Some(p) = procs
+                .iter_mut()
+                .find(|p| p.spec.slot == slot && p.is_running())
+            {
+                let msg = format!(
+                    "{slot} hung: no output for {lag} cycles while telemetry went on; killed"
+                );
+                eprintln!("\n{msg}");
+                events.push(msg);
+                p.kill_now();
+                // Give the replacement (if the policy restarts it) time to catch up.
+                monitor.reset_liveness();
+            }
+        }
         // Children that ended on their own.
         for p in procs.iter_mut() {
             let Some(status) = p.poll_exit() else {
                 continue;
             };
+            if options.until_link_exits && p.spec.slot == "link" && status.success() {
+                events.push("the link finished its cycles".into());
+                end = Some(
+                    EndReason::from_state(monitor.tracker.state()).unwrap_or(EndReason::Timeout),
+                );
+                continue;
+            }
             let msg = format!("{} exited unexpectedly ({status})", p.spec.slot);
             eprintln!(
                 "\n{msg}; last lines of {}:\n{}",
@@ -517,10 +297,13 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
             );
             events.push(msg);
             match p.restart(&log_dir) {
-                Ok(true) => events.push(format!(
-                    "{} restarted ({} of {})",
-                    p.spec.slot, p.restarts, p.spec.max_restarts
-                )),
+                Ok(true) => {
+                    events.push(format!(
+                        "{} restarted ({} of {})",
+                        p.spec.slot, p.restarts, p.spec.max_restarts
+                    ));
+                    monitor.reset_liveness();
+                }
                 Ok(false) => end = Some(EndReason::Fault),
                 Err(e) => {
                     events.push(e);
@@ -529,7 +312,7 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
             }
         }
         let state = monitor.tracker.state();
-        if state.is_final() && final_at.is_none() {
+        if state.is_final() && final_at.is_none() && !options.until_link_exits {
             final_at = Some((monitor.last_telemetry_cycle.unwrap_or(0), Instant::now()));
         }
         if let Some((cycle, at)) = final_at {
@@ -548,6 +331,14 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
         {
             events.push("no telemetry for 10 cycles: the link is silent".into());
             end = Some(EndReason::Fault);
+        }
+        if last_status_file.elapsed() > Duration::from_millis(500) {
+            resources.sample(&procs, &namespace);
+            status::write(
+                &run_dir,
+                &status_json(&monitor, &procs, &namespace, &events, false),
+            );
+            last_status_file = Instant::now();
         }
         if interactive && last_status.elapsed() > Duration::from_millis(200) {
             eprint!("\r{}\x1b[K", monitor.status_line());
@@ -618,6 +409,7 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
         "log_dropped": log_dropped,
         "events": events,
         "processes": processes,
+        "resources": resources.json(),
         "namespace": namespace,
         "run_dir": run_dir.display().to_string(),
         "config": {
@@ -641,6 +433,10 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
         let _ = Bus::remove_namespace_segment(&namespace);
     }
     summary["leftover_resources"] = json!(leftover_resources(&namespace));
+    status::write(
+        &run_dir,
+        &status_json(&monitor_final_line(&summary), &procs, &namespace, &[], true),
+    );
     let path = run_dir.join("summary.json");
     std::fs::write(
         &path,
@@ -648,4 +444,129 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
     )
     .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     Ok(RunResult { summary, run_dir })
+}
+
+/// Memory, file descriptors and shared memory of a run, sampled while it goes, so a soak shows
+/// whether anything grows.
+#[derive(Default)]
+struct ResourceWatch {
+    per_process: std::collections::BTreeMap<String, ProcessWatch>,
+    shm_bytes_max: u64,
+    shm_files_max: u64,
+    shm_files_first: Option<u64>,
+    shm_files_last: u64,
+}
+
+#[derive(Default, serde::Serialize)]
+struct ProcessWatch {
+    rss_kib_first: u64,
+    rss_kib_last: u64,
+    rss_kib_max: u64,
+    fds_first: u64,
+    fds_last: u64,
+    samples: u64,
+}
+
+fn rss_kib(pid: u32) -> Option<u64> {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let line = text.lines().find(|l| l.starts_with("VmRSS:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+fn fd_count(pid: u32) -> Option<u64> {
+    Some(std::fs::read_dir(format!("/proc/{pid}/fd")).ok()?.count() as u64)
+}
+
+impl ResourceWatch {
+    fn sample(&mut self, procs: &[Managed], namespace: &str) {
+        for p in procs {
+            let Some(pid) = p.pid() else { continue };
+            let (Some(rss), Some(fds)) = (rss_kib(pid), fd_count(pid)) else {
+                continue;
+            };
+            let w = self.per_process.entry(p.spec.slot.to_string()).or_default();
+            if w.samples == 0 {
+                w.rss_kib_first = rss;
+                w.fds_first = fds;
+            }
+            w.samples += 1;
+            w.rss_kib_last = rss;
+            w.rss_kib_max = w.rss_kib_max.max(rss);
+            w.fds_last = fds;
+        }
+        let prefix = format!("apfnav_{namespace}_");
+        let (mut bytes, mut files) = (0u64, 0u64);
+        if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+            for e in entries.flatten() {
+                if e.file_name().to_string_lossy().starts_with(&prefix) {
+                    files += 1;
+                    bytes += e.metadata().map(|m| m.len()).unwrap_or(0);
+                }
+            }
+        }
+        self.shm_bytes_max = self.shm_bytes_max.max(bytes);
+        self.shm_files_max = self.shm_files_max.max(files);
+        self.shm_files_first.get_or_insert(files);
+        self.shm_files_last = files;
+    }
+
+    fn json(&self) -> Value {
+        json!({
+            "processes": self.per_process,
+            "shm_bytes_max": self.shm_bytes_max,
+            "shm_files_max": self.shm_files_max,
+            "shm_files_first": self.shm_files_first,
+            "shm_files_last": self.shm_files_last,
+        })
+    }
+}
+
+/// What `apf-nav status` shows: the live line, the processes, the events.
+fn status_json(
+    line: &dyn StatusLine,
+    procs: &[Managed],
+    namespace: &str,
+    events: &[String],
+    finished: bool,
+) -> Value {
+    json!({
+        "launcher_pid": std::process::id(),
+        "namespace": namespace,
+        "finished": finished,
+        "line": line.line(),
+        "processes": procs.iter().map(|p| json!({
+            "slot": p.spec.slot,
+            "pid": p.pid(),
+            "running": p.is_running(),
+            "restarts": p.restarts,
+        })).collect::<Vec<_>>(),
+        "events": events,
+    })
+}
+
+trait StatusLine {
+    fn line(&self) -> String;
+}
+
+impl StatusLine for Monitor {
+    fn line(&self) -> String {
+        self.status_line()
+    }
+}
+
+struct FinalLine(String);
+
+impl StatusLine for FinalLine {
+    fn line(&self) -> String {
+        self.0.clone()
+    }
+}
+
+fn monitor_final_line(summary: &Value) -> FinalLine {
+    FinalLine(format!(
+        "finished: {} after {} cycles, goal error {:.3} m",
+        summary["end_reason"].as_str().unwrap_or("?"),
+        summary["cycles"],
+        summary["goal_error_m"].as_f64().unwrap_or(f64::NAN)
+    ))
 }

@@ -136,6 +136,13 @@ impl Managed {
         status
     }
 
+    /// SIGKILL without waiting (a hung process); `poll_exit` reaps it.
+    pub fn kill_now(&mut self) {
+        if let Some(child) = self.child.as_mut() {
+            let _ = child.kill();
+        }
+    }
+
     /// The last lines of the process's log, for error messages.
     pub fn log_tail(&self, lines: usize) -> String {
         let text = std::fs::read_to_string(&self.log_path).unwrap_or_default();

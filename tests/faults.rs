@@ -1,0 +1,317 @@
+//! Fault injection through the real launcher: kill or stop each process mid-run, kill the
+//! launcher, feed a NaN, launch twice on one namespace, name a missing port. Each test asserts
+//! that the robot is stopped (by the link's own fail-safe where the command path is dead), that
+//! the launcher acts by its policy, and that nothing of the run is left behind.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+const EXE: &str = env!("CARGO_BIN_EXE_apf-nav");
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn temp_dir(tag: &str) -> PathBuf {
+    static N: AtomicU32 = AtomicU32::new(0);
+    let d = std::env::temp_dir().join(format!(
+        "apfnav-fault-{tag}-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+fn launch(out: &Path, args: &[&str]) -> Child {
+    let mut c = Command::new(EXE);
+    c.arg("--config")
+        .arg(repo().join("launch.toml"))
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet")
+        .arg("--max-duration")
+        .arg("60s")
+        .args(["--set", "sim.time_scale=10"])
+        .stdout(Stdio::null());
+    for a in args {
+        c.arg(a);
+    }
+    c.spawn().expect("launcher starts")
+}
+
+fn read_json(path: &Path) -> Option<Value> {
+    serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
+}
+
+/// Waits until the run's status shows `min_cycle` cycles; returns the status.
+fn wait_running(out: &Path, min_cycle: u64) -> Value {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        if let Some(s) = read_json(&out.join("status.json")) {
+            let line = s["line"].as_str().unwrap_or("");
+            let cycle: u64 = line
+                .split_whitespace()
+                .nth(1)
+                .and_then(|c| c.parse().ok())
+                .unwrap_or(0);
+            if cycle >= min_cycle {
+                return s;
+            }
+        }
+        assert!(Instant::now() < deadline, "the run never got going");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn pid_of(status: &Value, slot: &str) -> i32 {
+    status["processes"]
+        .as_array()
+        .and_then(|ps| ps.iter().find(|p| p["slot"] == slot))
+        .and_then(|p| p["pid"].as_i64())
+        .unwrap_or_else(|| panic!("no pid for {slot} in {status}")) as i32
+}
+
+fn signal(pid: i32, sig: i32) {
+    // SAFETY: signalling a process of our own test run.
+    unsafe { libc::kill(pid, sig) };
+}
+
+fn finish(mut child: Child, out: &Path) -> Value {
+    let status = child.wait().expect("launcher ends");
+    assert!(status.success(), "launcher exit {status}");
+    read_json(&out.join("summary.json")).expect("summary.json")
+}
+
+fn processes_of(namespace: &str) -> Vec<u32> {
+    let mut pids = Vec::new();
+    for e in std::fs::read_dir("/proc").expect("/proc").flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        if let Ok(cmd) = std::fs::read(e.path().join("cmdline")) {
+            if String::from_utf8_lossy(&cmd).contains(namespace) {
+                pids.push(pid);
+            }
+        }
+    }
+    pids
+}
+
+fn assert_nothing_left(s: &Value) {
+    let ns = s["namespace"].as_str().expect("namespace");
+    assert!(processes_of(ns).is_empty(), "processes of {ns} left");
+    assert_eq!(s["leftover_resources"], serde_json::json!([]), "{s}");
+}
+
+fn jsonl(out: &Path, service: &str) -> Vec<Value> {
+    std::fs::read_to_string(out.join("log").join(format!("{service}.jsonl")))
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str::<Value>(l).ok())
+        .map(|v| v["sample"].clone())
+        .collect()
+}
+
+/// The link's own fail-safe stopped the wheels at most three cycles after the last setpoint
+/// it got (two cycles tolerated, stopped at the start of the third).
+fn assert_link_failsafe_stopped(out: &Path) {
+    let last_answered = jsonl(out, "setpoint")
+        .iter()
+        .filter_map(|s| s["header"]["cycle"].as_u64())
+        .max()
+        .expect("some setpoints");
+    let telemetry = jsonl(out, "telemetry");
+    let t = telemetry
+        .iter()
+        .find(|t| t["header"]["cycle"].as_u64() == Some(last_answered + 3))
+        .unwrap_or_else(|| panic!("no telemetry for cycle {}", last_answered + 3));
+    assert_ne!(
+        t["status"].as_u64().unwrap_or(0) & 1,
+        0,
+        "watchdog not tripped: {t}"
+    );
+    assert_eq!(t["setpoint_in_force"]["right_rad_s"], 0.0, "{t}");
+    assert_eq!(t["setpoint_in_force"]["left_rad_s"], 0.0, "{t}");
+}
+
+#[test]
+fn killing_the_planner_stops_the_robot_by_the_links_watchdog() {
+    let out = temp_dir("kill-planner");
+    let child = launch(&out, &[]);
+    let status = wait_running(&out, 8);
+    signal(pid_of(&status, "planner"), libc::SIGKILL);
+    let s = finish(child, &out);
+    assert_eq!(s["end_reason"], "fault", "{s}");
+    assert!(
+        s["events"]
+            .to_string()
+            .contains("planner exited unexpectedly"),
+        "{s}"
+    );
+    assert_link_failsafe_stopped(&out);
+    assert_eq!(s["robot_stopped"], true);
+    assert_nothing_left(&s);
+}
+
+#[test]
+fn killing_odometry_stops_the_robot_by_the_links_watchdog() {
+    let out = temp_dir("kill-odometry");
+    let child = launch(&out, &[]);
+    let status = wait_running(&out, 8);
+    signal(pid_of(&status, "odometry"), libc::SIGKILL);
+    let s = finish(child, &out);
+    assert_eq!(s["end_reason"], "fault", "{s}");
+    assert_link_failsafe_stopped(&out);
+    assert_nothing_left(&s);
+}
+
+#[test]
+fn killing_the_link_ends_the_run_as_a_fault() {
+    let out = temp_dir("kill-link");
+    let child = launch(&out, &[]);
+    let status = wait_running(&out, 8);
+    signal(pid_of(&status, "link"), libc::SIGKILL);
+    let s = finish(child, &out);
+    assert_eq!(s["end_reason"], "fault", "{s}");
+    assert!(
+        s["events"].to_string().contains("link exited unexpectedly"),
+        "{s}"
+    );
+    assert_nothing_left(&s);
+}
+
+#[test]
+fn a_planner_restarted_in_time_completes_the_mission() {
+    let out = temp_dir("restart-planner");
+    let child = launch(&out, &["--set", "planner.restart=\"on-failure\""]);
+    let status = wait_running(&out, 8);
+    signal(pid_of(&status, "planner"), libc::SIGKILL);
+    let s = finish(child, &out);
+    assert_eq!(s["reached"], true, "{s}");
+    assert_eq!(s["processes"]["planner"]["restarts"], 1, "{s}");
+    assert!(s["events"].to_string().contains("planner restarted"), "{s}");
+    assert_nothing_left(&s);
+}
+
+#[test]
+fn a_killed_logger_is_restarted_and_the_run_goes_on() {
+    let out = temp_dir("restart-logger");
+    let child = launch(&out, &[]);
+    let status = wait_running(&out, 8);
+    signal(pid_of(&status, "logger"), libc::SIGKILL);
+    let s = finish(child, &out);
+    assert_eq!(s["reached"], true, "{s}");
+    assert_eq!(s["processes"]["logger"]["restarts"], 1, "{s}");
+    // What the first logger wrote is still there.
+    let cycles: Vec<u64> = jsonl(&out, "telemetry")
+        .iter()
+        .filter_map(|t| t["header"]["cycle"].as_u64())
+        .collect();
+    assert!(
+        cycles.contains(&0) && cycles.contains(&5),
+        "early telemetry lost"
+    );
+    assert_nothing_left(&s);
+}
+
+#[test]
+fn a_hung_planner_is_detected_and_the_robot_stopped() {
+    let out = temp_dir("stop-planner");
+    let child = launch(&out, &[]);
+    let status = wait_running(&out, 8);
+    signal(pid_of(&status, "planner"), libc::SIGSTOP);
+    let s = finish(child, &out);
+    assert_eq!(s["end_reason"], "fault", "{s}");
+    assert!(s["events"].to_string().contains("planner hung"), "{s}");
+    assert_link_failsafe_stopped(&out);
+    assert_nothing_left(&s);
+}
+
+#[test]
+fn killing_the_launcher_takes_every_child_with_it() {
+    let out = temp_dir("kill-launcher");
+    let mut child = launch(&out, &[]);
+    let status = wait_running(&out, 5);
+    let ns = status["namespace"].as_str().expect("namespace").to_string();
+    assert!(processes_of(&ns).len() >= 4, "children running");
+    signal(child.id() as i32, libc::SIGKILL);
+    let _ = child.wait();
+    let deadline = Instant::now() + Duration::from_secs(1);
+    while !processes_of(&ns).is_empty() {
+        assert!(
+            Instant::now() < deadline,
+            "children outlived the launcher by 1 s"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+#[test]
+fn a_nan_pose_is_refused_and_the_robot_stopped() {
+    let out = temp_dir("nan");
+    let ns = format!("nan{}", std::process::id());
+    let child = launch(&out, &["--namespace", &ns]);
+    wait_running(&out, 5);
+    let bus = runtime::Bus::open(&ns, "nan-injector").expect("join the run");
+    let mut pose = bus
+        .output::<shared_types::PoseEstimate>()
+        .expect("pose publisher");
+    let mut bad = shared_types::PoseEstimate::default();
+    bad.pose.x_m = f64::NAN;
+    bad.header.cycle = 1_000_000;
+    pose.publish(bad).expect("publish");
+    drop(pose);
+    drop(bus);
+    let s = finish(child, &out);
+    assert_eq!(s["end_reason"], "fault", "{s}");
+    assert_eq!(s["robot_stopped"], true);
+    let log = std::fs::read_to_string(out.join("logs/planner.log")).expect("planner log");
+    assert!(log.contains("pose sample rejected: pose = NaN"), "{log}");
+    assert_nothing_left(&s);
+}
+
+#[test]
+fn a_second_launch_on_the_same_namespace_is_refused() {
+    let (a, b) = (temp_dir("lock-a"), temp_dir("lock-b"));
+    let ns = format!("lock{}", std::process::id());
+    let first = launch(&a, &["--namespace", &ns]);
+    wait_running(&a, 2);
+    let second = Command::new(EXE)
+        .arg("--config")
+        .arg(repo().join("launch.toml"))
+        .args(["--namespace", &ns, "--quiet", "--out"])
+        .arg(&b)
+        .output()
+        .expect("second launcher runs");
+    assert_eq!(second.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert!(err.contains("in use by another launch"), "{err}");
+    signal(first.id() as i32, libc::SIGINT);
+    let s = finish(first, &a);
+    assert_eq!(s["end_reason"], "interrupted");
+    assert_nothing_left(&s);
+}
+
+#[test]
+fn a_missing_serial_port_is_a_clear_fault() {
+    let out = temp_dir("no-port");
+    let child = launch(
+        &out,
+        &[
+            "--swap",
+            "link=serial",
+            "--set",
+            "serial.port=\"/dev/apfnav-no-such-port\"",
+        ],
+    );
+    let s = finish(child, &out);
+    assert_eq!(s["end_reason"], "fault", "{s}");
+    let log = std::fs::read_to_string(out.join("logs/link.log")).expect("link log");
+    assert!(log.contains("/dev/apfnav-no-such-port"), "{log}");
+    assert_nothing_left(&s);
+}
