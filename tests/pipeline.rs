@@ -273,3 +273,23 @@ fn experiment_2_reaches_the_goal_over_the_virtual_serial_link() {
     assert_eq!(f(&s["budget_us"]), 48_000.0);
     assert_clean(&s);
 }
+
+#[test]
+fn an_external_process_can_take_a_slot() {
+    // A user's own planner: here the project's planner started as an external command, which
+    // finds the run's namespace in APFNAV_NAMESPACE like any user program would.
+    let scenario = repo().join("scenarios/paper.toml");
+    let command = format!(
+        "planner.command=[\"{EXE}\", \"__process\", \"planner\", \"--scenario\", \"{}\"]",
+        scenario.display()
+    );
+    let (_, s) = run("external", &[LOCKSTEP, "planner.impl=\"external\"", &command]);
+    assert_eq!(s["reached"], true, "{s}");
+    assert!(
+        s["processes"]["planner"]["command"]
+            .as_str()
+            .is_some_and(|c| c.starts_with(EXE)),
+        "{s}"
+    );
+    assert_matches_in_process(&s, &in_process(&mission::MissionOptions::EXPERIMENT_2));
+}
