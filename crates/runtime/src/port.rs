@@ -165,9 +165,13 @@ impl<T: Sample> Input<T> {
         if elapsed >= timeout_ns {
             return Ok(self.has_samples());
         }
+        // iceoryx2 0.10 turns the timeout into a `timeval` for SO_RCVTIMEO by truncating to
+        // whole microseconds, and a zero timeval means "block forever": a remaining wait under
+        // 1 us would hang until the next notification. Round up to whole microseconds.
+        let remaining_us = (timeout_ns - elapsed).div_ceil(1000).max(1);
         match self
             .listener
-            .timed_wait(|_| {}, Duration::from_nanos(timeout_ns - elapsed))
+            .timed_wait(|_| {}, Duration::from_micros(remaining_us))
         {
             Ok(n) => Ok(n > 0 || self.has_samples()),
             // A signal (SIGTERM from the launcher) ends the wait; the caller checks why.
