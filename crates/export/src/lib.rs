@@ -1,1 +1,144 @@
-//! export
+//! A run's samples as CSV files for MATLAB, Scilab, pandas and spreadsheets: one file per
+//! channel (`telemetry.csv`, `pose.csv`, `setpoint.csv`, `cycle_report.csv`, `command.csv`), a
+//! header row of flat column names (`cycle,seq,stamp_telemetry_arrived_ns,...`, see
+//! [`flatten`]), one row per sample in the order logged, the logger's receive time last
+//! (`log_ns`).
+//!
+//! The samples are read from the run's `log/*.jsonl` or, without a `log/` directory, from its
+//! MCAP files ([`records`]); the same typed readers give the replay link its recording.
+//!
+//! ```text
+//! pandas:  pd.read_csv("out/telemetry.csv")
+//! MATLAB:  T = readtable("out/telemetry.csv");
+//! Scilab:  M = csvRead("out/telemetry.csv", ",", ".", "double", [], [], [], 1);
+//! ```
+
+pub mod flatten;
+pub mod records;
+
+pub use records::{channel_name, LoggedSample, Record, RunRecords, Source};
+
+use serde::Serialize;
+use shared_types::{Command, CycleReport, PoseEstimate, Sample, SetpointSample, Telemetry};
+use std::fmt;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Why a run could not be read or exported; each names the file (and line or message).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ExportError {
+    Io {
+        path: PathBuf,
+        message: String,
+    },
+    /// A line of a JSON Lines file that is not a sample.
+    Parse {
+        path: PathBuf,
+        line: usize,
+        message: String,
+    },
+    /// An MCAP message that is not a sample (`index` counts the file's messages from 1).
+    Message {
+        path: PathBuf,
+        topic: String,
+        index: usize,
+        message: String,
+    },
+}
+
+impl ExportError {
+    pub(crate) fn io(path: &Path, e: impl fmt::Display) -> Self {
+        ExportError::Io {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        }
+    }
+}
+
+impl fmt::Display for ExportError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ExportError::Io { path, message } => write!(f, "{}: {message}", path.display()),
+            ExportError::Parse {
+                path,
+                line,
+                message,
+            } => write!(f, "{} line {line}: {message}", path.display()),
+            ExportError::Message {
+                path,
+                topic,
+                index,
+                message,
+            } => write!(
+                f,
+                "{} message {index} (topic {topic}): {message}",
+                path.display()
+            ),
+        }
+    }
+}
+
+impl std::error::Error for ExportError {}
+
+/// The CSV files [`export_csv`] writes, in order.
+pub const CSV_FILES: [&str; 5] = [
+    "telemetry.csv",
+    "pose.csv",
+    "setpoint.csv",
+    "cycle_report.csv",
+    "command.csv",
+];
+
+/// The column names of `T`'s CSV file (the sample's flat fields, then `log_ns`).
+pub fn csv_columns<T: Sample + Serialize>() -> Vec<String> {
+    // Every sample type is plain structs of numbers: flattening cannot fail.
+    let mut names = flatten::column_names(&T::default()).unwrap_or_default();
+    names.push("log_ns".into());
+    names
+}
+
+/// Writes one channel's CSV file.
+pub fn write_csv<T: Sample + Serialize>(
+    records: &[Record<T>],
+    path: &Path,
+) -> Result<(), ExportError> {
+    let file = std::fs::File::create(path).map_err(|e| ExportError::io(path, e))?;
+    let mut out = std::io::BufWriter::new(file);
+    let mut line = csv_columns::<T>().join(",");
+    line.push('\n');
+    let write_err = |e: std::io::Error| ExportError::io(path, e);
+    out.write_all(line.as_bytes()).map_err(write_err)?;
+    for r in records {
+        line.clear();
+        flatten::write_row(&r.sample, &mut line).map_err(|e| ExportError::io(path, e))?;
+        line.push(',');
+        line.push_str(&r.log_ns.to_string());
+        line.push('\n');
+        out.write_all(line.as_bytes()).map_err(write_err)?;
+    }
+    out.flush().map_err(write_err)
+}
+
+/// Writes one CSV file per channel of the run in `run_dir` (its `log/*.jsonl`, or its MCAP
+/// files when it has no `log/`) into `out_dir` (created if needed) and returns their paths.
+/// A channel without samples gets a file with the header row only.
+pub fn export_csv(run_dir: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, ExportError> {
+    export_csv_from(run_dir, out_dir, Source::Auto)
+}
+
+/// [`export_csv`] from a chosen source.
+pub fn export_csv_from(
+    run_dir: &Path,
+    out_dir: &Path,
+    source: Source,
+) -> Result<Vec<PathBuf>, ExportError> {
+    let records = RunRecords::read(run_dir, source)?;
+    std::fs::create_dir_all(out_dir).map_err(|e| ExportError::io(out_dir, e))?;
+    let paths: Vec<PathBuf> = CSV_FILES.iter().map(|f| out_dir.join(f)).collect();
+    write_csv::<Telemetry>(&records.telemetry, &paths[0])?;
+    write_csv::<PoseEstimate>(&records.pose, &paths[1])?;
+    write_csv::<SetpointSample>(&records.setpoint, &paths[2])?;
+    write_csv::<CycleReport>(&records.cycle_report, &paths[3])?;
+    write_csv::<Command>(&records.command, &paths[4])?;
+    Ok(paths)
+}

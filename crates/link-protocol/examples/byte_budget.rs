@@ -57,16 +57,14 @@ fn main() {
         wire_time_us(1, BAUD_RATE)
     );
     println!();
-    println!(
-        "| frame | direction | payload B | frame before COBS B | on the wire B | wire time us |"
-    );
+    println!("| frame | direction | payload B | raw frame B | on the wire B | wire time us |");
     println!("|---|---|---:|---:|---:|---:|");
     for (name, dir, m) in &rows {
         let wire = wire_len(*m);
         println!(
             "| {name} | {dir} | {} | {} | {wire} | {:.1} |",
             m.payload_len(),
-            m.payload_len() + HEADER_LEN + CRC_LEN,
+            m.payload_len() + HEADER_LEN,
             wire_time_us(wire, BAUD_RATE)
         );
     }

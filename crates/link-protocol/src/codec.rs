@@ -2,9 +2,12 @@
 
 use std::fmt;
 
-use crate::cobs::{self, CobsError};
+use crate::cobs;
 use crate::message::{msg_type, Message, ParseError, MAX_PAYLOAD_LEN};
-use crate::{CRC_LEN, HEADER_LEN, MAX_FRAME_LEN, MAX_RAW_FRAME_LEN, MIN_RAW_FRAME_LEN};
+use crate::{
+    CRC_LEN, HEADER_LEN, MAX_FRAME_LEN, MAX_RAW_FRAME_LEN, MIN_FRAME_LEN, MIN_RAW_FRAME_LEN,
+    TRAILER_LEN,
+};
 
 /// CRC-16/CCITT-FALSE (a.k.a. CRC-16/IBM-3740): poly 0x1021, init 0xFFFF,
 /// no reflection, xorout 0x0000, check("123456789") = 0x29B1.
@@ -31,37 +34,69 @@ impl Frame {
     }
 }
 
-/// Writes the un-stuffed frame (header, payload, CRC) into `out` and returns
-/// its length. This is the byte string the CRC and COBS operate on; most
+/// Bit 7, set in every trailer byte so that none of them is `0x00`.
+pub const TRAILER_FLAG: u8 = 0x80;
+
+/// The trailer's length byte for a payload of `plen` bytes.
+const fn length_byte(plen: usize) -> u8 {
+    TRAILER_FLAG | (plen as u8 & 0x7F)
+}
+
+/// The three trailer bytes carrying `crc`: bits 0-6, 7-13, 14-15, each
+/// with [`TRAILER_FLAG`] set.
+const fn crc_bytes(crc: u16) -> [u8; CRC_LEN] {
+    [
+        TRAILER_FLAG | (crc & 0x7F) as u8,
+        TRAILER_FLAG | ((crc >> 7) & 0x7F) as u8,
+        TRAILER_FLAG | (crc >> 14) as u8,
+    ]
+}
+
+/// Inverse of [`crc_bytes`]; `None` unless the bytes are exactly of that form.
+fn crc_from_bytes(b: [u8; CRC_LEN]) -> Option<u16> {
+    let [b0, b1, b2] = b;
+    if b0 & TRAILER_FLAG == 0 || b1 & TRAILER_FLAG == 0 || b2 & !0x03 != TRAILER_FLAG {
+        return None;
+    }
+    Some(u16::from(b0 & 0x7F) | u16::from(b1 & 0x7F) << 7 | u16::from(b2 & 0x03) << 14)
+}
+
+/// Writes the raw (un-stuffed) frame, header and payload, into `out` and
+/// returns its length. This is the byte string COBS operates on; most
 /// callers want [`encode`].
 pub fn encode_raw(frame: &Frame, out: &mut [u8; MAX_RAW_FRAME_LEN]) -> usize {
     let mut payload = [0u8; MAX_PAYLOAD_LEN];
     let plen = frame.message.write_payload(&mut payload);
     let [s0, s1] = frame.seq.to_le_bytes();
     let header = [frame.message.type_code(), s0, s1, plen as u8];
-    let body_len = HEADER_LEN + plen;
     let (head, rest) = out.split_at_mut(HEADER_LEN);
     head.copy_from_slice(&header);
     if let Some(dst) = rest.get_mut(..plen) {
         dst.copy_from_slice(payload.get(..plen).unwrap_or(&[]));
     }
-    let crc = crc16(out.get(..body_len).unwrap_or(&[]));
-    if let Some(dst) = out.get_mut(body_len..body_len + CRC_LEN) {
-        dst.copy_from_slice(&crc.to_le_bytes());
-    }
-    body_len + CRC_LEN
+    HEADER_LEN + plen
 }
 
-/// Encodes `frame` into `out`: COBS-stuffed bytes followed by the `0x00`
-/// delimiter. Returns the number of bytes written (at most [`MAX_FRAME_LEN`]).
-/// Does not allocate.
+/// Encodes `frame` into `out`: the COBS-stuffed raw frame, the trailer
+/// (length byte and CRC-16 of everything before the CRC, as three bytes with
+/// bit 7 set) and the `0x00` delimiter. Returns the number of bytes written
+/// (payload length + [`FRAME_OVERHEAD`](crate::FRAME_OVERHEAD), at most
+/// [`MAX_FRAME_LEN`]). Does not allocate.
 pub fn encode(frame: &Frame, out: &mut [u8; MAX_FRAME_LEN]) -> usize {
     let mut raw = [0u8; MAX_RAW_FRAME_LEN];
     let n = encode_raw(frame, &mut raw);
-    let (body, _) = out.split_at_mut(MAX_FRAME_LEN - 1);
+    let (body, _) = out.split_at_mut(MAX_FRAME_LEN - 1 - TRAILER_LEN);
     // `body` holds cobs::max_encoded_len(MAX_RAW_FRAME_LEN) bytes, so this cannot fail.
-    let m = cobs::encode(raw.get(..n).unwrap_or(&[]), body).unwrap_or(0);
-    out[m] = 0; // m <= MAX_FRAME_LEN - 1
+    let mut m = cobs::encode(raw.get(..n).unwrap_or(&[]), body).unwrap_or(0);
+    // m + TRAILER_LEN + 1 <= MAX_FRAME_LEN: the indexing below is in bounds.
+    out[m] = length_byte(n - HEADER_LEN);
+    m += 1;
+    let crc = crc16(out.get(..m).unwrap_or(&[]));
+    for b in crc_bytes(crc) {
+        out[m] = b;
+        m += 1;
+    }
+    out[m] = 0;
     m + 1
 }
 
@@ -76,11 +111,15 @@ pub enum DecodeError {
     },
     /// The bytes are not a valid COBS encoding.
     BadCobs,
-    /// The decoded frame is shorter than a header plus CRC.
+    /// Fewer than [`MIN_FRAME_LEN`] bytes before the delimiter (from
+    /// [`decode_raw`]: fewer than [`MIN_RAW_FRAME_LEN`] raw bytes).
     Truncated {
-        /// Decoded length.
+        /// Bytes received before the delimiter (raw bytes, from [`decode_raw`]).
         len: usize,
     },
+    /// A trailer byte is malformed: a byte without bit 7, or a last CRC byte
+    /// with bits other than 7, 1 and 0 set.
+    BadTrailer,
     /// The CRC does not match.
     BadCrc {
         /// CRC carried by the frame.
@@ -88,11 +127,13 @@ pub enum DecodeError {
         /// CRC computed over the frame.
         computed: u16,
     },
-    /// The header's payload-length byte disagrees with the frame size.
+    /// The trailer's or the header's payload length disagrees with the
+    /// frame size.
     LengthMismatch {
-        /// Length byte in the header.
+        /// Payload length declared by the trailer (checked first, before the
+        /// CRC) or the header (checked after COBS decoding).
         declared: u8,
-        /// Payload bytes actually present.
+        /// Payload bytes actually present (frame length - overhead).
         actual: usize,
     },
     /// The message type code is not defined in this protocol version.
@@ -117,8 +158,13 @@ impl fmt::Display for DecodeError {
             DecodeError::BadCobs => write!(f, "invalid COBS encoding"),
             DecodeError::Truncated { len } => write!(
                 f,
-                "frame too short: {len} bytes after COBS decoding, at least {MIN_RAW_FRAME_LEN} \
-                 (header + CRC) required"
+                "frame too short: {len} bytes before the 0x00 delimiter, at least \
+                 {MIN_FRAME_LEN} (header, COBS code and trailer) required"
+            ),
+            DecodeError::BadTrailer => write!(
+                f,
+                "malformed trailer: every trailer byte must have bit 7 set, the last one \
+                 carries only two CRC bits"
             ),
             DecodeError::BadCrc { received, computed } => write!(
                 f,
@@ -140,38 +186,61 @@ impl fmt::Display for DecodeError {
 
 impl std::error::Error for DecodeError {}
 
-/// Decodes one COBS-encoded frame: the bytes between two `0x00` delimiters
-/// (a trailing delimiter, if present, is ignored).
+/// Decodes one frame: the bytes between two `0x00` delimiters (a trailing
+/// delimiter, if present, is ignored). The checks, in order: length bounds
+/// [`Oversize`](DecodeError::Oversize), [`Truncated`](DecodeError::Truncated);
+/// trailer form [`BadTrailer`](DecodeError::BadTrailer); trailer length
+/// [`LengthMismatch`](DecodeError::LengthMismatch); CRC of the encoded bytes
+/// [`BadCrc`](DecodeError::BadCrc); COBS [`BadCobs`](DecodeError::BadCobs);
+/// header length, type and payload ([`decode_raw`]).
 pub fn decode(encoded: &[u8]) -> Result<Frame, DecodeError> {
     let encoded = match encoded.split_last() {
         Some((0, rest)) => rest,
         _ => encoded,
     };
-    if encoded.len() > MAX_FRAME_LEN - 1 {
-        return Err(DecodeError::Oversize { len: encoded.len() });
+    let n = encoded.len();
+    if n > MAX_FRAME_LEN - 1 {
+        return Err(DecodeError::Oversize { len: n });
+    }
+    if n < MIN_FRAME_LEN {
+        return Err(DecodeError::Truncated { len: n });
+    }
+    let (covered, crc_field) = encoded.split_at(n - CRC_LEN);
+    let (stuffed, len_byte) = covered.split_at(covered.len() - 1);
+    let crc_field: [u8; CRC_LEN] = crc_field.try_into().map_err(|_| DecodeError::BadTrailer)?;
+    let received = crc_from_bytes(crc_field).ok_or(DecodeError::BadTrailer)?;
+    let declared = len_byte.first().copied().unwrap_or(0);
+    if declared & TRAILER_FLAG == 0 {
+        return Err(DecodeError::BadTrailer);
+    }
+    let declared = declared & !TRAILER_FLAG;
+    let actual = n - (MIN_FRAME_LEN);
+    if usize::from(declared) != actual {
+        return Err(DecodeError::LengthMismatch { declared, actual });
+    }
+    let computed = crc16(covered);
+    if received != computed {
+        return Err(DecodeError::BadCrc { received, computed });
     }
     let mut raw = [0u8; MAX_RAW_FRAME_LEN];
-    let n = cobs::decode(encoded, &mut raw).map_err(|e| match e {
-        CobsError::Malformed => DecodeError::BadCobs,
-        // Unreachable for inputs within MAX_FRAME_LEN, reported sensibly anyway.
-        CobsError::OutputFull => DecodeError::Oversize { len: encoded.len() },
-    })?;
-    let raw = raw.get(..n).ok_or(DecodeError::BadCobs)?;
-    decode_raw(raw)
+    let m = cobs::decode(stuffed, &mut raw).map_err(|_| DecodeError::BadCobs)?;
+    // Raw frames are shorter than 254 bytes, so a canonical encoding is
+    // exactly one byte longer than the raw frame.
+    if m + 1 != stuffed.len() {
+        return Err(DecodeError::BadCobs);
+    }
+    decode_raw(raw.get(..m).ok_or(DecodeError::BadCobs)?)
 }
 
-/// Decodes an un-stuffed frame (header, payload, CRC).
+/// Decodes a raw (un-stuffed) frame: header and payload. This checks the
+/// header's length byte against the raw frame's size, the type and the
+/// payload length, but not the CRC (which covers the COBS-encoded form);
+/// received frames go through [`decode`].
 pub fn decode_raw(raw: &[u8]) -> Result<Frame, DecodeError> {
     if raw.len() < MIN_RAW_FRAME_LEN {
         return Err(DecodeError::Truncated { len: raw.len() });
     }
-    let (body, crc_bytes) = raw.split_at(raw.len() - CRC_LEN);
-    let received = u16::from_le_bytes([crc_bytes[0], crc_bytes[1]]);
-    let computed = crc16(body);
-    if received != computed {
-        return Err(DecodeError::BadCrc { received, computed });
-    }
-    let (header, payload) = body.split_at(HEADER_LEN);
+    let (header, payload) = raw.split_at(HEADER_LEN);
     let [ty, s0, s1, declared] = [header[0], header[1], header[2], header[3]];
     if usize::from(declared) != payload.len() {
         return Err(DecodeError::LengthMismatch {
@@ -207,6 +276,8 @@ pub struct DecoderCounters {
     pub bad_cobs: u64,
     /// [`DecodeError::Truncated`] count.
     pub truncated: u64,
+    /// [`DecodeError::BadTrailer`] count.
+    pub bad_trailer: u64,
     /// [`DecodeError::BadCrc`] count.
     pub bad_crc: u64,
     /// [`DecodeError::LengthMismatch`] + [`DecodeError::BadPayloadLength`] count.
@@ -221,6 +292,7 @@ impl DecoderCounters {
         self.oversize
             .saturating_add(self.bad_cobs)
             .saturating_add(self.truncated)
+            .saturating_add(self.bad_trailer)
             .saturating_add(self.bad_crc)
             .saturating_add(self.bad_length)
             .saturating_add(self.unknown_type)
@@ -261,6 +333,7 @@ impl Decoder {
                 oversize: 0,
                 bad_cobs: 0,
                 truncated: 0,
+                bad_trailer: 0,
                 bad_crc: 0,
                 bad_length: 0,
                 unknown_type: 0,
@@ -298,6 +371,7 @@ impl Decoder {
             Err(DecodeError::Oversize { .. }) => &mut c.oversize,
             Err(DecodeError::BadCobs) => &mut c.bad_cobs,
             Err(DecodeError::Truncated { .. }) => &mut c.truncated,
+            Err(DecodeError::BadTrailer) => &mut c.bad_trailer,
             Err(DecodeError::BadCrc { .. }) => &mut c.bad_crc,
             Err(DecodeError::LengthMismatch { .. } | DecodeError::BadPayloadLength { .. }) => {
                 &mut c.bad_length
@@ -338,23 +412,49 @@ mod tests {
     use super::*;
     use crate::{HostHello, McuHello, StatusFlags, WheelSpeeds};
 
-    /// COBS-encodes `header ++ payload ++ crc(header ++ payload)` (+ delimiter).
+    /// Builds a frame from parts: COBS(`header ++ payload`), the trailer with
+    /// the actual payload length and the CRC, the delimiter.
     fn wire_from_parts(ty: u8, seq: u16, declared_len: u8, payload: &[u8]) -> Vec<u8> {
         let mut raw = vec![ty];
         raw.extend_from_slice(&seq.to_le_bytes());
         raw.push(declared_len);
         raw.extend_from_slice(payload);
-        let crc = crc16(&raw);
-        raw.extend_from_slice(&crc.to_le_bytes());
-        wire_from_raw(&raw)
+        wire_from_raw(&raw, length_byte(payload.len()))
     }
 
-    fn wire_from_raw(raw: &[u8]) -> Vec<u8> {
+    /// COBS(`raw`), `len_byte`, CRC of both, delimiter.
+    fn wire_from_raw(raw: &[u8], len_byte: u8) -> Vec<u8> {
         let mut out = vec![0u8; cobs::max_encoded_len(raw.len()) + 1];
         let n = cobs::encode(raw, &mut out).unwrap();
         out.truncate(n);
+        out.push(len_byte);
+        let crc = crc16(&out);
+        out.extend_from_slice(&crc_bytes(crc));
         out.push(0);
         out
+    }
+
+    #[test]
+    fn crc_field_round_trip_and_form() {
+        for crc in [0u16, 1, 0x7F, 0x80, 0x3FFF, 0x4000, 0xC000, 0xFFFF, 0x29B1] {
+            let b = crc_bytes(crc);
+            assert!(b.iter().all(|&x| x & TRAILER_FLAG != 0));
+            assert_eq!(crc_from_bytes(b), Some(crc));
+        }
+        assert_eq!(crc_from_bytes([0x80, 0x80, 0x84]), None);
+        assert_eq!(crc_from_bytes([0x00, 0x80, 0x80]), None);
+        assert_eq!(crc_from_bytes([0x80, 0x7F, 0x80]), None);
+        assert_eq!(crc_from_bytes([0x80, 0x80, 0x03]), None);
+        // Injective on well-formed fields: 2^16 distinct values.
+        let mut seen = std::collections::HashSet::new();
+        for b0 in 0x80..=0xFFu8 {
+            for b1 in 0x80..=0xFFu8 {
+                for b2 in 0x80..=0x83u8 {
+                    assert!(seen.insert(crc_from_bytes([b0, b1, b2])));
+                }
+            }
+        }
+        assert_eq!(seen.len(), 1 << 16);
     }
 
     fn push_all(d: &mut Decoder, bytes: &[u8]) -> Vec<Result<Frame, DecodeError>> {
@@ -364,17 +464,31 @@ mod tests {
     #[test]
     fn each_error_is_named_and_counted() {
         let mut d = Decoder::new();
+        let stop = [0x03, 0x00, 0x00, 0x00];
+        let mut bad_crc = wire_from_raw(&stop, 0x80);
+        bad_crc[6] ^= 0x01; // the CRC's low bits
+        let received = crc_from_bytes([bad_crc[6], bad_crc[7], bad_crc[8]]).unwrap();
+        let computed = crc16(&bad_crc[..6]);
+        let mut bad_trailer = wire_from_raw(&stop, 0x80);
+        bad_trailer[8] |= 0x04;
+        let mut cobs_hole = wire_from_raw(&stop, 0x80);
+        // Replace the code byte 0x02 by 0x07: points past the encoded part.
+        cobs_hole[0] = 0x07;
+        let crc = crc16(&cobs_hole[..6]);
+        cobs_hole[6..9].copy_from_slice(&crc_bytes(crc));
         let cases: Vec<(Vec<u8>, DecodeError)> = vec![
-            (vec![0x05, 0x11, 0x00], DecodeError::BadCobs),
+            (cobs_hole, DecodeError::BadCobs),
             (
-                wire_from_raw(&[0x03, 0x00, 0x00, 0x00, 0x12]),
-                DecodeError::Truncated { len: 5 },
+                vec![0x05, 0x11, 0x22, 0x33, 0x80, 0x80, 0x80, 0x80, 0x00],
+                DecodeError::Truncated { len: 8 },
             ),
+            (bad_trailer, DecodeError::BadTrailer),
+            (bad_crc, DecodeError::BadCrc { received, computed }),
             (
-                wire_from_raw(&[0x03, 0x00, 0x00, 0x00, 0x12, 0x34]),
-                DecodeError::BadCrc {
-                    received: 0x3412,
-                    computed: crc16(&[0x03, 0, 0, 0]),
+                wire_from_raw(&stop, 0x81),
+                DecodeError::LengthMismatch {
+                    declared: 1,
+                    actual: 0,
                 },
             ),
             (
@@ -423,8 +537,9 @@ mod tests {
         let c = d.counters();
         assert_eq!(c.bad_cobs, 1);
         assert_eq!(c.truncated, 1);
+        assert_eq!(c.bad_trailer, 1);
         assert_eq!(c.bad_crc, 1);
-        assert_eq!(c.bad_length, 5);
+        assert_eq!(c.bad_length, 6);
         assert_eq!(c.unknown_type, 1);
         assert_eq!(c.frames_ok, 0);
         assert_eq!(c.errors(), cases.len() as u64);
@@ -474,21 +589,21 @@ mod tests {
     #[test]
     fn hello_payloads_may_grow() {
         // A later protocol version may append fields to Hello: they are ignored.
-        let w = wire_from_parts(msg_type::HOST_HELLO, 3, 3, &[2, 0xAA, 0xBB]);
+        let w = wire_from_parts(msg_type::HOST_HELLO, 3, 3, &[3, 0xAA, 0xBB]);
         assert_eq!(
             decode(&w),
             Ok(Frame::new(
                 3,
                 Message::HostHello(HostHello {
-                    protocol_version: 2
+                    protocol_version: 3
                 })
             ))
         );
-        let mut p = vec![2, 0x03, 0x00, 0x10, 0x27, 0x00, 0x00, 8, 3];
+        let mut p = vec![3, 0x03, 0x00, 0x10, 0x27, 0x00, 0x00, 8, 3];
         p.extend_from_slice(&[0xEE; 10]);
         let w = wire_from_parts(msg_type::MCU_HELLO, 0, p.len() as u8, &p);
         let want = McuHello {
-            protocol_version: 2,
+            protocol_version: 3,
             firmware_version: 3,
             pi_period_us: 10_000,
             max_periods: 8,
@@ -508,7 +623,7 @@ mod tests {
         };
         assert_eq!(d.feed(&[0x7F; MAX_FRAME_LEN - 1]).count(), 0);
         // Exactly MAX_FRAME_LEN - 1 bytes still fit (they are just not a valid frame).
-        assert!(matches!(d.push(0), Some(Err(DecodeError::BadCobs))));
+        assert!(matches!(d.push(0), Some(Err(DecodeError::BadTrailer))));
         assert_eq!(d.feed(&[0x7F; MAX_FRAME_LEN]).count(), 0);
         assert!(d.in_frame());
         assert_eq!(
@@ -570,6 +685,7 @@ mod tests {
                 DecodeError::Truncated { len: 3 },
                 "frame too short: 3 bytes",
             ),
+            (DecodeError::BadTrailer, "malformed trailer"),
             (
                 DecodeError::BadCrc {
                     received: 0x1234,

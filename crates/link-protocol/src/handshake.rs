@@ -90,11 +90,11 @@ mod tests {
 
     #[test]
     fn mismatch_names_both_versions() {
-        let e = handshake_check(&hello(2)).unwrap_err();
-        assert_eq!(e, HandshakeError::VersionMismatch { mcu: 2, host: 1 });
+        let e = handshake_check(&hello(3)).unwrap_err();
+        assert_eq!(e, HandshakeError::VersionMismatch { mcu: 3, host: 2 });
         assert_eq!(
             e.to_string(),
-            "protocol version mismatch: microcontroller speaks protocol v2, host speaks v1"
+            "protocol version mismatch: microcontroller speaks protocol v3, host speaks v2"
         );
         let _: &dyn std::error::Error = &e;
     }

@@ -1,6 +1,13 @@
 //! Wire protocol between the host and the microcontroller.
 //!
-//! Framed binary protocol over a 115200-baud 8N1 UART. Every frame is
+//! Framed binary protocol over a 115200-baud 8N1 UART (protocol version 2).
+//! Every frame on the wire is
+//!
+//! ```text
+//! COBS(raw) | 0x80|N | crc[6:0]|0x80 | crc[13:7]|0x80 | crc[15:14]|0x80 | 0x00
+//! ```
+//!
+//! where `raw` (the *raw frame*, before COBS) is
 //!
 //! | offset | size | field                                   |
 //! |--------|------|-----------------------------------------|
@@ -8,11 +15,15 @@
 //! | 1      | 2    | sequence number, u16 little-endian      |
 //! | 3      | 1    | payload length N                        |
 //! | 4      | N    | payload (little-endian fields)          |
-//! | 4 + N  | 2    | CRC-16/CCITT-FALSE of bytes 0..4+N, LE  |
 //!
-//! COBS-encoded and followed by a single `0x00` delimiter. The protocol
-//! version is exchanged in the Hello messages. `docs/protocol.md` in the
-//! workspace is the normative description.
+//! followed by a 4-byte *trailer* whose bytes all have bit 7 set (so none is
+//! `0x00`): the payload length again (`0x80 | N`) and the CRC-16/CCITT-FALSE
+//! of the COBS-encoded bytes plus that length byte, 7 + 7 + 2 bits, low bits
+//! first. The CRC covers the bytes as sent, so a corrupted COBS code byte
+//! is a one-byte error for the CRC; the length at both ends rejects both
+//! fragments of a frame split by a corrupted `0x00`. The protocol version is
+//! exchanged in the Hello messages. `docs/protocol.md` in the workspace is
+//! the normative description.
 //!
 //! ```
 //! use link_protocol::*;
@@ -40,6 +51,7 @@ mod seq;
 
 pub use codec::{
     crc16, decode, decode_raw, encode, encode_raw, DecodeError, Decoder, DecoderCounters, Frame,
+    TRAILER_FLAG,
 };
 pub use handshake::{handshake_check, HandshakeError};
 pub use message::{
@@ -50,8 +62,9 @@ pub use message::{
 };
 pub use seq::{SeqClass, SequenceCounters, SequenceTracker, RESYNC_RUN};
 
-/// Protocol version exchanged in the Hello messages.
-pub const PROTOCOL_VERSION: u8 = 1;
+/// Protocol version exchanged in the Hello messages. Version 2 changed the
+/// frame layout (CRC over the COBS-encoded bytes, trailer with the length).
+pub const PROTOCOL_VERSION: u8 = 2;
 
 /// Most PI periods one Telemetry frame can carry.
 pub const MAX_PERIODS: usize = 16;
@@ -59,18 +72,30 @@ pub const MAX_PERIODS: usize = 16;
 /// Frame header length: type (1), sequence number (2), payload length (1).
 pub const HEADER_LEN: usize = 4;
 
-/// CRC trailer length.
-pub const CRC_LEN: usize = 2;
+/// Trailer length: payload length with bit 7 set (1), CRC-16 in three
+/// bytes of 7, 7 and 2 bits, each with bit 7 set (3).
+pub const TRAILER_LEN: usize = 4;
 
-/// Shortest un-stuffed frame (empty payload).
-pub const MIN_RAW_FRAME_LEN: usize = HEADER_LEN + CRC_LEN;
+/// Bytes of the trailer that carry the CRC.
+pub const CRC_LEN: usize = 3;
 
-/// Longest un-stuffed frame (header + largest payload + CRC) = 90.
-pub const MAX_RAW_FRAME_LEN: usize = HEADER_LEN + MAX_PAYLOAD_LEN + CRC_LEN;
+/// Shortest raw frame (header, empty payload).
+pub const MIN_RAW_FRAME_LEN: usize = HEADER_LEN;
 
-/// Longest frame on the wire: COBS-encoded [`MAX_RAW_FRAME_LEN`] plus the
-/// `0x00` delimiter = 92 bytes.
-pub const MAX_FRAME_LEN: usize = cobs::max_encoded_len(MAX_RAW_FRAME_LEN) + 1;
+/// Longest raw frame (header + largest payload) = 88.
+pub const MAX_RAW_FRAME_LEN: usize = HEADER_LEN + MAX_PAYLOAD_LEN;
+
+/// Bytes a frame adds to its payload on the wire: header, COBS code byte,
+/// trailer, delimiter = 10. Every frame is exactly `payload + FRAME_OVERHEAD`
+/// bytes long (raw frames are shorter than 254 bytes, so COBS adds one byte).
+pub const FRAME_OVERHEAD: usize = HEADER_LEN + 1 + TRAILER_LEN + 1;
+
+/// Shortest frame on the wire before its delimiter (empty payload) = 9.
+pub const MIN_FRAME_LEN: usize = FRAME_OVERHEAD - 1;
+
+/// Longest frame on the wire: COBS-encoded [`MAX_RAW_FRAME_LEN`], trailer
+/// and the `0x00` delimiter = 94 bytes.
+pub const MAX_FRAME_LEN: usize = cobs::max_encoded_len(MAX_RAW_FRAME_LEN) + TRAILER_LEN + 1;
 
 /// Nominal line rate.
 pub const BAUD_RATE: u32 = 115_200;
@@ -91,8 +116,10 @@ mod tests {
     #[test]
     fn constants() {
         assert_eq!(MAX_PAYLOAD_LEN, 84);
-        assert_eq!(MAX_RAW_FRAME_LEN, 90);
-        assert_eq!(MAX_FRAME_LEN, 92);
+        assert_eq!(MAX_RAW_FRAME_LEN, 88);
+        assert_eq!(MAX_FRAME_LEN, 94);
+        assert_eq!(MAX_FRAME_LEN, MAX_PAYLOAD_LEN + FRAME_OVERHEAD);
+        assert_eq!(MIN_FRAME_LEN, 9);
     }
 
     #[test]

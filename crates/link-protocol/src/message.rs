@@ -414,9 +414,12 @@ impl Message {
         }
     }
 
-    /// Size on the wire: COBS-encoded frame including the 0x00 delimiter.
+    /// Size on the wire: COBS-encoded raw frame, trailer and the 0x00
+    /// delimiter (= payload length + [`FRAME_OVERHEAD`](crate::FRAME_OVERHEAD)).
     pub fn encoded_len(&self) -> usize {
-        crate::cobs::max_encoded_len(crate::HEADER_LEN + self.payload_len() + crate::CRC_LEN) + 1
+        crate::cobs::max_encoded_len(crate::HEADER_LEN + self.payload_len())
+            + crate::TRAILER_LEN
+            + 1
     }
 
     /// Writes the payload into `out` (at least [`MAX_PAYLOAD_LEN`] bytes)

@@ -67,45 +67,75 @@ fn frame() -> impl Strategy<Value = Frame> {
     (any::<u16>(), message()).prop_map(|(seq, message)| Frame { seq, message })
 }
 
-/// Positions of the COBS code bytes in an encoded frame (delimiter excluded).
+/// Positions of the COBS code bytes in an encoded frame (trailer and
+/// delimiter excluded).
 fn code_positions(w: &[u8]) -> Vec<usize> {
     let mut v = Vec::new();
     let mut i = 0;
-    while i + 1 < w.len() {
+    while i < w.len() - 1 - TRAILER_LEN {
         v.push(i);
         i += usize::from(w[i]);
     }
     v
 }
 
-/// What replacing byte `i` of the encoded frame `w` by `new` is guaranteed to do.
-#[derive(Debug, PartialEq)]
-enum Guarantee {
-    /// Every resulting frame is rejected (or identical): the delimiter was
-    /// replaced (the merged frame is longer than its length field says), or a
-    /// data byte got another non-zero value (one decoded byte changes, and
-    /// CRC-16 detects every error burst of up to 16 bits).
-    Rejected,
-    /// Replaced by 0x00: the frame splits in two. The first fragment is always
-    /// rejected (too short for a header + CRC, or shorter than its length
-    /// field says); the second, a strict suffix, is checked by CRC-16 only.
-    FirstFragmentRejected,
-    /// A COBS code byte got another non-zero value: the stuffing chain may
-    /// shift and change several decoded bytes; CRC-16 rejects that with
-    /// probability 1 - 2^-16 only.
-    Probabilistic,
+/// Frames with many zeros in the raw frame (so many COBS code bytes), of
+/// every type and size up to the largest Telemetry.
+fn zero_rich_frame() -> impl Strategy<Value = Frame> {
+    let small = prop::sample::select(vec![0i16, 0, 0, 1, 0x100, -1, 0x00FF, 0x7F00]);
+    let speeds = (small.clone(), small).prop_map(|(r, l)| WheelSpeeds::new(r, l));
+    let telemetry = (
+        prop::sample::select(vec![0u32, 1, 0x100, 0x0001_0000, u32::MAX]),
+        0u32..300,
+        prop::sample::select(vec![0u32, 90_000]),
+        prop::sample::select(vec![0u8, 0x10, 0x11]),
+        0u16..300,
+        speeds.clone(),
+        prop::collection::vec(speeds.clone(), 0..=MAX_PERIODS),
+    )
+        .prop_map(|(tick_ms, cycle, lag_us, status, lss, setpoint, periods)| {
+            Message::Telemetry(Telemetry {
+                tick_ms,
+                cycle,
+                lag_us,
+                status: StatusFlags::from_bits(status),
+                last_setpoint_seq: lss,
+                setpoint,
+                periods: PeriodSpeeds::from_slice(&periods).expect("<= MAX_PERIODS"),
+            })
+        });
+    let message = prop_oneof![
+        4 => telemetry,
+        1 => speeds.prop_map(Message::Setpoint),
+        1 => Just(Message::Stop),
+        1 => Just(Message::HostHello(HostHello::current())),
+    ];
+    (
+        prop::sample::select(vec![0u16, 1, 0x100, 0xFF00, 0xFFFF]),
+        message,
+    )
+        .prop_map(|(seq, message)| Frame { seq, message })
 }
 
-fn corruption_guarantee(w: &[u8], i: usize, new: u8) -> Guarantee {
-    if i == w.len() - 1 {
-        Guarantee::Rejected
-    } else if new == 0 {
-        Guarantee::FirstFragmentRejected
-    } else if code_positions(w).contains(&i) {
-        Guarantee::Probabilistic
-    } else {
-        Guarantee::Rejected
+/// Every single-byte substitution of `w` (each position including the
+/// delimiter, each of the 255 other values), followed by a delimiter;
+/// returns the first accepted frame, if any, with its position and value.
+fn first_accepted_corruption(w: &[u8]) -> Option<(usize, u8, Frame)> {
+    let mut bad = w.to_vec();
+    bad.push(0); // flush, in case the delimiter itself was hit
+    for i in 0..w.len() {
+        let orig = w[i];
+        for v in (0..=255u8).filter(|&v| v != orig) {
+            bad[i] = v;
+            let mut d = Decoder::new();
+            let accepted = d.feed(&bad).find_map(Result::ok);
+            if let Some(f) = accepted {
+                return Some((i, v, f));
+            }
+        }
+        bad[i] = orig;
     }
+    None
 }
 
 fn wire(frame: &Frame) -> Vec<u8> {
@@ -193,48 +223,31 @@ proptest! {
         prop_assert_eq!(got, want);
     }
 
-    /// Replacing any one byte of an encoded frame with any other value never
-    /// yields a different accepted frame, for every corruption class where
-    /// that is guaranteed (see [`Guarantee`]). The other cases (a shifted
-    /// COBS chain, the tail fragment of a split) are rejected by CRC-16 with
-    /// probability 1 - 2^-16 only: they are checked for no panic here and
-    /// measured by the ignored `corruption_survey` test in tests/vectors.rs.
+    /// A COBS code byte replaced by another non-zero value (protocol v1's weak spot: it moves
+    /// zeros of the raw frame) is a one-byte change for the CRC: always `BadCrc`.
     #[test]
-    fn single_byte_corruption_never_yields_a_different_frame(
-        f in frame(), pos in any::<prop::sample::Index>(), x in 1..=255u8,
-    ) {
-        let mut w = wire(&f);
-        let i = pos.index(w.len());
-        let guaranteed = corruption_guarantee(&w, i, w[i] ^ x);
-        w[i] ^= x;
-        w.push(0); // flush, in case the delimiter itself was hit
-        let mut d = Decoder::new();
-        let got: Vec<_> = d.feed(&w).collect();
-        for (k, r) in got.iter().enumerate() {
-            if let Ok(g) = r {
-                match guaranteed {
-                    Guarantee::Rejected => prop_assert_eq!(g, &f),
-                    Guarantee::FirstFragmentRejected if k == 0 && i > 0 => {
-                        prop_assert_eq!(g, &f)
-                    }
-                    _ => {}
-                }
-            }
-        }
-    }
-
-    /// Same as above, restricted to data bytes (not COBS code bytes): the
-    /// decoded frame then differs in exactly one byte, which CRC-16 always
-    /// detects.
-    #[test]
-    fn data_byte_corruption_is_always_rejected(
-        f in frame(), pos in any::<prop::sample::Index>(), v in 1..=255u8,
+    fn code_byte_corruption_is_a_crc_error(
+        f in zero_rich_frame(), pos in any::<prop::sample::Index>(), v in 1..=255u8,
     ) {
         let mut w = wire(&f);
         let codes = code_positions(&w);
-        let data: Vec<usize> = (0..w.len() - 1).filter(|i| !codes.contains(i)).collect();
-        prop_assume!(!data.is_empty());
-        let i = data[pos.index(data.len())];
+        let i = codes[pos.index(codes.len())];
+        prop_assume!(w[i] != v);
+        w[i] = v;
+        let mut d = Decoder::new();
+        let got: Vec<_> = d.feed(&w).collect();
+        prop_assert_eq!(got.len(), 1);
+        prop_assert!(matches!(got[0], Err(DecodeError::BadCrc { .. })), "{:?}", got[0]);
+    }
+
+    /// A non-zero substitution before the trailer (COBS code byte or data
+    /// byte alike) changes exactly one byte the CRC covers: always `BadCrc`.
+    #[test]
+    fn code_and_data_byte_corruption_is_a_crc_error(
+        f in zero_rich_frame(), pos in any::<prop::sample::Index>(), v in 1..=255u8,
+    ) {
+        let mut w = wire(&f);
+        let i = pos.index(w.len() - 1 - TRAILER_LEN);
         prop_assume!(w[i] != v);
         w[i] = v;
         let mut d = Decoder::new();
@@ -253,5 +266,28 @@ proptest! {
         let got: Vec<_> = d.feed(&wire(&f)).collect();
         prop_assert_eq!(got, vec![Ok(f)]);
         prop_assert_eq!(d.counters().oversize, 1);
+    }
+}
+
+proptest! {
+    // Each case decodes ~255 x frame length corrupted frames (up to 24 k).
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// Replacing any one byte of a frame (delimiter included) with any other
+    /// value, exhaustively over positions and values, is always rejected:
+    /// nothing is accepted, neither a different frame nor the original.
+    /// See docs/protocol.md section 4 for why this holds by construction.
+    #[test]
+    fn every_single_byte_substitution_is_rejected(f in frame()) {
+        let w = wire(&f);
+        prop_assert_eq!(first_accepted_corruption(&w), None);
+    }
+
+    /// The same on zero-rich frames, whose COBS encoding has many code bytes
+    /// (the case protocol v1 only caught with probability 1 - 2^-16).
+    #[test]
+    fn every_single_byte_substitution_of_zero_rich_frames_is_rejected(f in zero_rich_frame()) {
+        let w = wire(&f);
+        prop_assert_eq!(first_accepted_corruption(&w), None);
     }
 }

@@ -70,7 +70,7 @@ fn example_frames() -> Vec<(&'static str, Frame)> {
             Frame::new(
                 0,
                 Message::McuHello(McuHello {
-                    protocol_version: 1,
+                    protocol_version: 2,
                     firmware_version: 0x0102,
                     pi_period_us: 30_000,
                     max_periods: 13,
@@ -131,30 +131,33 @@ fn example_frames() -> Vec<(&'static str, Frame)> {
     ]
 }
 
-const HOST_HELLO: [u8; 9] = [0x02, 0x01, 0x01, 0x05, 0x01, 0x01, 0x4D, 0x98, 0x00];
-const MCU_HELLO: [u8; 17] = [
-    0x02, 0x81, 0x01, 0x07, 0x09, 0x01, 0x02, 0x01, 0x30, 0x75, 0x01, 0x05, 0x0D, 0x02, 0x66, 0x66,
-    0x00,
+const HOST_HELLO: [u8; 11] = [
+    0x02, 0x01, 0x01, 0x03, 0x01, 0x02, 0x81, 0xFB, 0xEB, 0x80, 0x00,
 ];
-const SETPOINT: [u8; 12] = [
-    0x0B, 0x02, 0x34, 0x12, 0x04, 0xDC, 0x05, 0x24, 0xFA, 0xA7, 0xB6, 0x00,
+const MCU_HELLO: [u8; 19] = [
+    0x02, 0x81, 0x01, 0x07, 0x09, 0x02, 0x02, 0x01, 0x30, 0x75, 0x01, 0x03, 0x0D, 0x02, 0x89, 0xDB,
+    0x9B, 0x80, 0x00,
 ];
-const STOP: [u8; 8] = [0x02, 0x03, 0x02, 0x01, 0x03, 0x2D, 0x2C, 0x00];
-const TELEMETRY_3_PERIODS: [u8; 40] = [
+const SETPOINT: [u8; 14] = [
+    0x09, 0x02, 0x34, 0x12, 0x04, 0xDC, 0x05, 0x24, 0xFA, 0x84, 0xD4, 0xDA, 0x81, 0x00,
+];
+const STOP: [u8; 10] = [0x02, 0x03, 0x02, 0x01, 0x01, 0x80, 0xE3, 0xA6, 0x80, 0x00];
+const TELEMETRY_3_PERIODS: [u8; 42] = [
     0x03, 0x82, 0x07, 0x05, 0x20, 0x40, 0xE2, 0x01, 0x02, 0x2A, 0x01, 0x01, 0x04, 0x90, 0x5F, 0x01,
     0x03, 0x04, 0x29, 0x0E, 0xDC, 0x05, 0x24, 0xFA, 0x03, 0xC8, 0x05, 0x1A, 0xFA, 0xDE, 0x05, 0x25,
-    0xFA, 0x01, 0x01, 0x04, 0x80, 0xA4, 0xAC, 0x00,
+    0xFA, 0x01, 0x01, 0x02, 0x80, 0xA0, 0xEF, 0x97, 0x82, 0x00,
 ];
-const TELEMETRY_STOPPED: [u8; 28] = [
+const TELEMETRY_STOPPED: [u8; 30] = [
     0x05, 0x82, 0xFF, 0xFF, 0x14, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01,
-    0x02, 0x11, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x03, 0x11, 0xF6, 0x00,
+    0x02, 0x11, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x94, 0xDF, 0xAF, 0x81, 0x00,
 ];
-const TELEMETRY_13_PERIODS: [u8; 80] = [
+const TELEMETRY_13_PERIODS: [u8; 82] = [
     0x0C, 0x82, 0xFE, 0xFF, 0x48, 0xFF, 0xFF, 0xFF, 0xFF, 0xA0, 0x86, 0x01, 0x04, 0x90, 0x5F, 0x01,
-    0x01, 0x3E, 0x9F, 0x86, 0xD0, 0x07, 0xE8, 0x03, 0x0D, 0xC6, 0x07, 0xF2, 0x03, 0xC7, 0x07, 0xF1,
+    0x01, 0x3C, 0x9F, 0x86, 0xD0, 0x07, 0xE8, 0x03, 0x0D, 0xC6, 0x07, 0xF2, 0x03, 0xC7, 0x07, 0xF1,
     0x03, 0xC8, 0x07, 0xF0, 0x03, 0xC9, 0x07, 0xEF, 0x03, 0xCA, 0x07, 0xEE, 0x03, 0xCB, 0x07, 0xED,
     0x03, 0xCC, 0x07, 0xEC, 0x03, 0xCD, 0x07, 0xEB, 0x03, 0xCE, 0x07, 0xEA, 0x03, 0xCF, 0x07, 0xE9,
-    0x03, 0xD0, 0x07, 0xE8, 0x03, 0xD1, 0x07, 0xE7, 0x03, 0xD2, 0x07, 0xE6, 0x03, 0x80, 0x0D, 0x00,
+    0x03, 0xD0, 0x07, 0xE8, 0x03, 0xD1, 0x07, 0xE7, 0x03, 0xD2, 0x07, 0xE6, 0x03, 0xC8, 0xB6, 0xA7,
+    0x82, 0x00,
 ];
 
 fn expected_bytes(name: &str) -> &'static [u8] {
@@ -195,25 +198,45 @@ fn decoder_accepts_fixed_vectors() {
     }
 }
 
+/// The trailer's CRC field (3 bytes, 7 + 7 + 2 bits, bit 7 set in each).
+fn crc_field(c: u16) -> [u8; 3] {
+    [
+        0x80 | (c & 0x7F) as u8,
+        0x80 | ((c >> 7) & 0x7F) as u8,
+        0x80 | (c >> 14) as u8,
+    ]
+}
+
 #[test]
 fn fixed_vectors_crc_checks_out_independently() {
     // Raw (pre-COBS) bytes of the setpoint vector, spelled out field by field.
     let raw = [0x02, 0x34, 0x12, 0x04, 0xDC, 0x05, 0x24, 0xFA];
-    let crc = crc16_bitwise(&raw);
-    assert_eq!(crc, 0xB6A7);
-    let mut full = raw.to_vec();
-    full.extend_from_slice(&crc.to_le_bytes());
     let mut buf = [0u8; MAX_RAW_FRAME_LEN];
     let frame = Frame::new(0x1234, Message::Setpoint(WheelSpeeds::new(1500, -1500)));
     let n = encode_raw(&frame, &mut buf);
-    assert_eq!(&buf[..n], &full[..]);
-    // Every vector: the raw frame's trailing CRC equals the bitwise CRC of the rest.
+    assert_eq!(&buf[..n], &raw[..]);
+    // No zero in the raw frame: one code byte 0x09 = 8 + 1; then the length
+    // byte 0x80 | 4; the CRC covers those ten bytes.
+    let covered = [0x09, 0x02, 0x34, 0x12, 0x04, 0xDC, 0x05, 0x24, 0xFA, 0x84];
+    let crc = crc16_bitwise(&covered);
+    assert_eq!(crc, 0x6D54);
+    assert_eq!(crc_field(crc), [0xD4, 0xDA, 0x81]);
+    // Every vector: the last three bytes before the delimiter carry the
+    // bitwise CRC of everything before them, and the byte before those is
+    // 0x80 | payload length.
     for (name, frame) in example_frames() {
-        let n = encode_raw(&frame, &mut buf);
-        let (body, tail) = buf[..n].split_at(n - 2);
+        let w = expected_bytes(name);
+        let n = w.len() - 1;
+        assert_eq!(w[n], 0, "{name}");
+        assert_eq!(crc_field(crc16_bitwise(&w[..n - 3])), w[n - 3..n], "{name}");
         assert_eq!(
-            u16::from_le_bytes([tail[0], tail[1]]),
-            crc16_bitwise(body),
+            usize::from(w[n - 4]),
+            0x80 | frame.message.payload_len(),
+            "{name}"
+        );
+        assert_eq!(
+            w.len(),
+            frame.message.payload_len() + FRAME_OVERHEAD,
             "{name}"
         );
     }
@@ -246,44 +269,37 @@ fn json_file_matches_encoder() {
 }
 
 /// Exhaustive single-byte corruption of every example frame: each byte
-/// replaced by each of the other 255 values. The result may be rejected, or
-/// decode to the identical frame, but never to a different one. (This holds
-/// for these frames; in general a corrupted COBS code byte is caught by
-/// CRC-16 with probability 1 - 2^-16 only — see `corruption_survey`.)
+/// (delimiter included) replaced by each of the other 255 values. Every
+/// result is rejected: nothing is accepted, neither a different frame nor
+/// the original (docs/protocol.md section 4 has the argument).
 #[test]
 fn every_single_byte_corruption_is_rejected() {
     let mut rejected = 0u64;
-    let mut identical = 0u64;
-    for (name, frame) in example_frames() {
-        let wire = encoded(&frame);
+    for (name, _) in example_frames() {
+        let wire = expected_bytes(name);
         for pos in 0..wire.len() {
             for v in 0..=255u8 {
                 if v == wire[pos] {
                     continue;
                 }
-                let mut bad = wire.clone();
+                let mut bad = wire.to_vec();
                 bad[pos] = v;
                 bad.push(0); // flush in case the delimiter itself was hit
                 let mut d = Decoder::new();
                 for r in d.feed(&bad) {
-                    match r {
-                        Ok(f) => {
-                            assert_eq!(f, frame, "{name}: byte {pos} -> {v:#04X} accepted");
-                            identical += 1;
-                        }
-                        Err(_) => rejected += 1,
-                    }
+                    assert!(r.is_err(), "{name}: byte {pos} -> {v:#04X} accepted: {r:?}");
+                    rejected += 1;
                 }
             }
         }
     }
     assert!(rejected > 0);
-    println!("rejected {rejected}, identical {identical}");
 }
 
-/// Survey (not a pass/fail check of the guarantee): exhaustive single-byte
-/// corruption of many pseudo-random frames with zero-rich payloads (many
-/// COBS code bytes), counting corruptions accepted as a *different* frame.
+/// Survey: exhaustive single-byte corruption of many pseudo-random frames
+/// with zero-rich payloads (many COBS code bytes), counting corruptions
+/// accepted as a *different* frame (protocol v1 let 66 in 306 M through);
+/// asserts there are none, and that nothing is accepted at all.
 /// Run with
 /// `cargo test --release -p link-protocol --test vectors -- --ignored --nocapture`;
 /// `SURVEY_FRAMES` sets the number of frames (default 2000).
@@ -301,7 +317,8 @@ fn corruption_survey() {
         state ^= state << 17;
         state
     };
-    let (mut trials, mut code_trials, mut accepted_different) = (0u64, 0u64, 0u64);
+    let (mut trials, mut code_trials, mut accepted_different, mut accepted_same) =
+        (0u64, 0u64, 0u64, 0u64);
     for _ in 0..frames {
         let n = (rnd() % (MAX_PERIODS as u64 + 1)) as usize;
         let mut p = PeriodSpeeds::new();
@@ -326,7 +343,7 @@ fn corruption_survey() {
         let wire = encoded(&frame);
         let mut code_pos = Vec::new();
         let mut i = 0;
-        while i + 1 < wire.len() {
+        while i < wire.len() - 1 - TRAILER_LEN {
             code_pos.push(i);
             i += usize::from(wire[i]);
         }
@@ -343,10 +360,13 @@ fn corruption_survey() {
                     code_trials += 1;
                 }
                 let mut d = Decoder::new();
-                accepted_different += d
-                    .feed(&bad)
-                    .filter(|r| matches!(r, Ok(f) if *f != frame))
-                    .count() as u64;
+                for r in d.feed(&bad) {
+                    match r {
+                        Ok(f) if f == frame => accepted_same += 1,
+                        Ok(_) => accepted_different += 1,
+                        Err(_) => {}
+                    }
+                }
             }
         }
     }
@@ -357,6 +377,8 @@ fn corruption_survey() {
         accepted_different as f64 / trials as f64,
         accepted_different as f64 / code_trials.max(1) as f64
     );
+    assert_eq!(accepted_different, 0);
+    assert_eq!(accepted_same, 0);
 }
 
 #[test]

@@ -4,7 +4,13 @@
 //! Python's `mcap` package) and to one JSON Lines file per service under `DIR/log/`
 //! (pandas: `pd.read_json(path, lines=True)`; jq).
 //! It counts received samples against the publishers' sequence numbers, so a gap is reported
-//! instead of silently missing.
+//! instead of silently missing: in the counters, and as a `gap` message on the `/log_gaps` MCAP
+//! channel.
+//!
+//! A restarted logger (same arguments) keeps what the previous instance wrote: it appends to the
+//! JSON Lines files (after removing a cut last line), goes on counting after the last sequence
+//! number they hold, so the gap it reports is what was lost while no logger ran, and writes its
+//! MCAP file to the first free name of `run.mcap`, `run.1.mcap`, `run.2.mcap`, ...
 
 mod gaps;
 pub mod mcap_sink;
@@ -12,5 +18,5 @@ pub mod node;
 pub mod schema;
 mod sink;
 
-pub use gaps::GapCounter;
-pub use sink::JsonLinesSink;
+pub use gaps::{Gap, GapCounter};
+pub use sink::{JsonLinesSink, Resumed};

@@ -36,6 +36,29 @@ impl McapSink {
     pub fn create(path: &Path, chunk_interval_ns: u64, now_ns: u64) -> Result<Self, String> {
         let file =
             File::create(path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+        Self::start(file, path, chunk_interval_ns, now_ns)
+    }
+
+    /// Creates `path` only if there is no such file yet (`Ok(None)` if there is): a restarted
+    /// logger never overwrites what an earlier instance wrote.
+    pub fn create_new(
+        path: &Path,
+        chunk_interval_ns: u64,
+        now_ns: u64,
+    ) -> Result<Option<Self>, String> {
+        let file = match std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(path)
+        {
+            Ok(f) => f,
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => return Ok(None),
+            Err(e) => return Err(format!("cannot create {}: {e}", path.display())),
+        };
+        Self::start(file, path, chunk_interval_ns, now_ns).map(Some)
+    }
+
+    fn start(file: File, path: &Path, chunk_interval_ns: u64, now_ns: u64) -> Result<Self, String> {
         let options = WriteOptions::new()
             .profile("")
             .compression(Some(mcap::Compression::Zstd))

@@ -1,7 +1,7 @@
 //! The logger process.
 
 use crate::mcap_sink::McapSink;
-use crate::{schema, GapCounter, JsonLinesSink};
+use crate::{schema, Gap, GapCounter, JsonLinesSink, Resumed};
 use clap::Parser;
 use iceoryx2::prelude::*;
 use runtime::{Clock, CommonArgs, Input, MonotonicClock, Termination};
@@ -14,10 +14,24 @@ use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-/// The MCAP file's name in the run directory.
+/// The MCAP file's name in the run directory (of the first logger instance; a restarted one
+/// writes [`mcap_path`] of the first free index).
 pub const MCAP_FILE: &str = "run.mcap";
 /// The topic of the scenario message.
 pub const WORLD_TOPIC: &str = "/world";
+/// The topic of the `gap` messages (schema [`schema::gap`]).
+pub const GAPS_TOPIC: &str = "/log_gaps";
+/// How many logger instances may write MCAP files into one run directory.
+pub const MAX_INSTANCES: u32 = 1000;
+
+/// The MCAP file of the logger instance `index` (0 = the first): `run.mcap`, `run.1.mcap`, ...
+pub fn mcap_path(dir: &Path, index: u32) -> PathBuf {
+    if index == 0 {
+        dir.join(MCAP_FILE)
+    } else {
+        dir.join(format!("run.{index}.mcap"))
+    }
+}
 
 #[derive(Debug, Parser)]
 #[command(name = "logger", about = "Records every sample of every service")]
@@ -62,7 +76,36 @@ struct Channel<T: Sample + serde::Serialize> {
     sink: JsonLinesSink,
     mcap_channel: u16,
     gaps: GapCounter,
+    /// The last sequence number an earlier logger instance wrote to the JSON Lines file.
+    resumed_after: Option<u64>,
+    resumed: Resumed,
     _marker: std::marker::PhantomData<T>,
+}
+
+/// The MCAP file and its `/log_gaps` channel.
+struct Recorder {
+    mcap: McapSink,
+    gaps_channel: u16,
+    gap_messages: u32,
+}
+
+impl Recorder {
+    fn gap(&mut self, service: &str, gap: &Gap, now_ns: u64) -> Result<(), Box<dyn Error>> {
+        let json = serde_json::to_vec(&schema::gap_message(service, gap))
+            .map_err(|e| format!("encoding a gap message: {e}"))?;
+        self.gap_messages += 1;
+        self.mcap
+            .write(self.gaps_channel, self.gap_messages, now_ns, now_ns, &json)?;
+        Ok(())
+    }
+}
+
+/// The sequence number of a logged line's sample.
+fn logged_seq(line: &str) -> Result<u64, String> {
+    let v: serde_json::Value = serde_json::from_str(line).map_err(|e| e.to_string())?;
+    v["sample"]["header"]["seq"]
+        .as_u64()
+        .ok_or_else(|| "no sample.header.seq".to_string())
 }
 
 impl<T: Sample + serde::Serialize> Channel<T> {
@@ -75,11 +118,35 @@ impl<T: Sample + serde::Serialize> Channel<T> {
         let path = dir.join(format!("{name}.jsonl"));
         let (schema_name, schema) = schema::for_service(T::SERVICE)
             .ok_or_else(|| format!("no JSON schema for service {}", T::SERVICE))?;
+        let (sink, resumed) = JsonLinesSink::open_append(&path)
+            .map_err(|e| format!("cannot open {} for appending: {e}", path.display()))?;
+        if resumed.dropped_bytes > 0 {
+            eprintln!(
+                "logger: {}: removed a cut last line ({} bytes) an earlier instance left",
+                path.display(),
+                resumed.dropped_bytes
+            );
+        }
+        let kept = resumed.kept_bytes;
+        let resumed_after = match resumed.last_line.as_deref().map(logged_seq) {
+            Some(Ok(seq)) => Some(seq),
+            Some(Err(e)) => {
+                // Recording goes on; only the gap since the earlier instance is not known.
+                eprintln!(
+                    "logger: {} ({kept} bytes kept): the last line is not a sample ({e}); \
+                     counting gaps from scratch",
+                    path.display()
+                );
+                None
+            }
+            None => None,
+        };
         let channel = Self {
-            sink: JsonLinesSink::create(&path)
-                .map_err(|e| format!("cannot create {}: {e}", path.display()))?,
+            sink,
             mcap_channel: mcap.add_json_channel(T::SERVICE, schema_name, &schema)?,
-            gaps: GapCounter::default(),
+            gaps: resumed_after.map_or_else(GapCounter::default, GapCounter::resume_after),
+            resumed_after,
+            resumed,
             _marker: std::marker::PhantomData,
         };
         Ok((channel, bus.input::<T>(256)?))
@@ -89,13 +156,15 @@ impl<T: Sample + serde::Serialize> Channel<T> {
         &mut self,
         input: &Input<T>,
         clock: &MonotonicClock,
-        mcap: &mut McapSink,
+        recorder: &mut Recorder,
     ) -> Result<(), Box<dyn Error>> {
         input.clear_events();
         while let Some(s) = input.try_take()? {
             let log_ns = clock.now_ns();
             let header = s.header();
-            self.gaps.observe(header.seq);
+            if let Some(gap) = self.gaps.observe(header.seq) {
+                recorder.gap(T::SERVICE, &gap, log_ns)?;
+            }
             let json = serde_json::to_vec(&s)
                 .map_err(|e| format!("encoding a {} sample: {e}", T::SERVICE))?;
             self.sink
@@ -106,7 +175,7 @@ impl<T: Sample + serde::Serialize> Channel<T> {
                 .filter(|&ns| ns != 0)
                 .unwrap_or(log_ns);
             // The MCAP sequence field is 32 bits; the full seq is in the JSON.
-            mcap.write(
+            recorder.mcap.write(
                 self.mcap_channel,
                 header.seq as u32,
                 log_ns,
@@ -121,7 +190,10 @@ impl<T: Sample + serde::Serialize> Channel<T> {
         serde_json::json!({
             "received": self.gaps.received,
             "missing": self.gaps.missing,
+            "gaps": self.gaps.gaps,
             "publisher_restarts": self.gaps.restarts,
+            "resumed_after_seq": self.resumed_after,
+            "dropped_cut_line_bytes": self.resumed.dropped_bytes,
         })
     }
 }
@@ -131,7 +203,7 @@ fn read_file(path: &Path, what: &str) -> Result<Vec<u8>, String> {
 }
 
 /// The CLI options, as the `run` metadata record.
-fn run_metadata(args: &Args) -> BTreeMap<String, String> {
+fn run_metadata(args: &Args, instance: u32) -> BTreeMap<String, String> {
     let c = &args.common;
     let opt = |v: Option<String>| v.unwrap_or_default();
     let unix_s = std::time::SystemTime::now()
@@ -141,6 +213,7 @@ fn run_metadata(args: &Args) -> BTreeMap<String, String> {
     [
         ("process", "logger".to_string()),
         ("pid", std::process::id().to_string()),
+        ("instance", instance.to_string()),
         ("started_unix_s", format!("{unix_s:.3}")),
         ("namespace", opt(c.namespace().ok())),
         ("scenario", c.scenario.display().to_string()),
@@ -167,8 +240,9 @@ fn run_metadata(args: &Args) -> BTreeMap<String, String> {
     .collect()
 }
 
-/// Starts the MCAP file: the `/world` channel and message, attachments, the `run` metadata.
-fn start_mcap(args: &Args, clock: &MonotonicClock) -> Result<McapSink, Box<dyn Error>> {
+/// Starts the MCAP file at the first free name: the `/world` channel and message, the
+/// `/log_gaps` channel, attachments, the `run` metadata.
+fn start_mcap(args: &Args, clock: &MonotonicClock) -> Result<Recorder, Box<dyn Error>> {
     let now = clock.now_ns();
     let scenario_path = &args.common.scenario;
     let scenario_bytes = read_file(scenario_path, "the scenario file")?;
@@ -178,10 +252,25 @@ fn start_mcap(args: &Args, clock: &MonotonicClock) -> Result<McapSink, Box<dyn E
         None => None,
     };
 
-    let path = args.out.join(MCAP_FILE);
     let interval_ns = args.chunk_interval.as_nanos().min(u64::MAX as u128) as u64;
-    let mut mcap = McapSink::create(&path, interval_ns, now)?;
+    let mut found = None;
+    for instance in 0..MAX_INSTANCES {
+        let path = mcap_path(&args.out, instance);
+        if let Some(sink) = McapSink::create_new(&path, interval_ns, now)? {
+            found = Some((instance, sink));
+            break;
+        }
+    }
+    let (instance, mut mcap) = found.ok_or_else(|| {
+        format!(
+            "{} to {} all exist: no free MCAP file name",
+            mcap_path(&args.out, 0).display(),
+            mcap_path(&args.out, MAX_INSTANCES - 1).display()
+        )
+    })?;
     let world = mcap.add_json_channel(WORLD_TOPIC, schema::WORLD_SCHEMA_NAME, &schema::world())?;
+    let gaps_channel =
+        mcap.add_json_channel(GAPS_TOPIC, schema::GAP_SCHEMA_NAME, &schema::gap())?;
     let world_json = serde_json::to_vec(&schema::world_message(&scenario))
         .map_err(|e| format!("encoding the scenario: {e}"))?;
     mcap.write(world, 1, now, now, &world_json)?;
@@ -194,14 +283,20 @@ fn start_mcap(args: &Args, clock: &MonotonicClock) -> Result<McapSink, Box<dyn E
     if let Some((p, bytes)) = launch {
         mcap.attach(&p.display().to_string(), "application/toml", &bytes, now)?;
     }
-    mcap.metadata("run", run_metadata(args))?;
-    Ok(mcap)
+    mcap.metadata("run", run_metadata(args, instance))?;
+    Ok(Recorder {
+        mcap,
+        gaps_channel,
+        gap_messages: 0,
+    })
 }
 
-/// Records until `termination` is requested: opens the bus, writes DIR/run.mcap and
-/// DIR/log/*.jsonl, writes the facts file, and returns the counters (per service: `received`,
-/// `missing`, `publisher_restarts`). The process's `main` calls it with the signal-driven
-/// termination; tests pass [`Termination::manual`].
+/// Records until `termination` is requested: opens the bus, writes DIR/run.mcap (or, when an
+/// earlier instance left it, the first free `run.N.mcap`) and appends to DIR/log/*.jsonl,
+/// writes the facts file, and returns the counters (per service: `received`, `missing`, `gaps`,
+/// `publisher_restarts`, `resumed_after_seq`, `dropped_cut_line_bytes`; and `mcap_file`,
+/// `gap_messages`). The process's `main` calls it with the signal-driven termination; tests
+/// pass [`Termination::manual`].
 pub fn run_with(
     args: &Args,
     termination: &Termination,
@@ -209,9 +304,10 @@ pub fn run_with(
     let dir = args.out.join("log");
     std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     let clock = MonotonicClock;
-    let mut mcap = start_mcap(args, &clock)?;
+    let mut recorder = start_mcap(args, &clock)?;
+    let mcap_file = recorder.mcap.path().display().to_string();
     let (bus, scheduling) = args.common.start("logger")?;
-    let m = &mut mcap;
+    let m = &mut recorder.mcap;
     let (mut telemetry, telemetry_in) = Channel::<Telemetry>::open(&bus, &dir, m)?;
     let (mut pose, pose_in) = Channel::<PoseEstimate>::open(&bus, &dir, m)?;
     let (mut setpoint, setpoint_in) = Channel::<SetpointSample>::open(&bus, &dir, m)?;
@@ -236,7 +332,7 @@ pub fn run_with(
         waitset
             .wait_and_process_once(|_| CallbackProgression::Continue)
             .map_err(|e| format!("logger wait: {e:?}"))?;
-        let m = &mut mcap;
+        let m = &mut recorder;
         telemetry.drain(&telemetry_in, &clock, m)?;
         pose.drain(&pose_in, &clock, m)?;
         setpoint.drain(&setpoint_in, &clock, m)?;
@@ -252,13 +348,16 @@ pub fn run_with(
             sink.flush()
                 .map_err(|e| format!("flushing {}: {e}", sink.path()))?;
         }
-        mcap.maybe_flush(clock.now_ns())?;
+        recorder.mcap.maybe_flush(clock.now_ns())?;
         if termination.requested() {
             break;
         }
     }
-    mcap.finish()?;
+    let gap_messages = recorder.gap_messages;
+    recorder.mcap.finish()?;
     let counters = serde_json::json!({
+        "mcap_file": mcap_file,
+        "gap_messages": gap_messages,
         "telemetry": telemetry.report(),
         "pose": pose.report(),
         "setpoint": setpoint.report(),

@@ -168,6 +168,26 @@ pub fn for_service(service: &str) -> Option<(&'static str, Value)> {
     })
 }
 
+pub const GAP_SCHEMA_NAME: &str = "apfnav.LogGap.v1";
+
+/// A `gap` message of the `/log_gaps` channel: samples of a service the logger never got.
+pub fn gap() -> Value {
+    object(
+        "LogGap",
+        "samples of a service the logger never received (lost, or sent while no logger ran)",
+        json!({
+            "service": { "type": "string", "description": "the service, e.g. apfnav/telemetry" },
+            "from_seq": integer("first missing sequence number"),
+            "to_seq": integer("last missing sequence number (inclusive)"),
+        }),
+    )
+}
+
+/// The `gap` message for `from_seq..=to_seq` of `service`.
+pub fn gap_message(service: &str, gap: &crate::Gap) -> Value {
+    json!({ "service": service, "from_seq": gap.from_seq, "to_seq": gap.to_seq })
+}
+
 pub const WORLD_SCHEMA_NAME: &str = "apfnav.World.v1";
 
 /// The `/world` message: the scenario's geometry.
@@ -334,6 +354,17 @@ mod tests {
         let value = serde_json::to_value(PoseEstimate::default()).expect("serialises");
         let err = conforms("pose", &value, &schema).expect_err("must fail");
         assert!(err.contains("link_status"), "{err}");
+    }
+
+    #[test]
+    fn gap_message_conforms_to_its_schema() {
+        let g = crate::Gap {
+            from_seq: 11,
+            to_seq: 15,
+        };
+        let value = gap_message(services::TELEMETRY, &g);
+        conforms("gap", &value, &gap()).expect("conforms");
+        assert_eq!(value["to_seq"], 15);
     }
 
     #[test]

@@ -180,6 +180,8 @@ fn every_sample_lands_in_run_mcap_with_its_schema_and_times() {
     p.publish_cycles(1..CYCLES + 1);
     std::thread::sleep(Duration::from_millis(300));
     let counters = logger.stop();
+    drop((p, bus));
+    Bus::remove_namespace_segment(&ns).expect("remove the namespace segment");
     assert_eq!(counters["telemetry"]["received"], CYCLES);
     assert_eq!(counters["command"]["missing"], 0);
 
@@ -258,6 +260,8 @@ fn a_file_cut_after_a_complete_chunk_keeps_that_chunks_messages() {
         std::thread::sleep(Duration::from_millis(400));
     }
     logger.stop();
+    drop((p, bus));
+    Bus::remove_namespace_segment(&ns).expect("remove the namespace segment");
     let bytes = std::fs::read(dir.path().join(MCAP_FILE)).expect("run.mcap exists");
     let summary = mcap::Summary::read(&bytes)
         .expect("summary readable")
@@ -350,6 +354,10 @@ fn the_process_finishes_on_sigterm_and_survives_sigkill() {
             .expect("kill runs");
         assert!(status.success());
         let exit = child.wait().expect("logger exits");
+        // What a killed logger left in shared memory, then the namespace itself.
+        bus.cleanup_dead_nodes();
+        drop((p, bus));
+        Bus::remove_namespace_segment(&ns).expect("remove the namespace segment");
         let bytes = std::fs::read(dir.path().join(MCAP_FILE)).expect("run.mcap exists");
         let summary = mcap::Summary::read(&bytes);
         let (messages, _) = read_messages(&bytes);
@@ -367,8 +375,6 @@ fn the_process_finishes_on_sigterm_and_survives_sigkill() {
                 !matches!(summary, Ok(Some(_))),
                 "a killed logger wrote no summary"
             );
-            // What the killed logger left in shared memory.
-            bus.cleanup_dead_nodes();
         }
     }
 }

@@ -1,1 +1,16 @@
-//! replay
+//! The replay link: stands where the link (sim-robot, serial-io) stands, but instead of driving a
+//! robot it publishes a recorded run's telemetry, in order, and takes the setpoints the pipeline
+//! answers with. Each answer is compared with the setpoint recorded for the same cycle; odometry
+//! and planner are deterministic, so an unchanged pipeline reproduces every recorded setpoint
+//! bit for bit, and any change to them shows as mismatches.
+//!
+//! - [`recording`]: the recorded run (telemetry with its pacing, the recorded setpoints).
+//! - [`compare`]: answered vs recorded setpoints (bitwise f64 equality).
+//! - [`node`]: arguments, services, the loop.
+
+pub mod compare;
+pub mod node;
+pub mod recording;
+
+pub use compare::{Comparison, Mismatch, SetpointSummary};
+pub use recording::Recording;

@@ -236,8 +236,8 @@ mod tests {
 
     #[test]
     fn wire_time_matches_the_byte_budget() {
-        // docs/protocol.md section 10: 80 B telemetry + 12 B setpoint = 7986 us at 115200.
-        assert_eq!(wire_time_ns(92, 115_200), 7_986_111);
-        assert_eq!(wire_time_ns(12, 115_200), 1_041_666);
+        // docs/protocol.md section 10: 82 B telemetry + 14 B setpoint = 8333 us at 115200.
+        assert_eq!(wire_time_ns(96, 115_200), 8_333_333);
+        assert_eq!(wire_time_ns(14, 115_200), 1_215_277);
     }
 }

@@ -92,6 +92,7 @@ struct BadFrames {
     oversize: u64,
     bad_cobs: u64,
     truncated: u64,
+    bad_trailer: u64,
     bad_crc: u64,
     bad_length: u64,
     unknown_type: u64,
@@ -103,6 +104,7 @@ impl BadFrames {
             DecodeError::Oversize { .. } => &mut self.oversize,
             DecodeError::BadCobs => &mut self.bad_cobs,
             DecodeError::Truncated { .. } => &mut self.truncated,
+            DecodeError::BadTrailer => &mut self.bad_trailer,
             DecodeError::BadCrc { .. } => &mut self.bad_crc,
             DecodeError::LengthMismatch { .. } | DecodeError::BadPayloadLength { .. } => {
                 &mut self.bad_length
@@ -116,6 +118,7 @@ impl BadFrames {
         self.oversize
             + self.bad_cobs
             + self.truncated
+            + self.bad_trailer
             + self.bad_crc
             + self.bad_length
             + self.unknown_type
@@ -127,6 +130,7 @@ impl BadFrames {
             "bad_crc": self.bad_crc,
             "bad_cobs": self.bad_cobs,
             "truncated": self.truncated,
+            "bad_trailer": self.bad_trailer,
             "oversize": self.oversize,
             "bad_length": self.bad_length,
             "unknown_type": self.unknown_type,
@@ -322,9 +326,22 @@ impl Link {
             State::Down { retry_at } if now >= retry_at => self.open(now)?,
             State::Handshaking { deadline, .. } if now >= deadline => {
                 if !self.ever_linked {
+                    let bad = self.bad_unlinked;
+                    let hint = if bad.total() > 0 {
+                        format!(
+                            "; frames rejected meanwhile: {}, with a malformed trailer: {} (as \
+                             frames of a protocol v1 microcontroller are; this host speaks v{})",
+                            bad.total(),
+                            bad.bad_trailer,
+                            link_protocol::PROTOCOL_VERSION
+                        )
+                    } else {
+                        String::new()
+                    };
                     return Err(format!(
                         "no McuHello from {} within {:?} (HostHello sent every 500 ms): is the \
-                         microcontroller connected, running and speaking this protocol at {} baud?",
+                         microcontroller connected, running and speaking this protocol at {} \
+                         baud?{hint}",
                         self.port_name, self.args.hello_timeout, self.args.baud
                     )
                     .into());

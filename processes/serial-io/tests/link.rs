@@ -5,7 +5,8 @@
 use clap::Parser;
 use runtime::{Bus, Clock, Input, MonotonicClock, Termination, WaitStrategy};
 use shared_types::{
-    CycleReport, SetpointSample, Stamp, Telemetry, WheelPair, STATUS_SIMULATED, STATUS_WATCHDOG,
+    CycleReport, SetpointSample, Stamp, Telemetry, WheelPair, STATUS_SIMULATED, STATUS_STOPPED,
+    STATUS_WATCHDOG,
 };
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -26,6 +27,21 @@ fn unique() -> (String, PathBuf) {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     (ns, dir)
+}
+
+/// Ends a test's namespace once every process and bus handle of it is gone: removes the 4-byte
+/// node-counter segment iceoryx2 keeps per namespace and checks that nothing of the namespace is
+/// left in /dev/shm.
+fn remove_namespace(ns: &str) {
+    runtime::Bus::remove_namespace_segment(ns).unwrap();
+    let marker = format!("apfnav_{ns}_");
+    let left: Vec<String> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .filter_map(Result::ok)
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|name| name.contains(&marker))
+        .collect();
+    assert!(left.is_empty(), "left behind in /dev/shm: {left:?}");
 }
 
 fn scenario() -> PathBuf {
@@ -98,8 +114,41 @@ impl Mcu {
     }
 }
 
-fn spawn_serial_io(ns: &str, dir: &Path, port: &Path, extra: &[&str]) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_serial-io"))
+/// serial-io as a child process. A test that fails half-way still ends it (SIGTERM, then
+/// SIGKILL), so no serial-io outlives its test.
+struct SerialIo(Child);
+
+impl std::ops::Deref for SerialIo {
+    type Target = Child;
+    fn deref(&self) -> &Child {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for SerialIo {
+    fn deref_mut(&mut self) -> &mut Child {
+        &mut self.0
+    }
+}
+
+impl Drop for SerialIo {
+    fn drop(&mut self) {
+        if !matches!(self.0.try_wait(), Ok(None)) {
+            return;
+        }
+        // SAFETY: plain kill(2) on our own, not yet reaped child's pid.
+        unsafe { libc::kill(self.0.id() as libc::pid_t, libc::SIGTERM) };
+        let deadline = Instant::now() + Duration::from_secs(3);
+        while matches!(self.0.try_wait(), Ok(None)) && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn spawn_serial_io(ns: &str, dir: &Path, port: &Path, extra: &[&str]) -> SerialIo {
+    let child = Command::new(env!("CARGO_BIN_EXE_serial-io"))
         .args(["--namespace", ns, "--port", port.to_str().unwrap()])
         .args([
             "--cycle",
@@ -113,7 +162,8 @@ fn spawn_serial_io(ns: &str, dir: &Path, port: &Path, extra: &[&str]) -> Child {
             std::fs::File::create(dir.join("serial-io.stderr")).unwrap(),
         ))
         .spawn()
-        .unwrap()
+        .unwrap();
+    SerialIo(child)
 }
 
 fn wait_exit(child: &mut Child, within: Duration) -> std::process::ExitStatus {
@@ -131,7 +181,7 @@ fn wait_exit(child: &mut Child, within: Duration) -> std::process::ExitStatus {
 }
 
 /// SIGTERM, clean exit, and the facts file it wrote.
-fn terminate(mut child: Child, dir: &Path) -> serde_json::Value {
+fn terminate(mut child: SerialIo, dir: &Path) -> serde_json::Value {
     // SAFETY: plain kill(2) on our own child's pid.
     unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
     let status = wait_exit(&mut child, Duration::from_secs(10));
@@ -292,7 +342,13 @@ fn closed_loop_through_the_serial_link_then_watchdog() {
         "{} reports",
         reports.len()
     );
-    let expected_wire = 92 * 10 * 1_000_000_000u64 / 115_200; // 80 B telemetry + 12 B setpoint
+    // 13-period telemetry + setpoint, as sized by the encoder (82 B + 14 B in protocol v2).
+    let telemetry_13 = link_protocol::TELEMETRY_FIXED_LEN
+        + 13 * link_protocol::TELEMETRY_PERIOD_LEN
+        + link_protocol::FRAME_OVERHEAD;
+    let setpoint = link_protocol::SETPOINT_PAYLOAD_LEN + link_protocol::FRAME_OVERHEAD;
+    assert_eq!((telemetry_13, setpoint), (82, 14));
+    let expected_wire = (telemetry_13 + setpoint) as u64 * 10 * 1_000_000_000u64 / 115_200;
     let mut link_ns = Vec::new();
     for rep in &reports {
         let s = rep.header.stamps;
@@ -324,6 +380,7 @@ fn closed_loop_through_the_serial_link_then_watchdog() {
     let quiet_from = last.header.cycle;
     let mut watchdog_at = None;
     let mut rest_at = None;
+    let mut stopped_seen = false;
     for _ in 0..12 {
         let t = planner
             .next(SAMPLE_TIMEOUT)
@@ -339,11 +396,13 @@ fn closed_loop_through_the_serial_link_then_watchdog() {
         if peak < 0.05 && rest_at.is_none() {
             rest_at = Some(t.header.cycle - quiet_from);
         }
+        stopped_seen |= t.status & STATUS_STOPPED != 0;
         eprintln!(
             "quiet +{}: status {:#x} mean {r:.3}/{l:.3} peak {peak:.3}",
             t.header.cycle - quiet_from,
             t.status
         );
+        last = t;
     }
     let watchdog_at = watchdog_at.expect("no STATUS_WATCHDOG after the planner went quiet");
     assert!(
@@ -354,6 +413,40 @@ fn closed_loop_through_the_serial_link_then_watchdog() {
     assert!(
         rest_at <= 8,
         "wheels at rest only {rest_at} cycles after the last setpoint"
+    );
+    // STATUS_STOPPED comes from the fail-safe's Stop frame (the watchdog alone does not set it).
+    assert!(
+        stopped_seen,
+        "the fail-safe Stop never showed as STATUS_STOPPED"
+    );
+
+    // Phase 3: the planner answers again. A Setpoint after a Stop resumes motion (protocol
+    // section 8): the stopped state ends and the wheels get back to speed.
+    let resume_from = last.header.cycle;
+    planner.answer(&last, THREE);
+    answered += 1;
+    let mut moving_at = None;
+    for _ in 0..12 {
+        let t = planner
+            .next(SAMPLE_TIMEOUT)
+            .expect("telemetry stopped arriving after the planner resumed");
+        let (r, l) = mean_speeds(&t);
+        eprintln!(
+            "resumed +{}: status {:#x} mean {r:.3}/{l:.3}",
+            t.header.cycle - resume_from,
+            t.status
+        );
+        if moving_at.is_none() && r > 2.5 && l > 2.5 {
+            moving_at = Some(t.header.cycle - resume_from);
+            assert_eq!(t.status & STATUS_STOPPED, 0, "moving but STOPPED: {t:?}");
+        }
+        planner.answer(&t, THREE);
+        answered += 1;
+    }
+    let moving_at = moving_at.expect("the wheels did not move again after the Stop");
+    assert!(
+        moving_at <= 8,
+        "back at speed only {moving_at} cycles after the planner resumed"
     );
 
     let c = terminate(child, &dir);
@@ -371,8 +464,8 @@ fn closed_loop_through_the_serial_link_then_watchdog() {
         c["stop_frames_sent"].as_u64().unwrap() >= 6,
         "fail-safe + shutdown"
     );
-    assert!(c["telemetry_published"].as_u64().unwrap() >= 52);
-    assert!(c["bytes_in"].as_u64().unwrap() >= 52 * 80);
+    assert!(c["telemetry_published"].as_u64().unwrap() >= 64);
+    assert!(c["bytes_in"].as_u64().unwrap() >= 64 * 82);
 
     let truth_path = mcu.truth.clone();
     let m = mcu.finish();
@@ -389,6 +482,8 @@ fn closed_loop_through_the_serial_link_then_watchdog() {
     let (a, b) = (&lines[0], &lines[lines.len() - 1]);
     let moved = ((b[1] - a[1]).powi(2) + (b[2] - a[2]).powi(2)).sqrt();
     assert!(moved > 0.5, "the robot moved only {moved} m");
+    drop(planner);
+    remove_namespace(&ns);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -436,6 +531,8 @@ fn corrupted_bytes_are_counted_and_the_run_goes_on() {
         best > 2.5,
         "the robot never got going through the noise: best {best}"
     );
+    drop(planner);
+    remove_namespace(&ns);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -475,20 +572,22 @@ fn the_port_vanishes_and_the_link_comes_back() {
         m["stops"].as_u64().unwrap() >= 1,
         "the shutdown Stop reached the MCU"
     );
+    drop(planner);
+    remove_namespace(&ns);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn a_version_mismatch_is_refused_naming_both_versions() {
     let (ns, dir) = unique();
-    let mcu = start_mcu(&dir, &["--announce-version", "2"]);
-    let _planner = Planner::new(&ns);
+    let mcu = start_mcu(&dir, &["--announce-version", "3"]);
+    let planner = Planner::new(&ns);
     let mut child = spawn_serial_io(&ns, &dir, &mcu.link, &[]);
     let status = wait_exit(&mut child, Duration::from_secs(10));
     let stderr = std::fs::read_to_string(dir.join("serial-io.stderr")).unwrap();
     assert_eq!(status.code(), Some(1), "{stderr}");
     assert!(
-        stderr.contains("microcontroller speaks protocol v2, host speaks v1"),
+        stderr.contains("microcontroller speaks protocol v3, host speaks v2"),
         "{stderr}"
     );
     assert!(
@@ -500,6 +599,8 @@ fn a_version_mismatch_is_refused_naming_both_versions() {
         m["setpoints_applied"], 0,
         "no setpoint after a refused handshake"
     );
+    drop(planner);
+    remove_namespace(&ns);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -513,6 +614,10 @@ fn a_silent_port_fails_the_handshake_with_a_clear_error() {
     let stderr = std::fs::read_to_string(dir.join("serial-io.stderr")).unwrap();
     assert_eq!(status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("no McuHello from"), "{stderr}");
+    assert!(
+        !stderr.contains("frames rejected"),
+        "nothing arrived: {stderr}"
+    );
     assert!(
         stderr.contains(pty.slave_path().to_str().unwrap()),
         "{stderr}"
@@ -529,6 +634,7 @@ fn a_silent_port_fails_the_handshake_with_a_clear_error() {
         "{hellos} HostHello frames in {:02X?}",
         &buf[..n]
     );
+    remove_namespace(&ns);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -543,6 +649,7 @@ fn a_missing_port_is_a_clear_error() {
         stderr.contains("opening serial port") && stderr.contains("no-such-port"),
         "{stderr}"
     );
+    remove_namespace(&ns);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -596,5 +703,328 @@ fn a_stop_command_stops_the_wheels_at_once() {
         "stopped at cycle {stop_cycle}: {c}"
     );
     assert!(m["stops"].as_u64().unwrap() >= 1);
+    drop((planner, commands, bus));
+    remove_namespace(&ns);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Largest measured wheel speed of any period of `t`.
+fn peak_speed(t: &Telemetry) -> f64 {
+    t.measured[..t.n_periods as usize]
+        .iter()
+        .map(|w| w.right_rad_s.abs().max(w.left_rad_s.abs()))
+        .fold(0.0, f64::max)
+}
+
+/// Answers `cycles` telemetry samples with 3 rad/s; returns the samples seen.
+fn drive(planner: &mut Planner, cycles: usize, what: &str) -> Vec<Telemetry> {
+    let mut seen: Vec<Telemetry> = Vec::with_capacity(cycles);
+    while seen.len() < cycles {
+        let t = planner
+            .next(SAMPLE_TIMEOUT)
+            .unwrap_or_else(|| panic!("{what}: telemetry stopped arriving"));
+        t.check().unwrap();
+        if let Some(p) = seen.last() {
+            assert!(t.header.cycle > p.header.cycle, "{what}: cycle went back");
+        }
+        planner.answer(&t, THREE);
+        seen.push(t);
+    }
+    seen
+}
+
+/// The planner goes quiet: the wheels must come to rest (the MCU's watchdog, the host's
+/// fail-safe Stop) within a few cycles. Returns how many cycles it took.
+fn quiet_until_rest(planner: &Planner, what: &str) -> u64 {
+    let mut from = None;
+    for _ in 0..12 {
+        let t = planner
+            .next(SAMPLE_TIMEOUT)
+            .unwrap_or_else(|| panic!("{what}: telemetry stopped after the planner went quiet"));
+        let from = *from.get_or_insert(t.header.cycle);
+        if peak_speed(&t) < 0.05 && t.setpoint_in_force == WheelPair::default() {
+            return t.header.cycle - from;
+        }
+    }
+    panic!("{what}: the wheels never came to rest after the planner went quiet");
+}
+
+/// The cycles missing between the first and the last sample seen.
+fn missing_cycles(seen: &[Telemetry]) -> Vec<u64> {
+    seen.windows(2)
+        .flat_map(|w| w[0].header.cycle + 1..w[1].header.cycle)
+        .collect()
+}
+
+fn count(v: &serde_json::Value, key: &str) -> u64 {
+    v[key]
+        .as_u64()
+        .unwrap_or_else(|| panic!("no counter {key} in {v}"))
+}
+
+#[test]
+fn dropped_frames_are_lost_whole_and_the_run_goes_on() {
+    const SEED: u64 = 11;
+    const RATE: f64 = 0.1;
+    let (ns, dir) = unique();
+    let seed = SEED.to_string();
+    let rate = RATE.to_string();
+    let mcu = start_mcu(&dir, &["--drop-rate", &rate, "--fault-seed", &seed]);
+    let mut planner = Planner::new(&ns);
+    let child = spawn_serial_io(&ns, &dir, &mcu.link, &[]);
+    let seen = drive(&mut planner, 50, "drops");
+    let rest = quiet_until_rest(&planner, "drops");
+    let c = terminate(child, &dir);
+    let m = mcu.finish();
+    let f = &m["faults"];
+    eprintln!("serial-io counters: {c:#}\nvirtual-mcu counters: {m:#}");
+
+    // MCU -> host: the transmit side draws once per cycle (nothing else is injected), so the
+    // same seed drops the same Telemetry frames in every run: the cycles the planner missed are
+    // exactly the dropped ones.
+    let mut model = virtual_mcu::FaultInjector::new(virtual_mcu::FaultConfig {
+        drop_rate: RATE,
+        seed: SEED,
+        ..Default::default()
+    });
+    let dropped: Vec<u64> = (0..count(&m, "cycles"))
+        .filter(|_| model.drop_tx_frame())
+        .collect();
+    assert_eq!(count(f, "dropped_tx_frames"), dropped.len() as u64);
+    let (first, last) = (seen[0].header.cycle, seen[seen.len() - 1].header.cycle);
+    let expected: Vec<u64> = dropped
+        .iter()
+        .copied()
+        .filter(|&k| k > first && k < last)
+        .collect();
+    let missing = missing_cycles(&seen);
+    assert!(!missing.is_empty(), "no Telemetry lost at {RATE}");
+    assert_eq!(missing, expected, "missing cycles vs dropped frames");
+    let lost = count(&c, "lost_frames");
+    assert!(
+        missing.len() as u64 <= lost && lost <= dropped.len() as u64,
+        "host lost {lost}, planner missed {}, MCU dropped {}",
+        missing.len(),
+        dropped.len()
+    );
+    // Frames vanish whole: nothing arrives damaged, twice or out of order, on either side.
+    assert_eq!(c["frames_bad"]["total"], 0, "{c}");
+    assert!(
+        count(&c["frames_bad_before_handshake"], "total") <= 1,
+        "{c}"
+    );
+    assert_eq!(m["bad_frames"], 0, "{m}");
+    assert_eq!(c["duplicates"], 0);
+    assert_eq!(c["out_of_order"], 0);
+    assert_eq!(m["stale_setpoints"], 0);
+    // Host -> MCU: every Setpoint written was applied or dropped.
+    let (written, applied) = (
+        count(&c, "setpoints_written"),
+        count(&m, "setpoints_applied"),
+    );
+    let dropped_rx = count(f, "dropped_rx_frames");
+    assert!(dropped_rx > 0, "no host frame dropped at {RATE}");
+    assert!(
+        applied <= written && written <= applied + dropped_rx,
+        "written {written}, applied {applied}, dropped {dropped_rx}"
+    );
+    // The robot drove, and stopped when the planner went quiet.
+    let best = seen.iter().map(|t| mean_speeds(t).0).fold(0.0, f64::max);
+    assert!(best > 2.5, "the robot never got going: best {best}");
+    assert!(
+        rest <= 8,
+        "at rest only {rest} cycles after the planner went quiet"
+    );
+    drop(planner);
+    remove_namespace(&ns);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn delayed_frames_arrive_late_but_all_and_in_order() {
+    const SEED: u64 = 5;
+    const RATE: f64 = 0.3;
+    const DELAY: Duration = Duration::from_millis(20);
+    let (ns, dir) = unique();
+    let seed = SEED.to_string();
+    let rate = RATE.to_string();
+    let mcu = start_mcu(
+        &dir,
+        &[
+            "--delay-rate",
+            &rate,
+            "--delay",
+            "20ms",
+            "--fault-seed",
+            &seed,
+        ],
+    );
+    let mut planner = Planner::new(&ns);
+    let child = spawn_serial_io(&ns, &dir, &mcu.link, &[]);
+    let seen = drive(&mut planner, 40, "delays");
+    let rest = quiet_until_rest(&planner, "delays");
+    let c = terminate(child, &dir);
+    let m = mcu.finish();
+    let f = &m["faults"];
+    eprintln!("serial-io counters: {c:#}\nvirtual-mcu counters: {m:#}");
+
+    // The same seed delays the same cycles' Telemetry in every run (one draw per cycle).
+    let mut model = virtual_mcu::FaultInjector::new(virtual_mcu::FaultConfig {
+        delay_rate: RATE,
+        delay: DELAY,
+        seed: SEED,
+        ..Default::default()
+    });
+    let delayed: Vec<u64> = (0..count(&m, "cycles"))
+        .filter(|_| model.delay_tx_frame().is_some())
+        .collect();
+    assert_eq!(count(f, "delayed_frames"), delayed.len() as u64);
+    // A delay (shorter than a cycle) loses nothing and reorders nothing.
+    assert_eq!(missing_cycles(&seen), Vec::<u64>::new());
+    assert_eq!(c["lost_frames"], 0, "{c}");
+    assert_eq!(c["out_of_order"], 0);
+    assert_eq!(c["duplicates"], 0);
+    assert_eq!(c["frames_bad"]["total"], 0, "{c}");
+    assert_eq!(m["bad_frames"], 0, "{m}");
+    // The delays are real: a delayed frame after an undelayed one arrives later than a cycle
+    // after it (one-sided: scheduling jitter only makes intervals longer on average).
+    let arrived = |t: &Telemetry| t.header.stamps.get(Stamp::TelemetryArrived);
+    let late: Vec<u64> = seen
+        .windows(2)
+        .filter(|w| {
+            let k = w[1].header.cycle;
+            delayed.contains(&k) && !delayed.contains(&(k - 1))
+        })
+        .map(|w| arrived(&w[1]).saturating_sub(arrived(&w[0])))
+        .collect();
+    assert!(!late.is_empty(), "no delayed frame among the samples seen");
+    let threshold = (WALL_CYCLE + DELAY / 2).as_nanos() as u64;
+    assert!(
+        late.iter().any(|&ns| ns > threshold),
+        "no delayed frame arrived late: intervals {late:?} ns"
+    );
+    let best = seen.iter().map(|t| mean_speeds(t).0).fold(0.0, f64::max);
+    assert!(best > 2.5, "the robot never got going: best {best}");
+    assert!(
+        rest <= 8,
+        "at rest only {rest} cycles after the planner went quiet"
+    );
+    drop(planner);
+    remove_namespace(&ns);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn noise_bursts_are_rejected_and_cost_at_most_the_next_frame() {
+    const SEED: u64 = 3;
+    const EVERY: u64 = 5;
+    let (ns, dir) = unique();
+    let seed = SEED.to_string();
+    let every = EVERY.to_string();
+    let mcu = start_mcu(
+        &dir,
+        &["--noise-burst-every", &every, "--fault-seed", &seed],
+    );
+    let mut planner = Planner::new(&ns);
+    let child = spawn_serial_io(&ns, &dir, &mcu.link, &[]);
+    let seen = drive(&mut planner, 40, "noise");
+    let rest = quiet_until_rest(&planner, "noise");
+    let c = terminate(child, &dir);
+    let m = mcu.finish();
+    let f = &m["faults"];
+    eprintln!("serial-io counters: {c:#}\nvirtual-mcu counters: {m:#}");
+
+    // Burst i (i = 1, 2, ...) follows the Telemetry of cycle EVERY * i - 1. Its bytes are the
+    // same in every run with this seed: rebuild them and predict what the host sees. The pieces
+    // between its zeros are rejected junk frames; the piece after its last zero merges with the
+    // next Telemetry (cycle EVERY * i), which is then lost, unless the burst ended in 0x00.
+    let bursts = count(f, "noise_bursts");
+    assert!(bursts >= 6, "{f}");
+    assert_eq!(count(f, "noise_bytes"), 32 * bursts);
+    let mut model = virtual_mcu::FaultInjector::new(virtual_mcu::FaultConfig {
+        noise_burst_every: EVERY,
+        seed: SEED,
+        ..Default::default()
+    });
+    let (first, last) = (seen[0].header.cycle, seen[seen.len() - 1].header.cycle);
+    let mut expected_missing = Vec::new();
+    let (mut bad_seen, mut bad_all, mut lost_all) = (0u64, 0u64, 0u64);
+    for i in 1..=bursts {
+        let noise = model.noise_burst(EVERY * i).unwrap();
+        let pieces: Vec<&[u8]> = noise.split(|&b| b == 0).collect();
+        let (tail, junk) = pieces.split_last().unwrap();
+        for p in junk.iter().filter(|p| !p.is_empty()) {
+            assert!(link_protocol::decode(p).is_err(), "burst {i}: {p:02X?}");
+        }
+        let merged = u64::from(!tail.is_empty());
+        let bad = junk.iter().filter(|p| !p.is_empty()).count() as u64 + merged;
+        bad_all += bad;
+        lost_all += merged;
+        let next = EVERY * i;
+        if next > first && next < last {
+            bad_seen += bad;
+            if merged == 1 {
+                expected_missing.push(next);
+            }
+        }
+    }
+    let missing = missing_cycles(&seen);
+    assert_eq!(missing, expected_missing, "missing cycles vs noise bursts");
+    assert!(!missing.is_empty(), "no burst hit a frame");
+    let bad = count(&c["frames_bad"], "total");
+    let lost = count(&c, "lost_frames");
+    assert!(
+        bad_seen <= bad && bad <= bad_all,
+        "host rejected {bad}; bursts seen predict {bad_seen}, all bursts {bad_all}"
+    );
+    assert!(
+        missing.len() as u64 <= lost && lost <= lost_all,
+        "host lost {lost}; bursts predict {} seen, {lost_all} all",
+        missing.len()
+    );
+    // Nothing of the noise was taken for a frame.
+    assert_eq!(c["mcu_hellos"], 1, "{c}");
+    assert_eq!(c["duplicates"], 0);
+    assert_eq!(c["out_of_order"], 0);
+    assert_eq!(c["link_losses"], 0, "{c}");
+    let best = seen.iter().map(|t| mean_speeds(t).0).fold(0.0, f64::max);
+    assert!(best > 2.5, "the robot never got going: best {best}");
+    assert!(
+        rest <= 8,
+        "at rest only {rest} cycles after the planner went quiet"
+    );
+    drop(planner);
+    remove_namespace(&ns);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_protocol_v1_peer_is_named_in_the_handshake_error() {
+    let (ns, dir) = unique();
+    let pty = virtual_mcu::Pty::open().unwrap();
+    let mut child = spawn_serial_io(&ns, &dir, pty.slave_path(), &["--hello-timeout", "600ms"]);
+    // A protocol v1 McuHello (CRC inside the COBS encoding, no trailer), repeated: whatever
+    // arrives before serial-io opened the port is discarded.
+    let v1_hello = [
+        0x00, 0x02, 0x81, 0x01, 0x07, 0x09, 0x01, 0x02, 0x01, 0x30, 0x75, 0x01, 0x05, 0x0D, 0x02,
+        0x66, 0x66, 0x00,
+    ];
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(Instant::now() < deadline, "serial-io did not give up");
+        let _ = pty.write(&v1_hello);
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let stderr = std::fs::read_to_string(dir.join("serial-io.stderr")).unwrap();
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("no McuHello from"), "{stderr}");
+    assert!(
+        stderr.contains("with a malformed trailer") && stderr.contains("protocol v1"),
+        "{stderr}"
+    );
+    remove_namespace(&ns);
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -47,6 +47,11 @@ impl SimRobotConfig {
 /// The firmware's setpoint handling: setpoints received during a cycle are latched at cycle
 /// boundaries (after the configured actuation delay); a stop, or a silent host (watchdog),
 /// zeroes them at once.
+///
+/// Two kinds of stop: [`stop_until_setpoint`](Self::stop_until_setpoint) is the protocol's
+/// Stop frame (docs/protocol.md section 8: stopped at once, a later setpoint resumes motion
+/// at the next cycle start); [`shutdown`](Self::shutdown) (also [`stop`](Self::stop)) is
+/// final, as at the end of a run.
 #[derive(Debug, Clone)]
 pub struct SetpointLatch {
     delay_cycles: u32,
@@ -55,7 +60,13 @@ pub struct SetpointLatch {
     next: WheelSpeeds,
     in_force: WheelSpeeds,
     cycles_without_setpoint: u32,
+    /// In the stopped state (reported as `STATUS_STOPPED`).
     stopped: bool,
+    /// Stopped for good: setpoints are ignored.
+    shut_down: bool,
+    /// A setpoint arrived while stopped (not shut down): leave the stopped state at the next
+    /// cycle start.
+    resume_pending: bool,
     watchdog_tripped: bool,
     watchdog_trips: u64,
 }
@@ -70,26 +81,54 @@ impl SetpointLatch {
             in_force: WheelSpeeds::ZERO,
             cycles_without_setpoint: 0,
             stopped: false,
+            shut_down: false,
+            resume_pending: false,
             watchdog_tripped: false,
             watchdog_trips: 0,
         }
     }
 
-    /// A fresh setpoint from the host.
+    /// A fresh setpoint from the host. Ignored after [`shutdown`](Self::shutdown); after
+    /// [`stop_until_setpoint`](Self::stop_until_setpoint) it ends the stopped state at the
+    /// next cycle start.
     pub fn receive(&mut self, setpoint: WheelSpeeds) {
-        if self.stopped {
+        if self.shut_down {
             return;
         }
         self.latest = setpoint;
         self.cycles_without_setpoint = 0;
+        if self.stopped {
+            self.resume_pending = true;
+        }
     }
 
-    /// An explicit stop: zero now, and ignore setpoints from then on.
-    pub fn stop(&mut self) {
-        self.stopped = true;
+    fn zero(&mut self) {
         self.latest = WheelSpeeds::ZERO;
         self.next = WheelSpeeds::ZERO;
         self.in_force = WheelSpeeds::ZERO;
+    }
+
+    /// The protocol's Stop frame (docs/protocol.md section 8): zero now and discard any
+    /// pending setpoint; the next setpoint received resumes motion at the following cycle
+    /// start (after the actuation delay, like any setpoint).
+    pub fn stop_until_setpoint(&mut self) {
+        self.stopped = true;
+        self.resume_pending = false;
+        self.zero();
+    }
+
+    /// The final stop (end of a run): zero now, and ignore setpoints from then on.
+    pub fn shutdown(&mut self) {
+        self.stopped = true;
+        self.shut_down = true;
+        self.resume_pending = false;
+        self.zero();
+    }
+
+    /// Same as [`shutdown`](Self::shutdown): final. A Stop *frame* is
+    /// [`stop_until_setpoint`](Self::stop_until_setpoint).
+    pub fn stop(&mut self) {
+        self.shutdown();
     }
 
     /// Called at the start of each cycle; returns the setpoints in force for it.
@@ -100,10 +139,12 @@ impl SetpointLatch {
             self.watchdog_trips += 1;
         }
         self.watchdog_tripped = silent;
+        if self.stopped && self.resume_pending && !self.shut_down {
+            self.stopped = false;
+            self.resume_pending = false;
+        }
         if silent || self.stopped {
-            self.latest = WheelSpeeds::ZERO;
-            self.next = WheelSpeeds::ZERO;
-            self.in_force = WheelSpeeds::ZERO;
+            self.zero();
             return self.in_force;
         }
         if self.delay_cycles == 0 {
@@ -137,8 +178,14 @@ impl SetpointLatch {
         self.watchdog_trips
     }
 
+    /// In the stopped state (after a stop, until a setpoint resumes; for good after a shutdown).
     pub fn stopped(&self) -> bool {
         self.stopped
+    }
+
+    /// Stopped for good ([`shutdown`](Self::shutdown)).
+    pub fn shut_down(&self) -> bool {
+        self.shut_down
     }
 }
 
@@ -198,5 +245,84 @@ mod tests {
         assert_eq!(l.in_force(), WheelSpeeds::ZERO);
         l.receive(B);
         assert_eq!(l.begin_cycle(), WheelSpeeds::ZERO);
+        assert!(l.stopped() && l.shut_down());
+        l.receive(B);
+        assert_eq!(l.begin_cycle(), WheelSpeeds::ZERO);
+        assert_eq!(l.begin_cycle(), WheelSpeeds::ZERO);
+    }
+
+    #[test]
+    fn shutdown_is_final() {
+        let mut l = SetpointLatch::new(0, 2);
+        l.receive(A);
+        assert_eq!(l.begin_cycle(), A);
+        l.shutdown();
+        assert_eq!(l.in_force(), WheelSpeeds::ZERO);
+        for _ in 0..3 {
+            l.receive(B);
+            assert_eq!(l.begin_cycle(), WheelSpeeds::ZERO);
+            assert!(l.stopped());
+        }
+    }
+
+    #[test]
+    fn a_stop_frame_is_immediate_and_the_next_setpoint_resumes() {
+        for delay in [0, 1] {
+            let mut l = SetpointLatch::new(delay, 2);
+            l.receive(A);
+            l.begin_cycle();
+            l.receive(A);
+            l.begin_cycle();
+            l.receive(A);
+            assert_eq!(l.begin_cycle(), A, "delay {delay}: moving");
+            l.stop_until_setpoint();
+            assert_eq!(l.in_force(), WheelSpeeds::ZERO, "delay {delay}: at once");
+            assert_eq!(l.next(), WheelSpeeds::ZERO, "pending setpoint discarded");
+            assert!(l.stopped() && !l.shut_down());
+            // Stopped cycles until a setpoint arrives.
+            assert_eq!(l.begin_cycle(), WheelSpeeds::ZERO);
+            assert!(l.stopped());
+            l.receive(B);
+            assert!(
+                l.stopped(),
+                "leaves the stopped state at the next cycle start"
+            );
+            let first = l.begin_cycle();
+            assert!(!l.stopped(), "delay {delay}");
+            l.receive(B);
+            let second = l.begin_cycle();
+            // The usual actuation delay applies to the resuming setpoint.
+            if delay == 0 {
+                assert_eq!(first, B);
+            } else {
+                assert_eq!(first, WheelSpeeds::ZERO);
+            }
+            assert_eq!(second, B, "delay {delay}: moving again");
+        }
+    }
+
+    #[test]
+    fn a_setpoint_before_the_stop_in_the_same_cycle_does_not_resume() {
+        let mut l = SetpointLatch::new(0, 2);
+        l.receive(A);
+        assert_eq!(l.begin_cycle(), A);
+        l.receive(B);
+        l.stop_until_setpoint();
+        assert_eq!(l.begin_cycle(), WheelSpeeds::ZERO);
+        assert!(l.stopped());
+        l.receive(A);
+        assert_eq!(l.begin_cycle(), A);
+        assert!(!l.stopped());
+    }
+
+    #[test]
+    fn shutdown_after_a_stop_frame_stays_final() {
+        let mut l = SetpointLatch::new(0, 2);
+        l.stop_until_setpoint();
+        l.receive(A);
+        l.shutdown();
+        l.receive(A);
+        assert_eq!(l.begin_cycle(), WheelSpeeds::ZERO);
+        assert!(l.stopped() && l.shut_down());
     }
 }

@@ -90,7 +90,22 @@ impl SimMicrocontroller {
         }
     }
 
+    /// A Stop frame from the host (docs/protocol.md section 8): the wheels are commanded to
+    /// zero at once and any pending setpoint is discarded; the next setpoint resumes motion at
+    /// a following cycle start. Telemetry reports `STATUS_STOPPED` meanwhile.
+    pub fn receive_stop(&mut self) {
+        self.latch.stop_until_setpoint();
+    }
+
+    /// The final stop at the end of a run: zero at once, setpoints ignored from then on.
+    pub fn shutdown(&mut self) {
+        self.latch.shutdown();
+    }
+
+    /// Final, the same as [`shutdown`](Self::shutdown) (the sim-robot process's stop on a Stop
+    /// command and at exit). A Stop *frame* on the serial link is
+    /// [`receive_stop`](Self::receive_stop).
     pub fn stop(&mut self) {
-        self.latch.stop();
+        self.shutdown();
     }
 }

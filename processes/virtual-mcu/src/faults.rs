@@ -74,30 +74,14 @@ impl FaultCounters {
     }
 }
 
-/// The seeded generator (SplitMix64) and the counters.
-#[derive(Debug, Clone)]
-pub struct FaultInjector {
-    config: FaultConfig,
-    state: u64,
-    pub counters: FaultCounters,
-}
+/// One SplitMix64 stream.
+#[derive(Debug, Clone, Copy)]
+struct Stream(u64);
 
-impl FaultInjector {
-    pub fn new(config: FaultConfig) -> Self {
-        Self {
-            state: config.seed,
-            config,
-            counters: FaultCounters::default(),
-        }
-    }
-
-    pub fn config(&self) -> &FaultConfig {
-        &self.config
-    }
-
+impl Stream {
     fn next_u64(&mut self) -> u64 {
-        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.state;
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
         z ^ (z >> 31)
@@ -111,21 +95,52 @@ impl FaultInjector {
         ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64) < p
     }
 
+    fn flip(&mut self, b: u8) -> u8 {
+        b ^ (1u8 << (self.next_u64() % 8))
+    }
+}
+
+/// The seeded generators and the counters. The two directions draw from separate streams, so
+/// the faults of one direction depend only on the seed and that direction's traffic (frame and
+/// byte order), never on how the two directions interleave in time: the k-th outgoing frame's
+/// fate is the same in every run with the same seed (tests rely on that).
+#[derive(Debug, Clone)]
+pub struct FaultInjector {
+    config: FaultConfig,
+    tx: Stream,
+    rx: Stream,
+    pub counters: FaultCounters,
+}
+
+impl FaultInjector {
+    pub fn new(config: FaultConfig) -> Self {
+        Self {
+            tx: Stream(config.seed),
+            rx: Stream(config.seed ^ 0xD1B5_4A32_D192_ED03),
+            config,
+            counters: FaultCounters::default(),
+        }
+    }
+
+    pub fn config(&self) -> &FaultConfig {
+        &self.config
+    }
+
     pub fn drop_tx_frame(&mut self) -> bool {
-        let d = self.chance(self.config.drop_rate);
+        let d = self.tx.chance(self.config.drop_rate);
         self.counters.dropped_tx_frames += u64::from(d);
         d
     }
 
     pub fn drop_rx_frame(&mut self) -> bool {
-        let d = self.chance(self.config.drop_rate);
+        let d = self.rx.chance(self.config.drop_rate);
         self.counters.dropped_rx_frames += u64::from(d);
         d
     }
 
     /// The extra hold-back of an outgoing frame, if this one is delayed.
     pub fn delay_tx_frame(&mut self) -> Option<Duration> {
-        if self.chance(self.config.delay_rate) {
+        if self.tx.chance(self.config.delay_rate) {
             self.counters.delayed_frames += 1;
             Some(self.config.delay)
         } else {
@@ -133,23 +148,19 @@ impl FaultInjector {
         }
     }
 
-    fn flip(&mut self, b: u8) -> u8 {
-        b ^ (1u8 << (self.next_u64() % 8))
-    }
-
     pub fn corrupt_tx(&mut self, bytes: &mut [u8]) {
         for b in bytes {
-            if self.chance(self.config.corrupt_rate) {
-                *b = self.flip(*b);
+            if self.tx.chance(self.config.corrupt_rate) {
+                *b = self.tx.flip(*b);
                 self.counters.corrupted_tx_bytes += 1;
             }
         }
     }
 
     pub fn corrupt_rx(&mut self, b: u8) -> u8 {
-        if self.chance(self.config.corrupt_rate) {
+        if self.rx.chance(self.config.corrupt_rate) {
             self.counters.corrupted_rx_bytes += 1;
-            self.flip(b)
+            self.rx.flip(b)
         } else {
             b
         }
@@ -163,7 +174,7 @@ impl FaultInjector {
         }
         let mut out = [0u8; 32];
         for chunk in out.chunks_mut(8) {
-            let r = self.next_u64().to_le_bytes();
+            let r = self.tx.next_u64().to_le_bytes();
             chunk.copy_from_slice(&r[..chunk.len()]);
         }
         self.counters.noise_bursts += 1;
@@ -198,6 +209,31 @@ mod tests {
         assert!(bytes_a.iter().all(|&x| (x ^ 0x55).count_ones() <= 1));
         let drops = (0..1000).filter(|_| a.drop_tx_frame()).count();
         assert!((400..600).contains(&drops), "{drops}");
+    }
+
+    #[test]
+    fn the_directions_draw_independently() {
+        let config = FaultConfig {
+            drop_rate: 0.3,
+            seed: 9,
+            ..Default::default()
+        };
+        let mut a = FaultInjector::new(config);
+        let mut b = FaultInjector::new(config);
+        // `a` interleaves receive-side draws, `b` does not: the transmit side is the same.
+        let tx_a: Vec<bool> = (0..200)
+            .map(|i| {
+                if i % 3 == 0 {
+                    let _ = a.drop_rx_frame();
+                    let _ = a.corrupt_rx(0x55);
+                }
+                a.drop_tx_frame()
+            })
+            .collect();
+        let tx_b: Vec<bool> = (0..200).map(|_| b.drop_tx_frame()).collect();
+        assert_eq!(tx_a, tx_b);
+        let rx_b: Vec<bool> = (0..67).map(|_| b.drop_rx_frame()).collect();
+        assert!(rx_b.iter().any(|&d| d) && tx_b.iter().any(|&d| d));
     }
 
     #[test]

@@ -173,7 +173,9 @@ impl Firmware {
                 self.version_ok = h.protocol_version == PROTOCOL_VERSION;
                 if !self.version_ok {
                     self.counters.version_mismatches += 1;
-                    self.mcu.stop();
+                    // Stopped; setpoints are ignored until a matching HostHello, and the next
+                    // one after that resumes motion.
+                    self.mcu.receive_stop();
                 }
                 RxEvent::HelloRequested
             }
@@ -200,7 +202,8 @@ impl Firmware {
             }
             Message::Stop => {
                 if self.rx_seq.classify(frame.seq).is_new() {
-                    self.mcu.stop();
+                    // Section 8: stopped at once; a later new Setpoint resumes motion.
+                    self.mcu.receive_stop();
                     self.pending_seq = None;
                     self.last_setpoint_seq = frame.seq;
                     self.counters.stops += 1;
@@ -336,5 +339,60 @@ mod tests {
         );
         assert_eq!(fw.counters.setpoints_ignored_version, 1);
         assert!(fw.mcu().latch().stopped());
+        // A matching HostHello, then a Setpoint: the MCU leaves the stopped state.
+        send(&mut fw, 0, Message::HostHello(HostHello::current()));
+        assert_eq!(
+            send(&mut fw, 1, Message::Setpoint(WireSpeeds::new(1, 1))),
+            vec![RxEvent::Setpoint]
+        );
+        let mut buf = [0u8; MAX_FRAME_LEN];
+        fw.run_cycle(&mut buf);
+        assert!(!fw.mcu().latch().stopped());
+    }
+
+    fn telemetry(fw: &mut Firmware) -> WireTelemetry {
+        let mut buf = [0u8; MAX_FRAME_LEN];
+        let (_, n) = fw.run_cycle(&mut buf);
+        match decode(&buf[..n]).map(|f| f.message) {
+            Ok(Message::Telemetry(w)) => w,
+            other => panic!("telemetry expected, got {other:?}"),
+        }
+    }
+
+    /// Protocol section 8: Stop zeroes at once, a later new Setpoint resumes motion.
+    #[test]
+    fn a_setpoint_after_a_stop_resumes_motion() {
+        let mut fw = firmware();
+        send(&mut fw, 0, Message::HostHello(HostHello::current()));
+        fn drive(fw: &mut Firmware, seq: &mut u16, cycles: usize) -> WireTelemetry {
+            let mut w = None;
+            for _ in 0..cycles {
+                send(fw, *seq, Message::Setpoint(WireSpeeds::new(3000, 3000)));
+                *seq += 1;
+                w = Some(telemetry(fw));
+            }
+            w.unwrap()
+        }
+        let mut seq = 1u16;
+        let w = drive(&mut fw, &mut seq, 8);
+        assert!((w.periods[12].right_mrad_s - 3000).abs() < 300, "{w:?}");
+        assert_eq!(send(&mut fw, 100, Message::Stop), vec![RxEvent::Stop]);
+        let w = telemetry(&mut fw);
+        assert!(w.status.contains(StatusFlags::STOPPED));
+        assert_eq!(w.setpoint, WireSpeeds::ZERO);
+        assert_eq!(w.last_setpoint_seq, 100);
+        // Still stopped while no Setpoint comes.
+        let w = telemetry(&mut fw);
+        assert!(w.status.contains(StatusFlags::STOPPED), "{w:?}");
+        assert!(w.periods[12].right_mrad_s.abs() < 100, "{w:?}");
+        // Setpoints again (new seq numbers): moving at speed within a few cycles.
+        seq = 101;
+        let w = drive(&mut fw, &mut seq, 1);
+        assert!(!w.status.contains(StatusFlags::STOPPED), "{w:?}");
+        assert_eq!(w.last_setpoint_seq, 101);
+        let w = drive(&mut fw, &mut seq, 7);
+        assert!((w.periods[12].right_mrad_s - 3000).abs() < 300, "{w:?}");
+        assert_eq!(w.setpoint, WireSpeeds::new(3000, 3000));
+        assert_eq!(fw.counters.stops, 1);
     }
 }
