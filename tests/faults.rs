@@ -265,14 +265,26 @@ fn a_nan_pose_is_refused_and_the_robot_stopped() {
     bad.pose.x_m = f64::NAN;
     bad.header.cycle = 1_000_000;
     pose.publish(bad).expect("publish");
+    // Keep the publisher until the run is over: iceoryx2 drops a closed publisher's unread
+    // samples.
+    let s = finish(child, &out);
     drop(pose);
     drop(bus);
-    let s = finish(child, &out);
+    let _ = runtime::Bus::remove_namespace_segment(&ns);
     assert_eq!(s["end_reason"], "fault", "{s}");
     assert_eq!(s["robot_stopped"], true);
     let log = std::fs::read_to_string(out.join("logs/planner.log")).expect("planner log");
     assert!(log.contains("pose sample rejected: pose = NaN"), "{log}");
-    assert_nothing_left(&s);
+    assert!(processes_of(&ns).is_empty(), "processes of {ns} left");
+    // The injector was the last one in the namespace: once it is gone, nothing may remain.
+    let prefix = format!("apfnav_{ns}_");
+    let left: Vec<String> = std::fs::read_dir("/dev/shm")
+        .expect("/dev/shm")
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(&prefix))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
 }
 
 #[test]

@@ -283,7 +283,10 @@ fn an_external_process_can_take_a_slot() {
         "planner.command=[\"{EXE}\", \"__process\", \"planner\", \"--scenario\", \"{}\"]",
         scenario.display()
     );
-    let (_, s) = run("external", &[LOCKSTEP, "planner.impl=\"external\"", &command]);
+    let (_, s) = run(
+        "external",
+        &[LOCKSTEP, "planner.impl=\"external\"", &command],
+    );
     assert_eq!(s["reached"], true, "{s}");
     assert!(
         s["processes"]["planner"]["command"]
@@ -292,4 +295,33 @@ fn an_external_process_can_take_a_slot() {
         "{s}"
     );
     assert_matches_in_process(&s, &in_process(&mission::MissionOptions::EXPERIMENT_2));
+}
+
+#[test]
+fn replaying_a_recorded_run_through_the_unchanged_pipeline_reproduces_its_setpoints() {
+    let recorded = temp_dir("recorded");
+    let o = launch(&recorded, &[LOCKSTEP]).output().expect("record");
+    assert!(o.status.success());
+    let replay_of = |tag: &str, extra: &[&str]| {
+        let out = temp_dir(tag);
+        let mut sets = vec![
+            "link.impl=\"replay\"".to_string(),
+            format!("replay.run=\"{}\"", recorded.display()),
+            "replay.speed=0".to_string(),
+        ];
+        sets.extend(extra.iter().map(|s| s.to_string()));
+        let refs: Vec<&str> = sets.iter().map(String::as_str).collect();
+        let o = launch(&out, &refs).output().expect("replay");
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        summary(&out)
+    };
+    let same = replay_of("replay-same", &[]);
+    let c = &same["processes"]["link"]["facts"]["counters"];
+    assert!(c["compared"].as_u64().unwrap_or(0) >= 60, "{same}");
+    assert_eq!(c["matches"], c["compared"], "{same}");
+    assert_eq!(c["mismatches"], 0, "{same}");
+    // A changed planner (no vortex) answers differently, and the comparison says so.
+    let changed = replay_of("replay-changed", &["planner.vortex=false"]);
+    let c = &changed["processes"]["link"]["facts"]["counters"];
+    assert!(c["mismatches"].as_u64().unwrap_or(0) > 0, "{changed}");
 }

@@ -66,6 +66,13 @@ enum Cmd {
         #[arg(long)]
         bare_samples: Option<u64>,
     },
+    /// Write one CSV per channel of a recorded run (for MATLAB, Scilab, pandas).
+    Export {
+        run: PathBuf,
+        /// Where the CSV files go (default: RUN/csv).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Show a running (or finished) launch: processes, restarts, the live line.
     Status {
         /// Its run directory (default: the newest under runs/).
@@ -152,6 +159,21 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
             sets,
         }),
         Some(Cmd::Status { run }) => status_command(run),
+        Some(Cmd::Export { run, out }) => {
+            let out = out.unwrap_or_else(|| run.join("csv"));
+            match export::export_csv(&run, &out) {
+                Ok(files) => {
+                    for f in files {
+                        println!("{}", f.display());
+                    }
+                    0
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    1
+                }
+            }
+        }
     }
 }
 
@@ -175,7 +197,7 @@ fn status_command(run: Option<PathBuf>) -> i32 {
 
 fn run_process(args: &[OsString]) -> i32 {
     let Some(name) = args.first().and_then(|a| a.to_str()) else {
-        eprintln!("apf-nav __process: which process? (sim-robot, serial-io, virtual-mcu, odometry, planner, logger)");
+        eprintln!("apf-nav __process: which process? (sim-robot, serial-io, virtual-mcu, replay, odometry, planner, logger)");
         return 2;
     };
     let args = args.to_vec();
@@ -186,6 +208,7 @@ fn run_process(args: &[OsString]) -> i32 {
         "logger" => logger::node::main_entry(args),
         "serial-io" => serial_io::node::main_entry(args),
         "virtual-mcu" => virtual_mcu::node::main_entry(args),
+        "replay" => replay::node::main_entry(args),
         "bare-hop-pub" => crate::barehop::publisher_entry(args),
         "bare-hop-sub" => crate::barehop::subscriber_entry(args),
         other => {

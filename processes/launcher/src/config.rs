@@ -52,6 +52,8 @@ pub enum Implementation {
     Serial,
     /// serial-io against the virtual microcontroller on a pseudo-terminal (link slot).
     VirtualSerial,
+    /// A recorded run's telemetry played back (link slot); see `[replay]`.
+    Replay,
     /// A user's own program (`command`), speaking the same services.
     External,
     /// Not started at all (logger only).
@@ -65,6 +67,7 @@ impl Implementation {
             Self::Sim => "sim",
             Self::Serial => "serial",
             Self::VirtualSerial => "virtual-serial",
+            Self::Replay => "replay",
             Self::External => "external",
             Self::Off => "off",
         }
@@ -200,6 +203,16 @@ impl Default for SerialOptions {
     }
 }
 
+/// Settings of the replay link (used when the link is `replay`).
+#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReplayOptions {
+    /// The recorded run directory whose telemetry is played back.
+    pub run: Option<PathBuf>,
+    /// 1 = recorded speed, 0 = as fast as the pipeline answers.
+    pub speed: f64,
+}
+
 fn default_cycle() -> Duration {
     Duration::from_millis(480)
 }
@@ -228,6 +241,8 @@ pub struct LaunchConfig {
     pub sim: SimOptions,
     #[serde(default)]
     pub serial: SerialOptions,
+    #[serde(default)]
+    pub replay: ReplayOptions,
     #[serde(default)]
     pub odometry: OdometrySlot,
     #[serde(default)]
@@ -347,10 +362,18 @@ impl Launch {
             | Implementation::External
             | Implementation::Serial
             | Implementation::VirtualSerial => {}
+            Implementation::Replay => {
+                if c.replay.run.is_none() {
+                    return err("replay.run", "is missing: the replay link needs a recorded run directory".into());
+                }
+                if !(c.replay.speed.is_finite() && c.replay.speed >= 0.0) {
+                    return err("replay.speed", format!("is {}: 0 (lockstep) or a positive factor", c.replay.speed));
+                }
+            }
             other => {
                 return err(
                     "link.impl",
-                    format!("is {:?}: the link slot takes \"sim\", \"serial\", \"virtual-serial\" or \"external\"", other.name()),
+                    format!("is {:?}: the link slot takes \"sim\", \"serial\", \"virtual-serial\", \"replay\" or \"external\"", other.name()),
                 )
             }
         }

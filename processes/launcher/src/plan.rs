@@ -254,6 +254,20 @@ pub fn plan(
         Implementation::Serial => {
             specs.extend(link("serial-io", serial_args(serial.port.clone())));
         }
+        Implementation::Replay => {
+            let run = c.replay.run.as_ref().map(|r| launch.base_dir.join(r));
+            let run = run.map(|r| r.display().to_string()).unwrap_or_default();
+            specs.extend(link(
+                "replay",
+                vec![
+                    "--run".into(),
+                    run,
+                    format!("--speed={}", c.replay.speed),
+                    format!("--wait-subscribers={telemetry_subscribers}"),
+                    "--compare=true".into(),
+                ],
+            ));
+        }
         _ => {
             specs.extend(slot_spec(
                 "link",

@@ -182,6 +182,7 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
     let cycle_s = c.cycle.as_secs_f64();
     let time_scale = match c.link.implementation {
         Implementation::Sim | Implementation::VirtualSerial => c.sim.time_scale,
+        Implementation::Replay if c.replay.speed > 0.0 => c.replay.speed,
         _ => 1.0,
     };
     let budget_ns = (cycle_s / time_scale * 1e9) as u64;
@@ -282,7 +283,9 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
             let Some(status) = p.poll_exit() else {
                 continue;
             };
-            if options.until_link_exits && p.spec.slot == "link" && status.success() {
+            let link_ends_by_itself =
+                options.until_link_exits || c.link.implementation == Implementation::Replay;
+            if link_ends_by_itself && p.spec.slot == "link" && status.success() {
                 events.push("the link finished its cycles".into());
                 end = Some(
                     EndReason::from_state(monitor.tracker.state()).unwrap_or(EndReason::Timeout),
