@@ -52,6 +52,9 @@ pub enum Implementation {
     Serial,
     /// serial-io against the virtual microcontroller on a pseudo-terminal (link slot).
     VirtualSerial,
+    /// serial-io against the Arduino firmware running in simavr (link slot; needs
+    /// `make -C firmware sim`).
+    FirmwareEmulated,
     /// A recorded run's telemetry played back (link slot); see `[replay]`.
     Replay,
     /// A user's own program (`command`), speaking the same services.
@@ -68,6 +71,7 @@ impl Implementation {
             Self::Serial => "serial",
             Self::VirtualSerial => "virtual-serial",
             Self::Replay => "replay",
+            Self::FirmwareEmulated => "firmware-emulated",
             Self::External => "external",
             Self::Off => "off",
         }
@@ -361,7 +365,8 @@ impl Launch {
             Implementation::Sim
             | Implementation::External
             | Implementation::Serial
-            | Implementation::VirtualSerial => {}
+            | Implementation::VirtualSerial
+            | Implementation::FirmwareEmulated => {}
             Implementation::Replay => {
                 if c.replay.run.is_none() {
                     return err("replay.run", "is missing: the replay link needs a recorded run directory".into());
@@ -373,7 +378,7 @@ impl Launch {
             other => {
                 return err(
                     "link.impl",
-                    format!("is {:?}: the link slot takes \"sim\", \"serial\", \"virtual-serial\", \"replay\" or \"external\"", other.name()),
+                    format!("is {:?}: the link slot takes \"sim\", \"serial\", \"virtual-serial\", \"firmware-emulated\", \"replay\" or \"external\"", other.name()),
                 )
             }
         }

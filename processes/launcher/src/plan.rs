@@ -7,6 +7,8 @@ use std::path::{Path, PathBuf};
 
 /// The virtual microcontroller's pseudo-terminal (a symlink in the run directory).
 pub const MCU_PTY: &str = "mcu.pty";
+/// The simavr runner of the Arduino firmware, relative to the launch file.
+pub const FIRMWARE_RUNNER: &str = "firmware/build/apfnav-sim";
 /// The virtual microcontroller's true pose, one `cycle x y theta` line per cycle.
 pub const TRUTH_FILE: &str = "truth.txt";
 
@@ -253,6 +255,36 @@ pub fn plan(
         }
         Implementation::Serial => {
             specs.extend(link("serial-io", serial_args(serial.port.clone())));
+        }
+        Implementation::FirmwareEmulated => {
+            // The real firmware in an emulated ATmega2560, its UART on a pty.
+            let runner = launch.base_dir.join(FIRMWARE_RUNNER);
+            if !runner.exists() {
+                return Err(format!(
+                    "link.impl = \"firmware-emulated\" needs {}: build it with `make -C firmware sim` \
+                     (Debian packages gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev libsimavrparts1)",
+                    runner.display()
+                ));
+            }
+            specs.push(ProcessSpec {
+                slot: "mcu",
+                program: runner,
+                args: vec![
+                    "--pty-link".into(),
+                    run_dir.join(MCU_PTY).display().to_string(),
+                    "--truth".into(),
+                    run_dir.join(TRUTH_FILE).display().to_string(),
+                    "--stats".into(),
+                    ctx.facts_dir.join("mcu-stats.json").display().to_string(),
+                ],
+                env: ctx.env.clone(),
+                restart: RestartPolicy::Never,
+                max_restarts: 0,
+            });
+            specs.extend(link(
+                "serial-io",
+                serial_args(run_dir.join(MCU_PTY).display().to_string()),
+            ));
         }
         Implementation::Replay => {
             let run = c.replay.run.as_ref().map(|r| launch.base_dir.join(r));
