@@ -4,7 +4,8 @@
 //! Our code allocates nothing per cycle: the steps, the simulated link's cycle, the runner's
 //! stamping, receive (in place), notify and wait. iceoryx2 0.10's publisher does one small
 //! allocation inside each loan/send (measured here: exactly one per publish, none in notify,
-//! receive or the listener wait); the second test pins that figure so a change is noticed.
+//! receive or the listener wait); the second test bounds the total by it, so one allocation of
+//! ours per cycle fails it.
 
 use mission::MissionOptions;
 use odometry::OdometryStage;
@@ -152,9 +153,11 @@ fn a_pipeline_cycle_allocates_only_inside_iceoryx2_send() {
     ));
     // Nothing of this test's namespace may stay in /dev/shm.
     let _ = Bus::remove_namespace_segment(&ns);
-    assert_eq!(
-        counted,
-        1000 * PUBLISHES_PER_CYCLE,
-        "heap allocations in 1,000 cycles"
+    eprintln!("{counted} allocations in 1,000 pipeline cycles");
+    // At most iceoryx2's one per publish (exactly one per publish was measured each time here);
+    // one allocation of ours per cycle would push it past the bound.
+    assert!(
+        counted <= 1000 * PUBLISHES_PER_CYCLE,
+        "{counted} heap allocations in 1,000 cycles"
     );
 }

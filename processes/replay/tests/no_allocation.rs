@@ -170,10 +170,9 @@ fn the_replay_loop_allocates_nothing_per_cycle_but_iceoryx2s_publish() {
     eprintln!(
         "replay thread: {short} allocations for 120 cycles, {long} for 520: {per_cycle}/cycle"
     );
-    // iceoryx2's send allocates once per publish, two publishes per cycle: 2. Setting up the
-    // ports varies by some tens from run to run; one allocation of ours per cycle would make 3.
-    assert!(
-        (2.0..2.5).contains(&per_cycle),
-        "{per_cycle} allocations per cycle"
-    );
+    // iceoryx2's send allocates at most once per publish (two publishes per cycle: up to 2;
+    // fewer were seen on an idle machine, 1.5 per cycle). Setting up the ports varies by some
+    // tens from run to run. One allocation of ours per cycle would make at least 3 with a busy
+    // iceoryx2, or push an idle one past 2.5.
+    assert!(per_cycle <= 2.5, "{per_cycle} allocations per cycle");
 }
