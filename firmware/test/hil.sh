@@ -26,6 +26,8 @@ cleanup() {
   [ -n "$SIO_PID" ] && kill "$SIO_PID" 2>/dev/null || true
   [ -n "$SIM_PID" ] && kill "$SIM_PID" 2>/dev/null || true
   wait 2>/dev/null || true
+  # serial-io's iceoryx2 namespace leaves its 4-byte node counter; nothing else runs in it.
+  rm -f /dev/shm/apfnav_hil$$_* 2>/dev/null || true
 }
 trap cleanup EXIT INT TERM
 fail() { echo "hil: FAIL: $*"; echo "hil: logs in $WORK"; exit 1; }
@@ -34,7 +36,7 @@ cc -std=gnu99 -Wall -Wextra -O1 -I"$HERE/apfnav_mega" -o "$BUILD/hil_host" \
    "$HERE/test/hil_host.c" "$HERE/apfnav_mega/protocol.c"
 echo "hil: cargo build -p launcher"
 (cd "$REPO" && cargo build -q -p launcher) || fail "cargo build -p launcher"
-APF=$REPO/target/debug/apf-nav
+APF=${CARGO_TARGET_DIR:-$REPO/target}/debug/apf-nav
 
 T0=$(date +%s.%N)
 "$BUILD/apfnav-sim" --pty-link "$PTY" --stats "$WORK/sim.json" --truth "$WORK/truth.txt" \
