@@ -120,8 +120,10 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
                 break;
             }
             let now = clock.now_ns();
-            let deadline = if args.lockstep {
-                if answered || stopped_by_command {
+            // Once stopped, lockstep falls back to the clock: nobody answers a stopped robot's
+            // cycles, and running them flat out would flood the readers.
+            let deadline = if args.lockstep && !stopped_by_command {
+                if answered {
                     break;
                 }
                 lockstep_deadline
