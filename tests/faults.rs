@@ -327,3 +327,49 @@ fn a_missing_serial_port_is_a_clear_fault() {
     assert!(log.contains("/dev/apfnav-no-such-port"), "{log}");
     assert_nothing_left(&s);
 }
+
+#[test]
+fn a_port_already_in_use_is_refused_and_the_running_launch_undisturbed() {
+    let dir = temp_dir("port-in-use");
+    let pty = dir.join("mcu.pty");
+    // The "robot": a virtual microcontroller on a pseudo-terminal, at 10x.
+    let mut mcu = Command::new(EXE)
+        .args([
+            "__process",
+            "virtual-mcu",
+            "--time-scale",
+            "10",
+            "--scenario",
+        ])
+        .arg(repo().join("scenarios/paper.toml"))
+        .arg("--pty-link")
+        .arg(&pty)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("virtual-mcu");
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !pty.exists() {
+        assert!(Instant::now() < deadline, "no pty");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let port = format!("serial.port=\"{}\"", pty.display());
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    let first = launch(&a, &["--swap", "link=serial", "--set", &port]);
+    wait_running(&a, 3);
+    let second = launch(&b, &["--swap", "link=serial", "--set", &port]);
+    let sb = finish(second, &b);
+    assert_eq!(sb["end_reason"], "fault", "{sb}");
+    let log = std::fs::read_to_string(b.join("logs/link.log")).expect("link log");
+    assert!(
+        log.contains(&pty.display().to_string()) && log.contains("exclusive"),
+        "{log}"
+    );
+    // The first launch kept its port and its robot.
+    let sa = finish(first, &a);
+    assert_eq!(sa["reached"], true, "{sa}");
+    let _ = mcu.kill();
+    let _ = mcu.wait();
+    assert_nothing_left(&sa);
+    assert_nothing_left(&sb);
+}

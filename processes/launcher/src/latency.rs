@@ -22,13 +22,21 @@ pub struct DeadlineMiss {
     pub e2e_us: f64,
     pub slowest_stage: &'static str,
     pub slowest_stage_us: f64,
+    /// `stage_compute` when a stage's own step took the time (our code); `host_stall` when a
+    /// hop between processes did: the message was there, the receiver was not scheduled. The
+    /// stall is `slowest_stage_us`.
+    pub cause: &'static str,
 }
+
+/// The spans that are a stage's own compute; the others are waits on the host (hops, wake-ups).
+const COMPUTE_SPANS: [&str; 4] = ["link_publish", "odometry", "planner", "link_apply"];
 
 pub struct LatencyBook {
     spans: Vec<Histogram<u64>>,
     e2e: Histogram<u64>,
     budget_ns: u64,
     misses: u64,
+    misses_by_compute: u64,
     miss_log: Vec<DeadlineMiss>,
     last_e2e_ns: u64,
     worst_e2e_ns: u64,
@@ -69,6 +77,7 @@ impl LatencyBook {
             e2e: histogram(),
             budget_ns,
             misses: 0,
+            misses_by_compute: 0,
             miss_log: Vec::new(),
             last_e2e_ns: 0,
             worst_e2e_ns: 0,
@@ -101,13 +110,26 @@ impl LatencyBook {
                     e2e_us: us(total),
                     slowest_stage: slowest.0,
                     slowest_stage_us: us(slowest.1),
+                    cause: if COMPUTE_SPANS.contains(&slowest.0) {
+                        "stage_compute"
+                    } else {
+                        "host_stall"
+                    },
                 });
+            }
+            if COMPUTE_SPANS.contains(&slowest.0) {
+                self.misses_by_compute += 1;
             }
         }
     }
 
     pub fn misses(&self) -> u64 {
         self.misses
+    }
+
+    /// Misses whose time went into a stage's own compute (our code), not into a hop.
+    pub fn misses_by_compute(&self) -> u64 {
+        self.misses_by_compute
     }
 
     pub fn miss_log(&self) -> &[DeadlineMiss] {
@@ -175,8 +197,14 @@ mod tests {
         assert_eq!(b.misses(), 1);
         assert_eq!(b.miss_log()[0].cycle, 1);
         assert_eq!(b.miss_log()[0].slowest_stage, "planner");
+        assert_eq!(b.miss_log()[0].cause, "stage_compute");
+        assert_eq!(b.misses_by_compute(), 1);
+        // A cycle whose hop to odometry took 2 ms is a host stall, not our code.
+        b.record(&report(2, [100, 101, 2101, 2103, 2143, 2144, 2184, 2185]));
+        assert_eq!(b.miss_log()[1].cause, "host_stall");
+        assert_eq!(b.misses_by_compute(), 1);
         let j = b.json();
-        assert_eq!(j["e2e"]["count"], 2);
+        assert_eq!(j["e2e"]["count"], 3);
         assert!(j["planner"]["max"].as_f64().unwrap_or(0.0) > 1990.0);
     }
 

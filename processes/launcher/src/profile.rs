@@ -148,6 +148,8 @@ pub fn profile(opts: &ProfileOptions) -> Result<Value, String> {
         "cycle_us": opts.cycle.as_secs_f64() * 1e6,
         "budget_us": s["budget_us"],
         "deadline_misses": s["deadline_misses"],
+        "deadline_misses_stage_compute": s["deadline_misses_stage_compute"],
+        "deadline_misses_host_stall": s["deadline_misses_host_stall"],
         "deadline_miss_log": s["deadline_miss_log"],
         "wait_strategy": opts.wait,
         "max_rss_kib": memory,

@@ -404,6 +404,8 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
         "wall_duration_s": wall_s,
         "budget_us": monitor.latency.budget_us(),
         "deadline_misses": monitor.latency.misses(),
+        "deadline_misses_stage_compute": monitor.latency.misses_by_compute(),
+        "deadline_misses_host_stall": monitor.latency.misses() - monitor.latency.misses_by_compute(),
         "deadline_miss_log": monitor.latency.miss_log(),
         "latency_us": monitor.latency.json(),
         "robot_stopped": robot_stopped,
