@@ -249,6 +249,19 @@ fn killing_the_launcher_takes_every_child_with_it() {
         );
         std::thread::sleep(Duration::from_millis(10));
     }
+    // SIGKILLed processes leave their shared memory; the next node in the namespace (as a
+    // launcher does at start) cleans every dead node's resources.
+    let bus = runtime::Bus::open(&ns, "cleaner").expect("join");
+    drop(bus);
+    let _ = runtime::Bus::remove_namespace_segment(&ns);
+    let prefix = format!("apfnav_{ns}_");
+    let left: Vec<String> = std::fs::read_dir("/dev/shm")
+        .expect("/dev/shm")
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(&prefix))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
 }
 
 #[test]
