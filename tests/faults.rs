@@ -386,3 +386,22 @@ fn a_port_already_in_use_is_refused_and_the_running_launch_undisturbed() {
     assert_nothing_left(&sa);
     assert_nothing_left(&sb);
 }
+
+#[test]
+fn a_restarted_odometry_resumes_from_its_last_pose() {
+    let out = temp_dir("restart-odometry");
+    let child = launch(&out, &["--set", "odometry.restart=\"on-failure\""]);
+    let status = wait_running(&out, 12);
+    signal(pid_of(&status, "odometry"), libc::SIGKILL);
+    let s = finish(child, &out);
+    assert_eq!(s["processes"]["odometry"]["restarts"], 1, "{s}");
+    assert!(s["processes"]["odometry"]["command"].is_string(), "{s}");
+    // Resumed, not restarted from (0, 0): the robot really ends near the goal (a restart from
+    // the start pose would shift its whole belief by the distance already driven, ~1 m).
+    assert_eq!(s["reached"], true, "{s}");
+    let error = s["goal_error_m"].as_f64().unwrap_or(9.0);
+    assert!(error < 0.4, "true pose {error} m from the goal: {s}");
+    let log = std::fs::read_to_string(out.join("logs/odometry.log")).unwrap_or_default();
+    assert!(!log.contains("error"), "{log}");
+    assert_nothing_left(&s);
+}

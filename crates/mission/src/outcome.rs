@@ -161,6 +161,11 @@ impl OutcomeTracker {
         self.cycles
     }
 
+    /// The last pose odometry published.
+    pub fn odometry_pose(&self) -> Pose2 {
+        self.odometry_pose
+    }
+
     /// The best known pose of the robot (true when simulated).
     pub fn pose(&self) -> Pose2 {
         self.true_pose.unwrap_or(self.odometry_pose)

@@ -299,7 +299,16 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
                 p.log_tail(10)
             );
             events.push(msg);
-            match p.restart(&log_dir) {
+            // A restarted odometry resumes from the last pose it published, not from the start.
+            let resume: Vec<String> = if p.spec.slot == "odometry"
+                && p.spec.args.first().is_some_and(|a| a == "__process")
+            {
+                let q = monitor.tracker.odometry_pose();
+                vec![format!("--start-pose={},{},{}", q.x_m, q.y_m, q.theta_rad)]
+            } else {
+                Vec::new()
+            };
+            match p.restart(&resume) {
                 Ok(true) => {
                     events.push(format!(
                         "{} restarted ({} of {})",

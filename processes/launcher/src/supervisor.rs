@@ -99,15 +99,18 @@ impl Managed {
     }
 
     /// Starts the process again under its restart policy. Returns false when not allowed.
-    pub fn restart(&mut self, log_dir: &Path) -> Result<bool, String> {
+    /// `extra_args` go after the process's own arguments for this start only (e.g. the pose a
+    /// restarted odometry resumes from).
+    pub fn restart(&mut self, extra_args: &[String]) -> Result<bool, String> {
         if self.spec.restart != RestartPolicy::OnFailure || self.restarts >= self.spec.max_restarts
         {
             return Ok(false);
         }
         // Back off a little more each time, so a crash loop does not spin.
         std::thread::sleep(Duration::from_millis(50 * (1 << self.restarts.min(4))));
-        let _ = log_dir;
-        let child = spawn(&self.spec, &self.log_path)
+        let mut spec = self.spec.clone();
+        spec.args.extend_from_slice(extra_args);
+        let child = spawn(&spec, &self.log_path)
             .map_err(|e| format!("cannot restart {}: {e}", self.spec.slot))?;
         self.child = Some(child);
         self.restarts += 1;
