@@ -41,6 +41,9 @@ pub struct TelemetryRow {
     pub pi_period_s: f64,
     pub lag_s: f64,
     pub measured: Vec<WheelRow>,
+    /// Absent in logs older than this field's reader: zero speeds.
+    #[serde(default)]
+    pub setpoint_in_force: WheelRow,
     pub true_pose: PoseRow,
 }
 

@@ -10,8 +10,7 @@ const SIZE: (u32, u32) = (1100, 800);
 
 /// (time s, right, left) series of one run.
 struct Series {
-    /// Setpoints as steps: the planner's output for cycle c is in force from the end of cycle
-    /// c (time (c+1)·T) until the next one.
+    /// Setpoints as steps: the telemetry's `setpoint_in_force` of cycle c over [c·T, (c+1)·T).
     setpoint: Vec<(f64, f64, f64)>,
     /// One point per PI period: time c·T + i·pi_period.
     measured: Vec<(f64, f64, f64)>,
@@ -31,18 +30,17 @@ fn series(log: &RunLog) -> Series {
             ));
         }
     }
+    // What the link reports was in force during each cycle, held over the cycle: exact for any
+    // actuation delay, and for real hardware too.
     let mut setpoint = Vec::new();
-    let mut rows: Vec<_> = log.setpoint.iter().collect();
-    rows.sort_by_key(|s| s.header.cycle);
-    for (k, s) in rows.iter().enumerate() {
-        let from = (s.header.cycle + 1) as f64 * cycle_s;
-        let to = rows
-            .get(k + 1)
-            .map(|n| (n.header.cycle + 1) as f64 * cycle_s)
-            .unwrap_or(from + cycle_s);
-        let (r, l) = (s.wheels.right_rad_s, s.wheels.left_rad_s);
+    for t in &log.telemetry {
+        let from = t.header.cycle as f64 * cycle_s;
+        let (r, l) = (
+            t.setpoint_in_force.right_rad_s,
+            t.setpoint_in_force.left_rad_s,
+        );
         setpoint.push((from, r, l));
-        setpoint.push((to, r, l));
+        setpoint.push((from + cycle_s, r, l));
     }
     let ok = |p: &(f64, f64, f64)| p.0.is_finite() && p.1.is_finite() && p.2.is_finite();
     measured.retain(ok);
