@@ -126,6 +126,21 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
             return e.exit_code();
         }
     };
+    if matches!(
+        cli.command,
+        Some(
+            Cmd::Validate { .. }
+                | Cmd::Simulate { .. }
+                | Cmd::Plot { .. }
+                | Cmd::Export { .. }
+                | Cmd::Status { .. }
+        )
+    ) {
+        // These only print: like any Unix tool, end quietly when the reader goes away
+        // (`apf-nav export run | head`) instead of panicking on the broken pipe.
+        // SAFETY: setting a signal disposition before any thread is started.
+        unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
+    }
     match cli.command {
         None => run_command(&cli.run),
         Some(Cmd::Run(r)) => run_command(&r),
