@@ -2,7 +2,8 @@
 //! `DIR/run.mcap` (one `json` channel per service with a `jsonschema` schema, a `/world`
 //! channel with the scenario, the scenario and launch files attached; Foxglove, `mcap` CLI,
 //! Python's `mcap` package) and to one JSON Lines file per service under `DIR/log/`
-//! (pandas: `pd.read_json(path, lines=True)`; jq).
+//! (pandas: `pd.read_json(path, lines=True)`; jq). The MCAP file also has channels in
+//! Foxglove's well-known schemas for the 3D panel: see [`foxglove`].
 //! It counts received samples against the publishers' sequence numbers, so a gap is reported
 //! instead of silently missing: in the counters, and as a `gap` message on the `/log_gaps` MCAP
 //! channel.
@@ -12,6 +13,7 @@
 //! number they hold, so the gap it reports is what was lost while no logger ran, and writes its
 //! MCAP file to the first free name of `run.mcap`, `run.1.mcap`, `run.2.mcap`, ...
 
+pub mod foxglove;
 mod gaps;
 pub mod mcap_sink;
 pub mod node;

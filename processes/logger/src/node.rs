@@ -1,13 +1,15 @@
 //! The logger process.
 
 use crate::mcap_sink::McapSink;
-use crate::{schema, Gap, GapCounter, JsonLinesSink, Resumed};
+use crate::{foxglove, schema, Gap, GapCounter, JsonLinesSink, Resumed};
 use clap::Parser;
 use iceoryx2::prelude::*;
 use runtime::{Clock, CommonArgs, Input, MonotonicClock, Termination};
 use shared_types::{
-    services, Command, CycleReport, PoseEstimate, Sample, SetpointSample, Stamp, Telemetry,
+    services, Command, CycleReport, PoseEstimate, PoseSample, Sample, SetpointSample, Stamp,
+    Telemetry, STATUS_SIMULATED,
 };
+use std::any::Any;
 use std::collections::BTreeMap;
 use std::error::Error;
 use std::ffi::OsString;
@@ -82,11 +84,15 @@ struct Channel<T: Sample + serde::Serialize> {
     _marker: std::marker::PhantomData<T>,
 }
 
-/// The MCAP file and its `/log_gaps` channel.
+/// The MCAP file, its `/log_gaps` channel and its Foxglove pose channels.
 struct Recorder {
     mcap: McapSink,
     gaps_channel: u16,
     gap_messages: u32,
+    /// `/odometry/pose` and its message count.
+    odometry_pose: (u16, u32),
+    /// `/true/pose` and its message count.
+    true_pose: (u16, u32),
 }
 
 impl Recorder {
@@ -96,6 +102,32 @@ impl Recorder {
         self.gap_messages += 1;
         self.mcap
             .write(self.gaps_channel, self.gap_messages, now_ns, now_ns, &json)?;
+        Ok(())
+    }
+
+    /// Writes a `foxglove.PoseInFrame` message to `/odometry/pose` (`odometry`) or `/true/pose`.
+    fn pose(&mut self, odometry: bool, pose: &PoseSample, log_ns: u64) -> Result<(), String> {
+        let json = serde_json::to_vec(&foxglove::pose_in_frame(log_ns, pose))
+            .map_err(|e| format!("encoding a pose message: {e}"))?;
+        let (channel, count) = if odometry {
+            &mut self.odometry_pose
+        } else {
+            &mut self.true_pose
+        };
+        *count += 1;
+        let (channel, count) = (*channel, *count);
+        self.mcap.write(channel, count, log_ns, log_ns, &json)
+    }
+
+    /// The Foxglove pose messages of a sample: its odometry pose, or a simulated true pose.
+    fn foxglove_poses(&mut self, sample: &dyn Any, log_ns: u64) -> Result<(), String> {
+        if let Some(p) = sample.downcast_ref::<PoseEstimate>() {
+            self.pose(true, &p.pose, log_ns)?;
+        } else if let Some(t) = sample.downcast_ref::<Telemetry>() {
+            if t.status & STATUS_SIMULATED != 0 {
+                self.pose(false, &t.true_pose, log_ns)?;
+            }
+        }
         Ok(())
     }
 }
@@ -108,7 +140,7 @@ fn logged_seq(line: &str) -> Result<u64, String> {
         .ok_or_else(|| "no sample.header.seq".to_string())
 }
 
-impl<T: Sample + serde::Serialize> Channel<T> {
+impl<T: Sample + serde::Serialize + 'static> Channel<T> {
     fn open(
         bus: &runtime::Bus,
         dir: &Path,
@@ -182,6 +214,7 @@ impl<T: Sample + serde::Serialize> Channel<T> {
                 publish_ns,
                 &json,
             )?;
+            recorder.foxglove_poses(&s as &dyn Any, log_ns)?;
         }
         Ok(())
     }
@@ -274,6 +307,19 @@ fn start_mcap(args: &Args, clock: &MonotonicClock) -> Result<Recorder, Box<dyn E
     let world_json = serde_json::to_vec(&schema::world_message(&scenario))
         .map_err(|e| format!("encoding the scenario: {e}"))?;
     mcap.write(world, 1, now, now, &world_json)?;
+    let scene = mcap.add_json_channel(
+        foxglove::SCENE_TOPIC,
+        foxglove::SCENE_UPDATE_SCHEMA_NAME,
+        &foxglove::scene_update_schema(),
+    )?;
+    let scene_json = serde_json::to_vec(&foxglove::scene_update(now, &scenario))
+        .map_err(|e| format!("encoding the scene: {e}"))?;
+    mcap.write(scene, 1, now, now, &scene_json)?;
+    let pose_schema = foxglove::pose_in_frame_schema();
+    let pose_name = foxglove::POSE_IN_FRAME_SCHEMA_NAME;
+    let odometry_pose =
+        mcap.add_json_channel(foxglove::ODOMETRY_POSE_TOPIC, pose_name, &pose_schema)?;
+    let true_pose = mcap.add_json_channel(foxglove::TRUE_POSE_TOPIC, pose_name, &pose_schema)?;
     mcap.attach(
         &scenario_path.display().to_string(),
         "application/toml",
@@ -288,6 +334,8 @@ fn start_mcap(args: &Args, clock: &MonotonicClock) -> Result<Recorder, Box<dyn E
         mcap,
         gaps_channel,
         gap_messages: 0,
+        odometry_pose: (odometry_pose, 0),
+        true_pose: (true_pose, 0),
     })
 }
 

@@ -2,10 +2,15 @@
 //! crate's linear and summary readers) gets them back.
 
 use clap::Parser;
+use logger::foxglove::{
+    ODOMETRY_POSE_TOPIC, POSE_IN_FRAME_SCHEMA_NAME, SCENE_TOPIC, SCENE_UPDATE_SCHEMA_NAME,
+    TRUE_POSE_TOPIC,
+};
 use logger::node::{run_with, Args, MCAP_FILE, WORLD_TOPIC};
 use runtime::{Bus, Termination};
 use shared_types::{
-    services, Command, CycleReport, PoseEstimate, Sample, SetpointSample, Stamp, Telemetry,
+    services, Command, CycleReport, PoseEstimate, PoseSample, Sample, SetpointSample, Stamp,
+    Telemetry, STATUS_SIMULATED,
 };
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -109,6 +114,21 @@ fn stamped<T: Sample>(cycle: u64) -> T {
     s
 }
 
+/// A pose of cycle `c`, its heading running through all four quadrants.
+fn pose_of(c: u64, offset: f64) -> PoseSample {
+    PoseSample {
+        x_m: 0.1 * c as f64 + offset,
+        y_m: -0.05 * c as f64,
+        theta_rad: -3.0 + 0.3 * c as f64 + offset,
+    }
+}
+
+/// Messages per run of `cycles` cycles: 5 services, `/world`, `/scene`, `/odometry/pose` per
+/// cycle, `/true/pose` per simulated (even) cycle.
+fn expected_messages(cycles: u64) -> u64 {
+    5 * cycles + 1 + 1 + cycles + cycles / 2
+}
+
 impl Publishers {
     fn open(bus: &Bus) -> Self {
         Self {
@@ -122,12 +142,20 @@ impl Publishers {
 
     fn publish_cycles(&mut self, cycles: std::ops::Range<u64>) {
         for c in cycles {
+            // Even cycles are simulated: they carry a true pose.
             let t = Telemetry {
                 n_periods: 2,
+                status: if c % 2 == 0 { STATUS_SIMULATED } else { 0 },
+                true_pose: pose_of(c, 0.5),
                 ..stamped(c)
             };
             self.telemetry.publish(t).expect("publish");
-            self.pose.publish(stamped(c)).expect("publish");
+            self.pose
+                .publish(PoseEstimate {
+                    pose: pose_of(c, 0.0),
+                    ..stamped(c)
+                })
+                .expect("publish");
             self.setpoint
                 .publish(SetpointSample {
                     vortex_active: (c % 2) as u32,
@@ -191,7 +219,7 @@ fn every_sample_lands_in_run_mcap_with_its_schema_and_times() {
         .expect("summary readable")
         .expect("summary present");
     let stats = summary.stats.as_ref().expect("statistics");
-    assert_eq!(stats.message_count, 5 * CYCLES + 1);
+    assert_eq!(stats.message_count, expected_messages(CYCLES));
     assert_eq!(summary.attachment_indexes.len(), 2);
     assert_eq!(summary.metadata_indexes.len(), 1);
     let meta = mcap::read::metadata(&bytes, &summary.metadata_indexes[0]).expect("metadata");
@@ -222,6 +250,9 @@ fn every_sample_lands_in_run_mcap_with_its_schema_and_times() {
     // Times and sequence numbers.
     for m in &messages {
         let v: serde_json::Value = serde_json::from_slice(&m.data).expect("JSON");
+        if [ODOMETRY_POSE_TOPIC, TRUE_POSE_TOPIC, SCENE_TOPIC].contains(&m.channel.topic.as_str()) {
+            continue; // checked below
+        }
         if m.channel.topic == WORLD_TOPIC {
             assert_eq!(v["obstacles"].as_array().map(Vec::len), Some(3));
             assert_eq!(v["goal"]["precision_radius_m"], 0.1);
@@ -240,6 +271,74 @@ fn every_sample_lands_in_run_mcap_with_its_schema_and_times() {
         };
         assert_eq!(Some(m.publish_time), expected, "{}", m.channel.topic);
     }
+
+    // The Foxglove channels: schema names, one pose per PoseEstimate, one true pose per
+    // simulated telemetry sample, one scene.
+    let schema_of = |topic: &str| -> (String, String) {
+        let c = summary
+            .channels
+            .values()
+            .find(|c| c.topic == topic)
+            .unwrap_or_else(|| panic!("no channel {topic}"));
+        let s = c.schema.as_ref().expect("a schema");
+        (s.name.clone(), s.encoding.clone())
+    };
+    let pose_schema = (
+        POSE_IN_FRAME_SCHEMA_NAME.to_string(),
+        "jsonschema".to_string(),
+    );
+    assert_eq!(schema_of(ODOMETRY_POSE_TOPIC), pose_schema);
+    assert_eq!(schema_of(TRUE_POSE_TOPIC), pose_schema);
+    assert_eq!(
+        schema_of(SCENE_TOPIC),
+        (
+            SCENE_UPDATE_SCHEMA_NAME.to_string(),
+            "jsonschema".to_string()
+        )
+    );
+    let count = |topic: &str| topics.get(topic).map_or(0, Vec::len) as u64;
+    assert_eq!(count(ODOMETRY_POSE_TOPIC), CYCLES);
+    assert_eq!(count(TRUE_POSE_TOPIC), CYCLES / 2);
+    assert_eq!(count(SCENE_TOPIC), 1);
+    let check_pose = |v: &serde_json::Value, expected: PoseSample| {
+        assert_eq!(v["frame_id"], "world");
+        assert!(v["timestamp"]["sec"].as_u64().is_some());
+        assert!(v["timestamp"]["nsec"]
+            .as_u64()
+            .is_some_and(|n| n < 1_000_000_000));
+        let p = &v["pose"]["position"];
+        // serde_json's default float parsing may be off by one ulp.
+        let near = |k: &str, e: f64| p[k].as_f64().is_some_and(|x| (x - e).abs() < 1e-12);
+        assert!(near("x", expected.x_m) && near("y", expected.y_m), "{p}");
+        assert_eq!(p["z"].as_f64(), Some(0.0));
+        let q = &v["pose"]["orientation"];
+        let f = |k: &str| q[k].as_f64().expect("a number");
+        let norm = (f("x").powi(2) + f("y").powi(2) + f("z").powi(2) + f("w").powi(2)).sqrt();
+        assert!((norm - 1.0).abs() < 1e-9, "{q}");
+        assert_eq!((f("x"), f("y")), (0.0, 0.0));
+        let theta = 2.0 * f("z").atan2(f("w"));
+        let d = (theta - expected.theta_rad).rem_euclid(std::f64::consts::TAU);
+        assert!(
+            d.min(std::f64::consts::TAU - d) < 1e-9,
+            "{theta} vs {expected:?}"
+        );
+    };
+    for (i, v) in topics[ODOMETRY_POSE_TOPIC].iter().enumerate() {
+        check_pose(v, pose_of(i as u64 + 1, 0.0));
+    }
+    for (i, v) in topics[TRUE_POSE_TOPIC].iter().enumerate() {
+        check_pose(v, pose_of(2 * (i as u64 + 1), 0.5));
+    }
+    let entity = &topics[SCENE_TOPIC][0]["entities"][0];
+    assert_eq!(entity["frame_id"], "world");
+    assert_eq!(entity["id"], "world");
+    assert_eq!(
+        entity["cylinders"].as_array().map(Vec::len),
+        Some(2 * 3 + 1)
+    );
+    assert_eq!(entity["spheres"].as_array().map(Vec::len), Some(1));
+    assert_eq!(entity["cylinders"][1]["size"]["x"], 2.0);
+    assert_eq!(entity["cylinders"][1]["color"]["a"], 0.15);
 
     // The JSON Lines files are still written.
     let jsonl = std::fs::read_to_string(dir.path().join("log/telemetry.jsonl")).expect("jsonl");
@@ -369,7 +468,10 @@ fn the_process_finishes_on_sigterm_and_survives_sigkill() {
         if signal == "TERM" {
             assert!(exit.success(), "{exit:?}");
             let summary = summary.expect("summary readable").expect("summary present");
-            assert_eq!(summary.stats.map(|s| s.message_count), Some(5 * 15 + 1));
+            assert_eq!(
+                summary.stats.map(|s| s.message_count),
+                Some(expected_messages(15))
+            );
         } else {
             assert!(
                 !matches!(summary, Ok(Some(_))),
