@@ -119,6 +119,33 @@ fn experiment_2_reaches_the_goal_through_the_pipeline() {
         "{s}"
     );
     assert_clean(&s);
+    // run.mcap, read back by an independent reader (the mcap crate's, through the CSV export),
+    // holds one message per sample each process sent.
+    let dir = PathBuf::from(s["run_dir"].as_str().expect("run_dir"));
+    let csv = dir.join("csv-from-mcap");
+    export::export_csv_from(&dir, &csv, export::Source::Mcap).expect("export run.mcap");
+    let rows = |name: &str| {
+        let text = std::fs::read_to_string(csv.join(name)).expect("csv");
+        text.lines().count() as u64 - 1
+    };
+    let counter = |slot: &str, key: &str| {
+        s["processes"][slot]["facts"]["counters"][key]
+            .as_u64()
+            .expect("counter")
+    };
+    assert_eq!(rows("telemetry.csv"), counter("link", "cycles") + 1, "{s}");
+    assert_eq!(rows("pose.csv"), counter("odometry", "processed"), "{s}");
+    assert_eq!(rows("setpoint.csv"), counter("planner", "processed"), "{s}");
+    // The pictures of the run are written at its end.
+    for picture in [
+        "trajectory.svg",
+        "trajectory.png",
+        "wheel_speeds.svg",
+        "latency.svg",
+    ] {
+        let meta = std::fs::metadata(dir.join(picture)).expect(picture);
+        assert!(meta.len() > 1000, "{picture} is {} bytes", meta.len());
+    }
 }
 
 #[test]

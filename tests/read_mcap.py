@@ -24,6 +24,12 @@ expected = {
     "apfnav/setpoint": procs["planner"]["facts"]["counters"]["processed"],
     "/world": 1,
 }
+with open(run / "run.mcap", "rb") as f:
+    attachments = [a.name for a in make_reader(f).iter_attachments()]
+if not any(a.endswith("launch.toml") for a in attachments) or not any(
+    a.endswith("paper.toml") or a.endswith("scenario.toml") for a in attachments
+):
+    sys.exit(f"run.mcap lacks the launch file or the scenario as attachments: {attachments}")
 bad = {k: (counts[k], v) for k, v in expected.items() if counts[k] != v}
 print("run.mcap channels:", dict(counts))
 if bad:

@@ -139,7 +139,13 @@ pub fn plan(
         l.wait,
         l.restart,
         l.max_restarts,
-        vec!["--out".into(), run_dir.display().to_string()],
+        vec![
+            "--out".into(),
+            run_dir.display().to_string(),
+            // The run's copy of the launch file, attached to run.mcap.
+            "--launch-file".into(),
+            run_dir.join("launch.toml").display().to_string(),
+        ],
         &ctx,
     ));
     let p = &c.planner;

@@ -457,6 +457,12 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, String> {
         serde_json::to_vec_pretty(&summary).map_err(|e| e.to_string())?,
     )
     .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    // Pictures come last: they read the log and the summary just written.
+    if logger_on {
+        if let Err(e) = plots::plot_run(&run_dir, &scenario) {
+            eprintln!("warning: no pictures for this run: {e}");
+        }
+    }
     Ok(RunResult { summary, run_dir })
 }
 
