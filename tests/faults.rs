@@ -3,29 +3,13 @@
 //! that the robot is stopped (by the link's own fail-safe where the command path is dead), that
 //! the launcher acts by its policy, and that nothing of the run is left behind.
 
+mod common;
+
+use common::{processes_of, read_json, repo, shm_files_of, temp_dir, EXE};
 use serde_json::Value;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
-use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
-
-const EXE: &str = env!("CARGO_BIN_EXE_apf-nav");
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn temp_dir(tag: &str) -> PathBuf {
-    static N: AtomicU32 = AtomicU32::new(0);
-    let d = std::env::temp_dir().join(format!(
-        "apfnav-fault-{tag}-{}-{}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::Relaxed)
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
-}
 
 fn launch(out: &Path, args: &[&str]) -> Child {
     let mut c = Command::new(EXE);
@@ -42,10 +26,6 @@ fn launch(out: &Path, args: &[&str]) -> Child {
         c.arg(a);
     }
     c.spawn().expect("launcher starts")
-}
-
-fn read_json(path: &Path) -> Option<Value> {
-    serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
 }
 
 /// Waits until the run's status shows `min_cycle` cycles; returns the status.
@@ -85,21 +65,6 @@ fn finish(mut child: Child, out: &Path) -> Value {
     let status = child.wait().expect("launcher ends");
     assert!(status.success(), "launcher exit {status}");
     read_json(&out.join("summary.json")).expect("summary.json")
-}
-
-fn processes_of(namespace: &str) -> Vec<u32> {
-    let mut pids = Vec::new();
-    for e in std::fs::read_dir("/proc").expect("/proc").flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        if let Ok(cmd) = std::fs::read(e.path().join("cmdline")) {
-            if String::from_utf8_lossy(&cmd).contains(namespace) {
-                pids.push(pid);
-            }
-        }
-    }
-    pids
 }
 
 fn assert_nothing_left(s: &Value) {
@@ -254,13 +219,7 @@ fn killing_the_launcher_takes_every_child_with_it() {
     let bus = runtime::Bus::open(&ns, "cleaner").expect("join");
     drop(bus);
     let _ = runtime::Bus::remove_namespace_segment(&ns);
-    let prefix = format!("apfnav_{ns}_");
-    let left: Vec<String> = std::fs::read_dir("/dev/shm")
-        .expect("/dev/shm")
-        .flatten()
-        .map(|e| e.file_name().to_string_lossy().into_owned())
-        .filter(|n| n.starts_with(&prefix))
-        .collect();
+    let left = shm_files_of(&ns);
     assert!(left.is_empty(), "{left:?}");
 }
 
@@ -290,13 +249,7 @@ fn a_nan_pose_is_refused_and_the_robot_stopped() {
     assert!(log.contains("pose sample rejected: pose = NaN"), "{log}");
     assert!(processes_of(&ns).is_empty(), "processes of {ns} left");
     // The injector was the last one in the namespace: once it is gone, nothing may remain.
-    let prefix = format!("apfnav_{ns}_");
-    let left: Vec<String> = std::fs::read_dir("/dev/shm")
-        .expect("/dev/shm")
-        .flatten()
-        .map(|e| e.file_name().to_string_lossy().into_owned())
-        .filter(|n| n.starts_with(&prefix))
-        .collect();
+    let left = shm_files_of(&ns);
     assert!(left.is_empty(), "{left:?}");
 }
 

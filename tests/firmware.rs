@@ -6,15 +6,11 @@
 //! `.ci/run` builds the firmware and runs it with `cargo test -p launcher --test firmware --
 //! --ignored`. It takes a real-time mission, about 30 s.
 
+mod common;
+
+use common::{repo, EXE};
 use serde_json::Value;
-use std::path::{Path, PathBuf};
 use std::process::Command;
-
-const EXE: &str = env!("CARGO_BIN_EXE_apf-nav");
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
 
 #[test]
 #[ignore = "needs `make -C firmware sim` (gcc-avr, avr-libc, arduino-core-avr, simavr, libsimavr-dev)"]
