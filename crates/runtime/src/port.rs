@@ -12,7 +12,7 @@ use std::time::Duration;
 pub struct Output<T: Sample> {
     service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
     publisher: Publisher<ipc::Service, T, ()>,
-    notifier: Notifier<ipc::Service>,
+    waker: Waker<T>,
     seq: u64,
 }
 
@@ -23,15 +23,10 @@ impl<T: Sample> Output<T> {
             .publisher_builder()
             .create()
             .map_err(|e| RuntimeError::new(format!("publisher on {}", T::SERVICE), e))?;
-        let notifier = bus
-            .event::<T>()?
-            .notifier_builder()
-            .create()
-            .map_err(|e| RuntimeError::new(format!("notifier on {}", T::SERVICE), e))?;
         Ok(Self {
             service,
             publisher,
-            notifier,
+            waker: Waker::open(bus)?,
             seq: 0,
         })
     }
@@ -49,18 +44,13 @@ impl<T: Sample> Output<T> {
             .write_payload(value)
             .send()
             .map_err(|e| RuntimeError::new(format!("send on {}", T::SERVICE), e))?;
-        self.notifier
-            .notify()
-            .map_err(|e| RuntimeError::new(format!("notify on {}", T::SERVICE), e))?;
+        self.waker.wake()?;
         Ok(self.seq)
     }
 
     /// Wakes the readers without a sample (e.g. to make them look at another service).
     pub fn wake(&self) -> Result<(), RuntimeError> {
-        self.notifier
-            .notify()
-            .map(|_| ())
-            .map_err(|e| RuntimeError::new(format!("notify on {}", T::SERVICE), e))
+        self.waker.wake()
     }
 
     pub fn last_seq(&self) -> u64 {
