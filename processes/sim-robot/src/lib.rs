@@ -11,6 +11,7 @@ pub mod node;
 mod pi;
 mod rng;
 mod robot;
+mod sim_args;
 
 pub use encoder::Encoder;
 pub use firmware::{SetpointLatch, SimRobotConfig};
@@ -19,3 +20,4 @@ pub use motor::Motor;
 pub use pi::PiController;
 pub use rng::GaussianNoise;
 pub use robot::{CycleResult, SimRobot};
+pub use sim_args::SimArgs;

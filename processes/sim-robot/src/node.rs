@@ -4,7 +4,7 @@
 //! telemetry, and takes the setpoints the pipeline sends back; they act from the next cycle
 //! boundary. Between cycles it blocks on the setpoint event, never spins or sleeps blindly.
 
-use crate::{SimMicrocontroller, SimRobotConfig};
+use crate::{SimArgs, SimMicrocontroller};
 use clap::{ArgAction, Parser};
 use runtime::{Clock, CommonArgs, MonotonicClock, Termination};
 use scenario::Scenario;
@@ -17,30 +17,15 @@ use std::time::Duration;
 pub struct Args {
     #[command(flatten)]
     pub common: CommonArgs,
-    /// Robot time per wall-clock time: 1 is real time, 20 runs a 480 ms cycle in 24 ms.
-    #[arg(long, default_value_t = 1.0)]
-    pub time_scale: f64,
+    #[command(flatten)]
+    pub sim: SimArgs,
     /// Start the next cycle as soon as the setpoint for this one arrived (deterministic, as fast
     /// as the pipeline goes) instead of on the clock.
     #[arg(long, default_value_t = false, action = ArgAction::Set)]
     pub lockstep: bool,
-    /// Wheel-speed noise (standard deviation, rad/s).
-    #[arg(long, default_value_t = 0.0)]
-    pub noise: f64,
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Extra cycles before a setpoint acts (1: the paper's loop).
-    #[arg(long, default_value_t = 1)]
-    pub actuation_delay_cycles: u32,
-    /// Cycles without a fresh setpoint before the watchdog stops the motors.
-    #[arg(long, default_value_t = 2)]
-    pub watchdog_cycles: u32,
     /// Do not start driving before this many subscribers listen to the telemetry.
     #[arg(long, default_value_t = 1)]
     pub wait_subscribers: usize,
-    /// Stop after this many cycles.
-    #[arg(long)]
-    pub max_cycles: Option<u64>,
 }
 
 pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
@@ -48,9 +33,7 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
 }
 
 fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
-    if !(args.time_scale.is_finite() && args.time_scale > 0.0) {
-        return Err(format!("--time-scale {} must be a positive number", args.time_scale).into());
-    }
+    args.sim.check()?;
     let (scenario, _) = Scenario::load(&args.common.scenario)?;
     let termination = Termination::install()?;
     let (bus, scheduling) = args.common.start("sim-robot")?;
@@ -59,16 +42,9 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     let setpoints = bus.input::<SetpointSample>(16)?;
     let commands = bus.input::<Command>(4)?;
     let cycle_s = args.common.cycle.as_secs_f64();
-    let config = SimRobotConfig {
-        noise_std_rad_s: args.noise,
-        seed: args.seed,
-        actuation_delay_cycles: args.actuation_delay_cycles,
-        watchdog_cycles: args.watchdog_cycles,
-        ..SimRobotConfig::from_scenario(&scenario, cycle_s)
-    };
-    let mut mcu = SimMicrocontroller::new(config);
+    let mut mcu = SimMicrocontroller::new(args.sim.config(&scenario, cycle_s));
     let clock = MonotonicClock;
-    let wall_cycle_ns = (cycle_s / args.time_scale * 1e9) as u64;
+    let wall_cycle_ns = args.sim.wall_cycle_ns(cycle_s);
 
     // Wait (on the event, with a timeout to notice signals) until the pipeline listens.
     while telemetry_out.subscriber_count() < args.wait_subscribers && !termination.requested() {
@@ -78,7 +54,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     let mut stopped_by_command = false;
     let mut next_cycle_ns = clock.now_ns();
     let mut cycles = 0u64;
-    while !termination.requested() && args.max_cycles.is_none_or(|m| cycles < m) {
+    while !termination.requested() && args.sim.max_cycles.is_none_or(|m| cycles < m) {
         let mut t = mcu.run_cycle();
         let now = clock.now_ns();
         t.header.stamps.set(Stamp::TelemetryArrived, now);

@@ -8,7 +8,7 @@ use clap::Parser;
 use link_protocol::{MAX_FRAME_LEN, PROTOCOL_VERSION};
 use runtime::{apply_scheduling, Clock, CommonArgs, MonotonicClock, Termination};
 use scenario::Scenario;
-use sim_robot::SimRobotConfig;
+use sim_robot::SimArgs;
 use std::error::Error;
 use std::ffi::OsString;
 use std::io::{BufWriter, Write};
@@ -32,21 +32,8 @@ pub struct Args {
     /// Emulated wire speed: 10 bits per byte.
     #[arg(long, default_value_t = 115_200)]
     pub baud: u32,
-    /// Robot time per wall-clock time.
-    #[arg(long, default_value_t = 1.0)]
-    pub time_scale: f64,
-    /// Wheel-speed noise (standard deviation, rad/s).
-    #[arg(long, default_value_t = 0.0)]
-    pub noise: f64,
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    #[arg(long, default_value_t = 1)]
-    pub actuation_delay_cycles: u32,
-    #[arg(long, default_value_t = 2)]
-    pub watchdog_cycles: u32,
-    /// Stop after this many cycles.
-    #[arg(long)]
-    pub max_cycles: Option<u64>,
+    #[command(flatten)]
+    pub sim: SimArgs,
     /// Protocol version announced in the McuHello (to test the host's refusal).
     #[arg(long, default_value_t = PROTOCOL_VERSION)]
     pub announce_version: u8,
@@ -158,9 +145,7 @@ impl Drop for Link {
 
 /// Runs the virtual MCU until `termination` is requested or `--max-cycles` are done.
 pub fn run(args: &Args, termination: &Termination) -> Result<RunReport, Box<dyn Error>> {
-    if !(args.time_scale.is_finite() && args.time_scale > 0.0) {
-        return Err(format!("--time-scale {} must be a positive number", args.time_scale).into());
-    }
+    args.sim.check()?;
     if args.baud == 0 {
         return Err("--baud must be positive".into());
     }
@@ -179,14 +164,7 @@ pub fn run(args: &Args, termination: &Termination) -> Result<RunReport, Box<dyn 
         eprintln!("virtual-mcu: warning: {w}");
     }
     let cycle_s = args.common.cycle.as_secs_f64();
-    let config = SimRobotConfig {
-        noise_std_rad_s: args.noise,
-        seed: args.seed,
-        actuation_delay_cycles: args.actuation_delay_cycles,
-        watchdog_cycles: args.watchdog_cycles,
-        ..SimRobotConfig::from_scenario(&scenario, cycle_s)
-    };
-    let mut fw = Firmware::new(config, args.announce_version);
+    let mut fw = Firmware::new(args.sim.config(&scenario, cycle_s), args.announce_version);
     let mut faults = FaultInjector::new(faults_config);
     let mut truth = match &args.truth {
         Some(p) => Some(BufWriter::new(std::fs::File::create(p).map_err(|e| {
@@ -205,7 +183,7 @@ pub fn run(args: &Args, termination: &Termination) -> Result<RunReport, Box<dyn 
     let _ = std::io::stdout().flush();
 
     let clock = MonotonicClock;
-    let wall_cycle_ns = ((cycle_s / args.time_scale) * 1e9) as u64;
+    let wall_cycle_ns = args.sim.wall_cycle_ns(cycle_s);
     let mut tx = TxQueue::new();
     let mut frame = [0u8; MAX_FRAME_LEN];
     let mut chunk = [0u8; CHUNK];
@@ -227,7 +205,7 @@ pub fn run(args: &Args, termination: &Termination) -> Result<RunReport, Box<dyn 
     let mut next_cycle = now + wall_cycle_ns;
     let mut next_tx = now;
     let mut back_at: Option<u64> = None;
-    while !termination.requested() && args.max_cycles.is_none_or(|m| cycles < m) {
+    while !termination.requested() && args.sim.max_cycles.is_none_or(|m| cycles < m) {
         now = clock.now_ns();
         if back_at.is_some_and(|t| now >= t) {
             link.reappear()?;
