@@ -194,6 +194,34 @@ fn a_hung_planner_is_detected_and_the_robot_stopped() {
     assert_nothing_left(&s);
 }
 
+/// Issue 14 #3: a launcher stuck waiting for a process that does not exit (here a frozen
+/// planner, which cannot act on its SIGTERM) used to ignore further signals. A second SIGTERM
+/// during the stop now kills what is left at once, the summary says so, and the launcher
+/// exits 130 with nothing left behind.
+#[test]
+fn a_second_sigterm_cuts_the_stop_short() {
+    let out = temp_dir("second-term");
+    // Real time: the planner's hang would be declared only after about 2 s, long after both
+    // signals have come.
+    let child = launch(&out, &["--set", "sim.time_scale=1"]);
+    let status = wait_running(&out, 2);
+    let planner = pid_of(&status, "planner");
+    signal(planner, libc::SIGSTOP);
+    signal(child.id() as i32, libc::SIGTERM);
+    // The frozen planner holds the stop for its whole grace (3 s) unless cut short.
+    std::thread::sleep(Duration::from_millis(300));
+    signal(child.id() as i32, libc::SIGTERM);
+    let s = finish(child, &out);
+    assert_eq!(s["end_reason"], "interrupted", "{s}");
+    assert!(
+        s["events"].to_string().contains("cut the stop short"),
+        "{s}"
+    );
+    let exit = s["processes"]["planner"]["exit"].as_str().unwrap_or("");
+    assert!(exit.contains("signal: 9"), "the planner was killed: {exit}");
+    assert_nothing_left(&s);
+}
+
 #[test]
 fn killing_the_launcher_takes_every_child_with_it() {
     let out = temp_dir("kill-launcher");
@@ -346,7 +374,11 @@ fn a_restarted_odometry_resumes_from_its_last_pose() {
     signal(pid_of(&status, "odometry"), libc::SIGKILL);
     let s = finish(child, &out);
     assert_eq!(s["processes"]["odometry"]["restarts"], 1, "{s}");
-    assert!(s["processes"]["odometry"]["command"].is_string(), "{s}");
+    // It resumed with the counts behind its last pose, so the travel while it was down is
+    // bridged (from the pose alone the robot's belief lost that travel, and this test failed
+    // under load, when the restart took longer).
+    let command = s["processes"]["odometry"]["command"].as_str().unwrap_or("");
+    assert!(command.contains("--resume="), "{command}");
     // Resumed, not restarted from (0, 0): the robot really ends near the goal (a restart from
     // the start pose would shift its whole belief by the distance already driven, ~1 m).
     assert_eq!(s["reached"], true, "{s}");

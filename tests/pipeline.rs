@@ -473,26 +473,30 @@ fn lost_or_corrupted_telemetry_over_the_virtual_serial_link_costs_no_accuracy() 
     }
 }
 
-/// A gain that passes validation but overflows (xi = 1e308) used to make the planner publish
-/// NaN speeds that the link refused, and the run ended `stalled` with the cause only in a log.
-/// Now the planner refuses its own output and commands a stop; the run ends `fault` (exit 3)
-/// with the cause, field and value, in the summary's events and on the console.
+/// A gain of 1e308 used to pass validation and make the planner publish NaN speeds that the
+/// link refused; the run ended `stalled` with the cause only in a log. Validation now bounds
+/// every gain and length so that their products stay finite: the run is refused before
+/// anything starts (exit 1), the key and the bound named. (The planner's own refusal of a
+/// non-finite output stays, tested in `stages`: `an_overflowing_force_becomes_a_fault_and_a_stop`.)
 #[test]
-fn an_overflowing_gain_ends_the_run_as_a_fault_with_its_cause() {
+fn an_overflowing_gain_is_refused_before_the_run_with_its_bound() {
     let dir = temp_dir("overflow");
     let text = std::fs::read_to_string(repo().join("scenarios/paper.toml")).expect("paper.toml");
     let scenario = dir.join("overflow.toml");
     std::fs::write(&scenario, text.replace("xi = 2.0", "xi = 1e308")).expect("scenario");
     let set = format!("scenario=\"{}\"", scenario.display());
-    let (o, s) = run("overflow", &[LOCKSTEP, &set]);
-    assert_eq!(s["end_reason"], "fault", "{s}");
-    assert_eq!(o.status.code(), Some(3));
-    let events = s["events"].to_string();
+    let out = dir.join("run");
+    let o = launch(&out, &[LOCKSTEP, &set])
+        .output()
+        .expect("launcher runs");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
     assert!(
-        events.contains("planner refused") && events.contains("wheels.") && events.contains("NaN"),
-        "{s}"
+        stderr.contains("`apf.xi` is 1e308: it must be greater than 0 and at most 1000000"),
+        "{stderr}"
     );
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(stdout.contains("cause: planner refused"), "{stdout}");
-    assert_eq!(s["robot_stopped"], true, "{s}");
+    assert!(
+        !out.join("summary.json").exists(),
+        "nothing ran, nothing was written"
+    );
 }

@@ -65,6 +65,8 @@ pub enum StartupError {
         log: PathBuf,
         tail: String,
     },
+    #[error("interrupted (SIGTERM or SIGINT) while starting {slot}; what had started was stopped")]
+    Interrupted { slot: &'static str },
 }
 
 /// Anything that ends a run (or a profile) early.
@@ -118,9 +120,10 @@ pub enum RunError {
 
 impl RunError {
     /// The exit code of a run that could not happen: a process that failed while starting is a
-    /// fault (3); everything else means nothing was run for a reason in the input (1).
+    /// fault (3), one interrupted while starting exits 130; everything else means nothing was run for a reason in the input (1).
     pub fn exit_code(&self) -> i32 {
         match self {
+            RunError::Startup(StartupError::Interrupted { .. }) => crate::exit::INTERRUPTED,
             RunError::Startup(_) | RunError::Supervisor(_) | RunError::Runtime(_) => {
                 crate::exit::FAULT
             }

@@ -28,7 +28,14 @@ pub struct Monitor {
     pub link_stopped: bool,
     pub watchdog_seen: u64,
     pub telemetry_count: u64,
+    /// The last valid pose estimate, and the telemetry of the last cycles (by cycle modulo
+    /// the length): what a restarted odometry resumes from.
+    last_pose: Option<PoseEstimate>,
+    recent_telemetry: [Option<Telemetry>; RECENT_TELEMETRY],
 }
+
+/// How many cycles of telemetry the monitor keeps for a resume point.
+const RECENT_TELEMETRY: usize = 8;
 
 impl Monitor {
     pub fn open(
@@ -54,6 +61,8 @@ impl Monitor {
             link_stopped: false,
             watchdog_seen: 0,
             telemetry_count: 0,
+            last_pose: None,
+            recent_telemetry: [None; RECENT_TELEMETRY],
         })
     }
 
@@ -69,6 +78,7 @@ impl Monitor {
             self.telemetry_count += 1;
             self.tracker.on_telemetry(&t);
             self.last_telemetry_cycle = Some(t.header.cycle);
+            self.recent_telemetry[t.header.cycle as usize % RECENT_TELEMETRY] = Some(t);
             self.link_stopped = t.status & STATUS_STOPPED != 0;
             if t.status & STATUS_WATCHDOG != 0 {
                 self.watchdog_seen += 1;
@@ -78,6 +88,9 @@ impl Monitor {
             self.last_pose_cycle = self.last_pose_cycle.max(Some(p.header.cycle));
             self.last_pose_at = Instant::now();
             self.tracker.on_pose(&p);
+            if p.check().is_ok() {
+                self.last_pose = Some(p);
+            }
         }
         while let Some(s) = self.setpoint.try_take()? {
             self.last_setpoint_cycle = self.last_setpoint_cycle.max(Some(s.header.cycle));
@@ -88,6 +101,19 @@ impl Monitor {
             self.latency.record(&r);
         }
         Ok(())
+    }
+
+    /// Where a restarted odometry picks up: the last pose it published and the telemetry that
+    /// pose came from, if the monitor still has it.
+    pub fn resume_point(&self, lag_compensation: bool) -> Option<stages::ResumePoint> {
+        let pose = self.last_pose?;
+        let slot = self.recent_telemetry[pose.header.cycle as usize % RECENT_TELEMETRY];
+        let t = slot.filter(|t| t.header.cycle == pose.header.cycle)?;
+        Some(stages::ResumePoint::new(
+            pose.pose.into(),
+            &t,
+            lag_compensation,
+        ))
     }
 
     /// Tells the link to stop the wheels now, and wakes it.

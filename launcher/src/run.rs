@@ -110,6 +110,12 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, RunError>
     let mut started = start::start(launch, options, &scenario, &run_dir)?;
     let mut supervised = supervise::supervise(&mut started, launch, options)?;
     let stopped = stop::stop(&mut started);
+    if stopped.escalated {
+        supervised.events.push(
+            "a second SIGINT/SIGTERM cut the stop short: the processes still running were killed"
+                .into(),
+        );
+    }
     if supervised.end == mission::EndReason::Fault {
         supervised.events.extend(refusal_causes(&started.procs));
     }

@@ -3,6 +3,7 @@
 
 use crate::config::RestartPolicy;
 use crate::error::SupervisorError;
+use runtime::Termination;
 use std::fs::File;
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -37,6 +38,8 @@ pub struct Managed {
     pub restarts: u32,
     pub exit: Option<ExitStatus>,
     pub started_at: Instant,
+    /// The arguments the last restart added (the odometry's resume point).
+    extra_args: Vec<String>,
 }
 
 fn spawn(spec: &ProcessSpec, log_path: &Path) -> std::io::Result<Child> {
@@ -78,6 +81,7 @@ impl Managed {
             restarts: 0,
             exit: None,
             started_at: Instant::now(),
+            extra_args: Vec::new(),
         })
     }
 
@@ -119,19 +123,29 @@ impl Managed {
             source,
         })?;
         self.child = Some(child);
+        self.extra_args = extra_args.to_vec();
         self.restarts += 1;
         self.exit = None;
         self.started_at = Instant::now();
         Ok(true)
     }
 
-    /// SIGTERM, then SIGKILL after `grace`. Returns how it ended.
-    pub fn stop(&mut self, grace: Duration) -> Option<ExitStatus> {
+    /// The command line the process runs now (with a restart's extra arguments).
+    pub fn command_line(&self) -> String {
+        std::iter::once(self.spec.command_line())
+            .chain(self.extra_args.iter().cloned())
+            .collect::<Vec<_>>()
+            .join(" ")
+    }
+
+    /// SIGTERM, then SIGKILL after `grace`, or at once when `termination` escalates (a second
+    /// SIGTERM/SIGINT to the launcher). Returns how it ended.
+    pub fn stop(&mut self, grace: Duration, termination: &Termination) -> Option<ExitStatus> {
         let child = self.child.as_mut()?;
         // SAFETY: kill with a pid we spawned and have not reaped.
         unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
         let deadline = Instant::now() + grace;
-        while Instant::now() < deadline {
+        while Instant::now() < deadline && !termination.escalated() {
             if let Some(s) = self.poll_exit() {
                 return Some(s);
             }

@@ -1,33 +1,73 @@
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
-/// Set by SIGTERM or SIGINT; loops check it between waits.
+/// Counts SIGTERM and SIGINT; loops check it between waits. The first signal asks for an
+/// orderly stop; a second one while stopping means "now" (the launcher then kills what is
+/// left instead of waiting out its grace periods).
 #[derive(Debug, Clone)]
 pub struct Termination {
-    flag: Arc<AtomicBool>,
+    signals: Arc<AtomicUsize>,
 }
 
 impl Termination {
-    /// Registers SIGTERM and SIGINT handlers that only set the flag.
+    /// Registers SIGTERM and SIGINT handlers that only count the signal.
     pub fn install() -> std::io::Result<Self> {
-        let flag = Arc::new(AtomicBool::new(false));
-        signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&flag))?;
-        signal_hook::flag::register(signal_hook::consts::SIGINT, Arc::clone(&flag))?;
-        Ok(Self { flag })
+        let signals = Arc::new(AtomicUsize::new(0));
+        for signal in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+            let count = Arc::clone(&signals);
+            // SAFETY: the handler only does an atomic increment, which is async-signal-safe.
+            unsafe {
+                signal_hook::low_level::register(signal, move || {
+                    count.fetch_add(1, Ordering::Relaxed);
+                })?;
+            }
+        }
+        Ok(Self { signals })
     }
 
-    /// A flag no signal sets (tests).
+    /// A count no signal changes (tests).
     pub fn manual() -> Self {
         Self {
-            flag: Arc::new(AtomicBool::new(false)),
+            signals: Arc::new(AtomicUsize::new(0)),
         }
     }
 
+    /// At least one signal came (or [`Termination::request`] was called).
     pub fn requested(&self) -> bool {
-        self.flag.load(Ordering::Relaxed)
+        self.signals.load(Ordering::Relaxed) > 0
+    }
+
+    /// A second signal came: stop without waiting.
+    pub fn escalated(&self) -> bool {
+        self.signals.load(Ordering::Relaxed) > 1
     }
 
     pub fn request(&self) {
-        self.flag.store(true, Ordering::Relaxed);
+        self.signals.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Termination;
+
+    #[test]
+    fn a_second_request_escalates() {
+        let t = Termination::manual();
+        assert!(!t.requested() && !t.escalated());
+        t.request();
+        assert!(t.requested() && !t.escalated());
+        t.clone().request();
+        assert!(t.escalated(), "clones share the count");
+    }
+
+    #[test]
+    fn real_signals_are_counted() {
+        let t = Termination::install().expect("handlers");
+        // SAFETY: raising a signal this process handles.
+        unsafe { libc::raise(libc::SIGTERM) };
+        assert!(t.requested());
+        unsafe { libc::raise(libc::SIGINT) };
+        assert!(t.escalated());
     }
 }

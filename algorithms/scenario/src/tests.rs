@@ -47,6 +47,19 @@ fn bad_scenarios_are_refused_with_the_key_named() {
         ("too many PI periods", format!("{MINIMAL}[robot]\npi_periods_per_cycle = 20\n"), "pi_periods_per_cycle"),
         ("PI periods overflow the cycle", format!("{MINIMAL}[robot]\npi_period_fraction = 0.1\n"), "pi_period_fraction"),
         ("dead zone above pwm", format!("{MINIMAL}[robot.motor]\ndead_zone_pwm = 300\n"), "dead_zone_pwm"),
+        // Issue 14: values that passed validation and overflowed in the planner or the plots.
+        ("an overflowing gain", format!("{MINIMAL}[apf]\nxi = 1e308\n"), "`apf.xi` is 1e308: it must be greater than 0 and at most 1000000"),
+        ("an overflowing repulsion", format!("{MINIMAL}[apf]\neta = 1e7\n"), "apf.eta"),
+        ("a decay rate beyond 10", format!("{MINIMAL}[apf]\ngamma = 400\n"), "at most 10"),
+        ("an influence radius beyond the world", format!("{MINIMAL}[apf]\nrho0_m = 1e308\n"), "apf.rho0_m"),
+        ("a precision radius beyond the world", "[start]\nx_m = 0\ny_m = 0\n[goal]\nx_m = 1\ny_m = 1\nprecision_radius_m = 1e308\n".into(), "goal.precision_radius_m"),
+        ("a start beyond the world", "[start]\nx_m = 1e308\ny_m = 0\n[goal]\nx_m = 1\ny_m = 1\n".into(), "`start.x_m` is 1e308: it must lie within ±10000 m"),
+        ("a goal beyond the world", "[start]\nx_m = 0\ny_m = 0\n[goal]\nx_m = 1\ny_m = -2e4\n".into(), "goal.y_m"),
+        ("a wall beyond the world", format!("{MINIMAL}[[walls]]\nfrom = [3, 3]\nto = [3, 1e9]\n"), "walls[0].to"),
+        ("a circle bigger than the world", format!("{MINIMAL}[[circles]]\ncentre = [3, 3]\nradius_m = 1e5\n"), "circles[0].radius_m"),
+        ("a body of 1e-300 m", format!("{MINIMAL}[robot]\nbody_radius_m = 1e-300\n"), "robot.body_radius_m"),
+        ("a wheel speed limit of 1e300", format!("{MINIMAL}[controller]\nwheel_speed_max_rad_s = 1e300\n"), "wheel_speed_max_rad_s"),
+        ("a controller gain of 1e308", format!("{MINIMAL}[controller]\nk_right = 1e308\n"), "controller.k_right"),
     ];
     for (what, text, needle) in cases {
         match Scenario::parse(text, "case.toml") {

@@ -1,9 +1,18 @@
 //! Semantic checks that serde cannot express. Each failure names the key and why.
 
 use crate::Scenario;
-use world::{Point2, Shape};
+use world::{Point2, Shape, WORLD_LIMIT_M};
 
 type Failure = (String, String);
+
+/// A number as a reader writes it: 1e308 rather than its 309 digits.
+fn shown(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e7).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
 
 fn finite(key: &str, v: f64) -> Result<f64, Failure> {
     if v.is_finite() {
@@ -16,69 +25,136 @@ fn finite(key: &str, v: f64) -> Result<f64, Failure> {
     }
 }
 
-fn positive(key: &str, v: f64) -> Result<f64, Failure> {
+/// Greater than 0 and at most `max`: the bounds keep every product the planner and the
+/// plant form finite (issue 14), and the error names them.
+fn positive(key: &str, v: f64, max: f64) -> Result<f64, Failure> {
     finite(key, v)?;
-    if v > 0.0 {
+    if v > 0.0 && v <= max {
         Ok(v)
     } else {
         Err((
             key.to_string(),
-            format!("is {v}: it must be greater than 0"),
+            format!(
+                "is {}: it must be greater than 0 and at most {}",
+                shown(v),
+                shown(max)
+            ),
         ))
     }
 }
 
-fn non_negative(key: &str, v: f64) -> Result<f64, Failure> {
+/// 0 or more and at most `max`.
+fn non_negative(key: &str, v: f64, max: f64) -> Result<f64, Failure> {
     finite(key, v)?;
-    if v >= 0.0 {
+    if (0.0..=max).contains(&v) {
         Ok(v)
     } else {
-        Err((key.to_string(), format!("is {v}: it must not be negative")))
+        Err((
+            key.to_string(),
+            format!(
+                "is {}: it must be 0 or more and at most {}",
+                shown(v),
+                shown(max)
+            ),
+        ))
+    }
+}
+
+/// A coordinate: within the world's bound.
+fn coordinate(key: &str, v: f64) -> Result<f64, Failure> {
+    finite(key, v)?;
+    if v.abs() <= WORLD_LIMIT_M {
+        Ok(v)
+    } else {
+        Err((
+            key.to_string(),
+            format!(
+                "is {}: it must lie within ±{WORLD_LIMIT_M} m (the world's bound)",
+                shown(v)
+            ),
+        ))
+    }
+}
+
+/// The largest gain (xi, eta, F_max, the controller's K, the PI gains): far above any tuning
+/// that drives a robot, and small enough that a gain times a bounded length stays finite.
+const GAIN_MAX: f64 = 1.0e6;
+/// The largest decay rate gamma of Eq. 4: (1/rho)^(gamma+1) stays finite for rho >= 1 mm.
+const GAMMA_MAX: f64 = 10.0;
+/// The smallest and largest body, wheel and axle dimension, m.
+const BODY_MIN_M: f64 = 1.0e-3;
+const BODY_MAX_M: f64 = 10.0;
+/// The fastest wheel, rad/s (about 100 000 rpm).
+const WHEEL_SPEED_MAX_RAD_S: f64 = 1.0e4;
+/// The longest time constant, stall window or timeout, s (about eleven days).
+const DURATION_MAX_S: f64 = 1.0e6;
+
+/// A dimension of the robot's body, its wheels or its axle.
+fn body_length(key: &str, v: f64) -> Result<f64, Failure> {
+    finite(key, v)?;
+    if (BODY_MIN_M..=BODY_MAX_M).contains(&v) {
+        Ok(v)
+    } else {
+        Err((
+            key.to_string(),
+            format!(
+                "is {} m: it must be between {BODY_MIN_M} m and {BODY_MAX_M} m",
+                shown(v)
+            ),
+        ))
     }
 }
 
 /// Returns warnings for valid but suspicious settings, or the first failure.
 pub fn validate(s: &Scenario) -> Result<Vec<String>, Failure> {
     let mut warnings = Vec::new();
-    finite("start.x_m", s.start.x_m)?;
-    finite("start.y_m", s.start.y_m)?;
+    coordinate("start.x_m", s.start.x_m)?;
+    coordinate("start.y_m", s.start.y_m)?;
     finite("start.theta_rad", s.start.theta_rad)?;
-    finite("goal.x_m", s.goal.x_m)?;
-    finite("goal.y_m", s.goal.y_m)?;
-    positive("goal.precision_radius_m", s.goal.precision_radius_m)?;
+    coordinate("goal.x_m", s.goal.x_m)?;
+    coordinate("goal.y_m", s.goal.y_m)?;
+    positive(
+        "goal.precision_radius_m",
+        s.goal.precision_radius_m,
+        WORLD_LIMIT_M,
+    )?;
 
     let a = &s.apf;
-    positive("apf.xi", a.xi)?;
-    positive("apf.eta", a.eta)?;
-    positive("apf.rho0_m", a.rho0_m)?;
-    positive("apf.force_max", a.force_max)?;
+    positive("apf.xi", a.xi, GAIN_MAX)?;
+    positive("apf.eta", a.eta, GAIN_MAX)?;
+    positive("apf.rho0_m", a.rho0_m, WORLD_LIMIT_M)?;
+    positive("apf.force_max", a.force_max, GAIN_MAX)?;
     finite("apf.gamma", a.gamma)?;
-    if a.gamma <= 1.0 {
+    if a.gamma <= 1.0 || a.gamma > GAMMA_MAX {
         return Err((
             "apf.gamma".into(),
             format!(
-                "is {}: the decay rate must be greater than 1 (Eq. 4)",
+                "is {}: the decay rate must be greater than 1 (Eq. 4) and at most {GAMMA_MAX}",
                 a.gamma
             ),
         ));
     }
 
     let c = &s.controller;
-    positive("controller.k_right", c.k_right)?;
-    positive("controller.k_left", c.k_left)?;
-    positive("controller.wheel_speed_max_rad_s", c.wheel_speed_max_rad_s)?;
+    positive("controller.k_right", c.k_right, GAIN_MAX)?;
+    positive("controller.k_left", c.k_left, GAIN_MAX)?;
+    positive(
+        "controller.wheel_speed_max_rad_s",
+        c.wheel_speed_max_rad_s,
+        WHEEL_SPEED_MAX_RAD_S,
+    )?;
 
     let r = &s.robot;
-    positive("robot.body_radius_m", r.body_radius_m)?;
-    positive("robot.wheel_radius_m", r.wheel_radius_m)?;
-    positive("robot.wheel_separation_m", r.wheel_separation_m)?;
+    body_length("robot.body_radius_m", r.body_radius_m)?;
+    body_length("robot.wheel_radius_m", r.wheel_radius_m)?;
+    body_length("robot.wheel_separation_m", r.wheel_separation_m)?;
     if r.pi_periods_per_cycle == 0 || r.pi_periods_per_cycle > 16 {
         return Err((
             "robot.pi_periods_per_cycle".into(),
             format!("is {}: it must be between 1 and 16", r.pi_periods_per_cycle),
         ));
     }
-    positive("robot.pi_period_fraction", r.pi_period_fraction)?;
+    positive("robot.pi_period_fraction", r.pi_period_fraction, 1.0)?;
     if r.pi_periods_per_cycle as f64 * r.pi_period_fraction > 1.0 {
         return Err((
             "robot.pi_period_fraction".into(),
@@ -89,17 +165,22 @@ pub fn validate(s: &Scenario) -> Result<Vec<String>, Failure> {
         ));
     }
     for (name, g) in [("robot.pi_right", r.pi_right), ("robot.pi_left", r.pi_left)] {
-        non_negative(&format!("{name}.kp"), g.kp)?;
-        non_negative(&format!("{name}.ki"), g.ki)?;
+        non_negative(&format!("{name}.kp"), g.kp, GAIN_MAX)?;
+        non_negative(&format!("{name}.ki"), g.ki, GAIN_MAX)?;
     }
     let m = &r.motor;
     positive(
         "robot.motor.speed_at_full_pwm_rad_s",
         m.speed_at_full_pwm_rad_s,
+        WHEEL_SPEED_MAX_RAD_S,
     )?;
-    positive("robot.motor.time_constant_s", m.time_constant_s)?;
-    positive("robot.motor.pwm_max", m.pwm_max)?;
-    non_negative("robot.motor.dead_zone_pwm", m.dead_zone_pwm)?;
+    positive(
+        "robot.motor.time_constant_s",
+        m.time_constant_s,
+        DURATION_MAX_S,
+    )?;
+    positive("robot.motor.pwm_max", m.pwm_max, GAIN_MAX)?;
+    non_negative("robot.motor.dead_zone_pwm", m.dead_zone_pwm, GAIN_MAX)?;
     if m.dead_zone_pwm >= m.pwm_max {
         return Err((
             "robot.motor.dead_zone_pwm".into(),
@@ -115,17 +196,21 @@ pub fn validate(s: &Scenario) -> Result<Vec<String>, Failure> {
             "is 0: it must be at least 1".into(),
         ));
     }
-    positive("robot.motor.gear_ratio", m.gear_ratio)?;
+    positive("robot.motor.gear_ratio", m.gear_ratio, GAIN_MAX)?;
 
     let l = &s.limits;
-    positive("limits.stall_window_s", l.stall_window_s)?;
-    non_negative("limits.stall_progress_m", l.stall_progress_m)?;
-    positive("limits.timeout_s", l.timeout_s)?;
+    positive("limits.stall_window_s", l.stall_window_s, DURATION_MAX_S)?;
+    non_negative("limits.stall_progress_m", l.stall_progress_m, WORLD_LIMIT_M)?;
+    positive("limits.timeout_s", l.timeout_s, DURATION_MAX_S)?;
 
     for (i, o) in s.obstacles.iter().enumerate() {
-        finite(&format!("obstacles[{i}].x_m"), o.x_m)?;
-        finite(&format!("obstacles[{i}].y_m"), o.y_m)?;
-        non_negative(&format!("obstacles[{i}].radius_m"), o.radius_m)?;
+        coordinate(&format!("obstacles[{i}].x_m"), o.x_m)?;
+        coordinate(&format!("obstacles[{i}].y_m"), o.y_m)?;
+        non_negative(
+            &format!("obstacles[{i}].radius_m"),
+            o.radius_m,
+            WORLD_LIMIT_M,
+        )?;
         let what = format!("at ({}, {}) with radius {} m", o.x_m, o.y_m, o.radius_m);
         let d_start = (s.start.x_m - o.x_m).hypot(s.start.y_m - o.y_m) - o.radius_m;
         let d_goal = (s.goal.x_m - o.x_m).hypot(s.goal.y_m - o.y_m) - o.radius_m;

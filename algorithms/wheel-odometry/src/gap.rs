@@ -100,6 +100,24 @@ impl Gap {
     }
 }
 
+impl Gap {
+    /// The gap seen from the previous frame's lag-updated pose rather than from the pose after
+    /// its periods: `lag_travel`, the wheel travel the lag update already moved the pose by, is
+    /// taken off the measured travel, and the rest goes to the missed cycles. A resumed
+    /// odometry, which knows only the pose it published, bridges this way.
+    pub fn after_lag(&self, lag_travel: WheelTravel) -> Gap {
+        Gap {
+            travel: WheelTravel {
+                right_rad: self.travel.right_rad - lag_travel.right_rad,
+                left_rad: self.travel.left_rad - lag_travel.left_rad,
+            },
+            lag_s: 0.0,
+            lag_setpoints: WheelSpeeds::ZERO,
+            ..*self
+        }
+    }
+}
+
 /// One wheel's share of the gap's travel for the lag and for each missed cycle: in proportion
 /// to |setpoint| × duration, or to the duration alone when the wheel was commanded to rest
 /// throughout (it coasted).

@@ -78,11 +78,20 @@ pub fn lag_update(
     last_measured: Option<WheelSpeeds>,
     lag_s: f64,
 ) -> Pose2 {
-    let wheels_stood_still = last_measured.is_some_and(|m| m.is_zero());
-    if setpoints.is_zero() || wheels_stood_still || lag_s <= 0.0 {
+    if !lag_update_applies(setpoints, last_measured, lag_s) {
         return pose;
     }
     odometry_step(geometry, pose, setpoints, lag_s)
+}
+
+/// Whether [`lag_update`] moves the pose for these inputs (driven, not blocked, a lag).
+pub fn lag_update_applies(
+    setpoints: WheelSpeeds,
+    last_measured: Option<WheelSpeeds>,
+    lag_s: f64,
+) -> bool {
+    let wheels_stood_still = last_measured.is_some_and(|m| m.is_zero());
+    !(setpoints.is_zero() || wheels_stood_still || lag_s <= 0.0)
 }
 
 /// The prediction (Section 5.1): the pose advanced by the displacement the setpoints produce

@@ -68,12 +68,16 @@ impl SensorSettings {
                 ),
             ));
         }
-        if !(self.range_max_m.is_finite() && self.range_max_m > 0.0) {
+        if !(self.range_max_m.is_finite()
+            && self.range_max_m > 0.0
+            && self.range_max_m <= crate::WORLD_LIMIT_M)
+        {
             return Err((
                 "range_max_m".into(),
                 format!(
-                    "is {}: it must be a finite number greater than 0",
-                    self.range_max_m
+                    "is {}: it must be a finite number greater than 0, at most {} m",
+                    self.range_max_m,
+                    crate::WORLD_LIMIT_M
                 ),
             ));
         }

@@ -1,6 +1,6 @@
 //! The three shapes and their geometry.
 
-use crate::{Point2, Ray, Shape};
+use crate::{Point2, Ray, Shape, WORLD_LIMIT_M};
 use serde::Deserialize;
 
 /// What a shape's check refuses: the field (relative to the shape, e.g. `points[2]`) and why.
@@ -60,17 +60,43 @@ fn ray_circle_m(ray: &Ray, centre: Point2, radius_m: f64) -> Option<f64> {
 }
 
 fn finite_point(name: &str, p: Point2) -> Result<(), ShapeFailure> {
-    if p.is_finite() {
-        Ok(())
-    } else {
-        Err((
+    if !p.is_finite() {
+        return Err((
             name.to_string(),
             format!(
                 "is [{}, {}]: both coordinates must be finite numbers",
                 p.x_m, p.y_m
             ),
-        ))
+        ));
     }
+    if p.x_m.abs() > WORLD_LIMIT_M || p.y_m.abs() > WORLD_LIMIT_M {
+        return Err((
+            name.to_string(),
+            format!(
+                "is [{}, {}]: coordinates must lie within ±{WORLD_LIMIT_M} m (the world's bound)",
+                p.x_m, p.y_m
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// A length of a shape: finite, within the world's bound, and (`zero_ok`) 0 or more, else
+/// greater than 0.
+fn length(name: &str, v: f64, zero_ok: bool) -> Result<(), ShapeFailure> {
+    let sign_ok = if zero_ok { v >= 0.0 } else { v > 0.0 };
+    if v.is_finite() && sign_ok && v <= WORLD_LIMIT_M {
+        return Ok(());
+    }
+    let floor = if zero_ok {
+        "0 or more"
+    } else {
+        "greater than 0"
+    };
+    Err((
+        name.to_string(),
+        format!("is {v}: it must be a finite number, {floor}, at most {WORLD_LIMIT_M} m"),
+    ))
 }
 
 /// A wall: every point within `thickness_m / 2` of the segment `from`-`to` (a capsule: its
@@ -113,15 +139,7 @@ impl Wall {
     pub fn check(&self) -> Result<(), ShapeFailure> {
         finite_point("from", self.from)?;
         finite_point("to", self.to)?;
-        if !self.thickness_m.is_finite() || self.thickness_m < 0.0 {
-            return Err((
-                "thickness_m".into(),
-                format!(
-                    "is {}: it must be a finite number, 0 or more",
-                    self.thickness_m
-                ),
-            ));
-        }
+        length("thickness_m", self.thickness_m, true)?;
         if self.length_m() <= 0.0 {
             return Err((
                 "to".into(),
@@ -191,15 +209,7 @@ impl Circle {
     /// `[[obstacles]]` entry).
     pub fn check(&self) -> Result<(), ShapeFailure> {
         finite_point("centre", self.centre)?;
-        if !self.radius_m.is_finite() || self.radius_m <= 0.0 {
-            return Err((
-                "radius_m".into(),
-                format!(
-                    "is {}: it must be a finite number greater than 0",
-                    self.radius_m
-                ),
-            ));
-        }
+        length("radius_m", self.radius_m, false)?;
         Ok(())
     }
 }

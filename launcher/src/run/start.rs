@@ -46,9 +46,15 @@ fn wait_ready(
     before: usize,
     count: impl Fn() -> usize,
     timeout: Duration,
+    termination: &Termination,
 ) -> Result<(), StartupError> {
     let start = Instant::now();
     while count() <= before {
+        if termination.requested() {
+            return Err(StartupError::Interrupted {
+                slot: proc.spec.slot,
+            });
+        }
         if let Some(status) = proc.poll_exit() {
             return Err(StartupError::Exited {
                 slot: proc.spec.slot,
@@ -103,10 +109,11 @@ pub fn start(
     let planned = plan(launch, &namespace, run_dir, telemetry_subscribers).map_err(RunError::Plan);
     let started = Instant::now();
     let mut procs: Vec<Managed> = Vec::new();
-    let launched = planned.and_then(|plan| start_processes(&plan.specs, &bus, run_dir, &mut procs));
+    let launched = planned
+        .and_then(|plan| start_processes(&plan.specs, &bus, run_dir, &mut procs, &termination));
     if let Err(e) = launched {
         for p in procs.iter_mut().rev() {
-            p.stop(Duration::from_secs(2));
+            p.stop(super::stop::GRACE, &termination);
         }
         // A failed start leaves nothing behind: the namespace's shared memory and iceoryx2
         // files go with it (they used to stay, one set per failed attempt).
@@ -140,9 +147,13 @@ fn start_processes(
     bus: &Bus,
     run_dir: &Path,
     procs: &mut Vec<Managed>,
+    termination: &Termination,
 ) -> Result<(), RunError> {
     let log_dir = run_dir.join("logs");
     for spec in specs.iter().cloned() {
+        if termination.requested() {
+            return Err(StartupError::Interrupted { slot: spec.slot }.into());
+        }
         let slot = spec.slot;
         let before_t = bus.subscriber_count::<Telemetry>()?;
         let before_p = bus.subscriber_count::<PoseEstimate>()?;
@@ -155,14 +166,22 @@ fn start_processes(
                 before_t,
                 || bus.subscriber_count::<Telemetry>().unwrap_or(0),
                 timeout,
+                termination,
             )?,
             "planner" => wait_ready(
                 m,
                 before_p,
                 || bus.subscriber_count::<PoseEstimate>().unwrap_or(0),
                 timeout,
+                termination,
             )?,
-            "mcu" => wait_ready(m, 0, || run_dir.join(MCU_PTY).exists() as usize, timeout)?,
+            "mcu" => wait_ready(
+                m,
+                0,
+                || run_dir.join(MCU_PTY).exists() as usize,
+                timeout,
+                termination,
+            )?,
             _ => {}
         }
     }

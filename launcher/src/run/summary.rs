@@ -146,7 +146,7 @@ pub fn summarize(
         .iter()
         .map(|p| {
             let summary = ProcessSummary {
-                command: p.spec.command_line(),
+                command: p.command_line(),
                 exit: p.exit.map(|s| s.to_string()),
                 restarts: p.restarts,
                 facts: read_facts(&facts_dir.join(format!("{}.json", p.spec.slot))),

@@ -36,6 +36,8 @@ struct Watch {
     /// The logger's progress: its telemetry log's size, and the telemetry cycle and time at
     /// which that size last changed.
     logger_log: (u64, Option<u64>, Instant),
+    /// Odometry's lag update on or off: a restarted odometry's resume point depends on it.
+    odometry_lag_compensation: bool,
 }
 
 /// Runs until the mission ends, the link finishes, a fault, a limit or an interruption.
@@ -62,6 +64,7 @@ pub fn supervise(
             || c.link.implementation == Implementation::Replay,
         until_link_exits: options.until_link_exits,
         logger_log: (0, None, Instant::now()),
+        odometry_lag_compensation: c.odometry.lag_compensation,
     };
     let mut progress = crate::console::Progress::new(options.quiet);
     let mut last_status_file = Instant::now() - Duration::from_secs(1);
@@ -74,6 +77,7 @@ pub fn supervise(
         }
         if s.termination.requested() {
             w.end = Some(EndReason::Interrupted);
+            eprintln!("stopping (a second SIGINT/SIGTERM kills the processes at once)");
             break;
         }
         kill_hung_stage(s, &mut w);
@@ -176,11 +180,17 @@ fn handle_exits(s: &mut Started, w: &mut Watch) {
             p.log_tail(10)
         );
         w.events.push(msg);
-        // A restarted odometry resumes from the last pose it published, not from the start.
+        // A restarted odometry resumes from the last pose it published, not from the start,
+        // and with the counts behind it, so the travel while it was down is bridged.
         let resume: Vec<String> =
             if p.spec.slot == "odometry" && p.spec.args.first().is_some_and(|a| a == "__process") {
-                let q = s.monitor.tracker.odometry_pose();
-                vec![format!("--start-pose={},{},{}", q.x_m, q.y_m, q.theta_rad)]
+                match s.monitor.resume_point(w.odometry_lag_compensation) {
+                    Some(at) => vec![format!("--resume={at}")],
+                    None => {
+                        let q = s.monitor.tracker.odometry_pose();
+                        vec![format!("--start-pose={},{},{}", q.x_m, q.y_m, q.theta_rad)]
+                    }
+                }
             } else {
                 Vec::new()
             };

@@ -4,7 +4,7 @@ use clap::Parser;
 use kinematics::Pose2;
 use runtime::{CommonArgs, Section, Settings};
 use scenario::Scenario;
-use stages::{OdometryConfig, OdometryStage};
+use stages::{OdometryConfig, OdometryStage, ResumePoint};
 use std::ffi::OsString;
 
 #[derive(Debug, Parser)]
@@ -21,8 +21,13 @@ pub struct Args {
     pub common: CommonArgs,
     /// Start from this pose `X,Y,THETA` (m, m, rad) instead of the scenario's start: how a
     /// restarted odometry resumes.
-    #[arg(long, value_parser = parse_pose)]
+    #[arg(long, value_parser = parse_pose, conflicts_with = "resume")]
     pub start_pose: Option<Pose2>,
+    /// Resume where a previous instance stopped: its last pose and the counts of the telemetry
+    /// behind it (`stages::ResumePoint`'s form; the launcher writes it on a restart), so the
+    /// cycles while no odometry ran are bridged from the counts.
+    #[arg(long)]
+    pub resume: Option<ResumePoint>,
 }
 
 /// Where odometry's settings are in the launch file.
@@ -48,13 +53,17 @@ fn parse_pose(s: &str) -> Result<Pose2, String> {
 pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
     runtime::entry("odometry", args, |args: Args| {
         let (scenario, _) = Scenario::load(&args.common.scenario)?;
-        let mut stage = OdometryStage::new(OdometryConfig {
+        let config = OdometryConfig {
             geometry: scenario.robot.geometry(),
             start: args.start_pose.unwrap_or_else(|| scenario.start_pose()),
             lag_compensation: args.settings.lag_compensation,
             predict: args.settings.predict,
             bridge_gaps: true,
-        });
+        };
+        let mut stage = match args.resume {
+            Some(at) => OdometryStage::resume(config, at),
+            None => OdometryStage::new(config),
+        };
         runtime::serve_stage(&args.common, "odometry", &mut stage)
     })
 }

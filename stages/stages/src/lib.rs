@@ -10,11 +10,13 @@
 mod mcu;
 mod odometry;
 mod planner;
+mod resume;
 mod stage;
 
 pub use mcu::SimMicrocontroller;
 pub use odometry::{OdometryConfig, OdometryStage};
 pub use planner::{PlannerConfig, PlannerStage};
+pub use resume::ResumePoint;
 pub use stage::{Stage, StepOutcome};
 
 // The plant fills fixed arrays that the telemetry sample carries: one size for both.

@@ -1,4 +1,4 @@
-use crate::{Stage, StepOutcome};
+use crate::{ResumePoint, Stage, StepOutcome};
 use kinematics::{Pose2, RobotGeometry, WheelSpeeds};
 use shared_types::Stamp;
 use shared_types::{PoseEstimate, SampleError, Telemetry, MAX_PI_PERIODS};
@@ -36,6 +36,9 @@ struct LastFrame {
     setpoint_next: WheelSpeeds,
     lag_s: f64,
     cycle_s: f64,
+    /// `pose_after_periods` is in fact the lag-updated pose, moved by this wheel travel (a
+    /// resumed odometry knows only the pose it published): bridge with [`Gap::after_lag`].
+    lag_in_pose: Option<WheelTravel>,
 }
 
 /// The odometry state: the pose so far.
@@ -52,6 +55,30 @@ impl OdometryStage {
             pose: config.start,
             config,
             last: None,
+        }
+    }
+
+    /// A restarted odometry: from the last pose it published, and with what it kept of the
+    /// telemetry behind that pose, so that the travel while it was down is bridged from the
+    /// counts when the next telemetry comes. The lag of that telemetry is already in the pose
+    /// (its lag update), so the bridge takes the lag update's travel off the counts
+    /// ([`Gap::after_lag`]) and gives the rest to the missed cycles.
+    pub fn resume(config: OdometryConfig, at: ResumePoint) -> Self {
+        Self {
+            pose: at.pose,
+            config,
+            last: Some(LastFrame {
+                mcu_cycle: at.mcu_cycle,
+                count_right: at.count_right,
+                count_left: at.count_left,
+                counts_per_wheel_rev: at.counts_per_wheel_rev,
+                pose_after_periods: at.pose,
+                setpoint_in_force: WheelSpeeds::ZERO,
+                setpoint_next: at.setpoint_next,
+                lag_s: 0.0,
+                cycle_s: at.cycle_s,
+                lag_in_pose: Some(at.lag_travel),
+            }),
         }
     }
 
@@ -107,7 +134,11 @@ impl OdometryStage {
         // and the missed cycles from the counts.
         let (start, bridged_cycles) = match self.gap_before(t, n) {
             Some((prev, gap)) => (
-                bridge_gap(g, prev.pose_after_periods, &gap),
+                bridge_gap(
+                    g,
+                    prev.pose_after_periods,
+                    &prev.lag_in_pose.map_or(gap, |lag| gap.after_lag(lag)),
+                ),
                 gap.missed_cycles,
             ),
             None => (self.pose, 0),
@@ -129,6 +160,7 @@ impl OdometryStage {
             setpoint_next: t.setpoint_next.into(),
             lag_s: t.lag_s,
             cycle_s: t.pi_period_s * n as f64 + t.lag_s,
+            lag_in_pose: None,
         });
         let timing = CycleTiming {
             pi_period_s: t.pi_period_s,
@@ -304,6 +336,30 @@ mod tests {
             );
             assert_eq!(lost.bridged_cycles, 0);
         }
+    }
+
+    /// A restarted odometry (issue 14's flaky restart test): from the last published pose and
+    /// the counts behind it, the cycles it missed are bridged, and it ends where an odometry
+    /// that never stopped ends. From the pose alone, the missed travel is lost.
+    #[test]
+    fn a_resumed_odometry_bridges_the_cycles_it_was_down() {
+        let make = |i| counted(i, (15, 14), (23, 21), (0, 0), 0);
+        let full = run(&mut stage(true), 20, 0..0, make);
+        let mut first = stage(true);
+        let last = run(&mut first, 5, 0..0, make);
+        let at = ResumePoint::new(last.pose.into(), &make(4), true);
+        let mut resumed = OdometryStage::resume(first.config, at);
+        let e = run(&mut resumed, 20, 0..9, make);
+        let d = (e.pose.x_m - full.pose.x_m).hypot(e.pose.y_m - full.pose.y_m);
+        assert!(d < 2e-3, "resumed {d} m off\n{e:?}\n{full:?}");
+        assert!((e.pose.theta_rad - full.pose.theta_rad).abs() < 1e-9);
+        let mut pose_only = OdometryStage::new(OdometryConfig {
+            start: last.pose.into(),
+            ..first.config
+        });
+        let lost = run(&mut pose_only, 20, 0..9, make);
+        let d = (lost.pose.x_m - full.pose.x_m).hypot(lost.pose.y_m - full.pose.y_m);
+        assert!(d > 0.05, "from the pose alone only {d} m off");
     }
 
     #[test]
