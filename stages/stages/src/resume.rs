@@ -132,7 +132,7 @@ mod tests {
     #[test]
     fn the_argument_reads_back_what_was_written() {
         let r = ResumePoint {
-            pose: Pose2::new(1.25, -0.5, 0.7853981633974483),
+            pose: Pose2::new(1.25, -0.5, 0.785_398_163_397_448_4 + 1e-9),
             mcu_cycle: 4_000_000_000,
             count_right: -2_000_000_000,
             count_left: 17,
