@@ -414,3 +414,71 @@ fn a_frozen_logger_is_declared_hung_restarted_and_the_gap_counted() {
     );
     assert_nothing_left(&s);
 }
+
+/// Unmounts the test's small filesystem however the test ends.
+struct Mounted(std::path::PathBuf);
+
+impl Drop for Mounted {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg("-l").arg(&self.0).status();
+    }
+}
+
+/// Issue 14 #6: on a full disk the only output used to be "cannot write summary.json", with an
+/// empty summary, no outcome line, and a logger that crashed saying nothing. Now the logger
+/// exits with EX_IOERR (74) at its first failed write, the launcher says so in its events and
+/// runs on (the robot does not depend on the log), the samples the log misses are counted in
+/// `log_dropped`, and the space reserved at start takes the summary. Needs root for the mount
+/// (CI runs as root); elsewhere it says it did not run.
+#[test]
+fn a_full_disk_loses_the_log_but_not_the_run_nor_its_summary() {
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } != 0 {
+        eprintln!("a_full_disk_...: NOT RUN: mounting a small tmpfs needs root");
+        return;
+    }
+    let out = temp_dir("full-disk");
+    let mounted = Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=256k", "tmpfs"])
+        .arg(&out)
+        .status()
+        .expect("mount runs");
+    assert!(
+        mounted.success(),
+        "mount a 256 KiB tmpfs on {}",
+        out.display()
+    );
+    let _unmount = Mounted(out.clone());
+    let o = Command::new(EXE)
+        .arg("--config")
+        .arg(repo().join("launch.toml"))
+        .arg("--out")
+        .arg(&out)
+        .args(["--quiet", "--max-duration", "60s"])
+        .args(["--set", "sim.time_scale=10"])
+        .output()
+        .expect("launcher runs");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stdout.contains("end: goal_reached"), "{stdout}\n{stderr}");
+    let s = read_json(&out.join("summary.json")).expect("a complete summary.json");
+    assert_eq!(o.status.code(), Some(0), "{s}");
+    assert_eq!(s["end_reason"], "goal_reached", "{s}");
+    assert_eq!(s["robot_stopped"], true, "{s}");
+    assert_eq!(s["processes"]["logger"]["exit"], "exit status: 74", "{s}");
+    assert!(
+        s["events"].to_string().contains("logger cannot write"),
+        "{s}"
+    );
+    assert!(s["log_dropped"].as_u64().unwrap_or(0) > 0, "{s}");
+    assert!(!out.join(".reserve").exists(), "the reserve was given back");
+    // A picture is there whole or not at all (the disk is full when they are drawn).
+    let parts: Vec<String> = std::fs::read_dir(&out)
+        .expect("run dir")
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".part."))
+        .collect();
+    assert!(parts.is_empty(), "half-drawn pictures left: {parts:?}");
+    assert_nothing_left(&s);
+}

@@ -28,6 +28,8 @@ pub struct Monitor {
     pub link_stopped: bool,
     pub watchdog_seen: u64,
     pub telemetry_count: u64,
+    /// Every sample taken, of every service: what the log should hold.
+    pub samples_seen: u64,
     /// The last valid pose estimate, and the telemetry of the last cycles (by cycle modulo
     /// the length): what a restarted odometry resumes from.
     last_pose: Option<PoseEstimate>,
@@ -61,6 +63,7 @@ impl Monitor {
             link_stopped: false,
             watchdog_seen: 0,
             telemetry_count: 0,
+            samples_seen: 0,
             last_pose: None,
             recent_telemetry: [None; RECENT_TELEMETRY],
         })
@@ -76,6 +79,7 @@ impl Monitor {
     pub fn drain(&mut self) -> Result<(), RuntimeError> {
         while let Some(t) = self.telemetry.try_take()? {
             self.telemetry_count += 1;
+            self.samples_seen += 1;
             self.tracker.on_telemetry(&t);
             self.last_telemetry_cycle = Some(t.header.cycle);
             self.recent_telemetry[t.header.cycle as usize % RECENT_TELEMETRY] = Some(t);
@@ -87,6 +91,7 @@ impl Monitor {
         while let Some(p) = self.pose.try_take()? {
             self.last_pose_cycle = self.last_pose_cycle.max(Some(p.header.cycle));
             self.last_pose_at = Instant::now();
+            self.samples_seen += 1;
             self.tracker.on_pose(&p);
             if p.check().is_ok() {
                 self.last_pose = Some(p);
@@ -95,9 +100,11 @@ impl Monitor {
         while let Some(s) = self.setpoint.try_take()? {
             self.last_setpoint_cycle = self.last_setpoint_cycle.max(Some(s.header.cycle));
             self.last_setpoint_at = Instant::now();
+            self.samples_seen += 1;
             self.tracker.on_setpoint(&s);
         }
         while let Some(r) = self.report.try_take()? {
+            self.samples_seen += 1;
             self.latency.record(&r);
         }
         Ok(())

@@ -132,6 +132,7 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, RunError>
     if options.report {
         print!("{}", report(&summary));
     }
+    claimed.release_reserve();
     status_file::write_final(&run_dir, &summary, &procs, &namespace);
     write_summary(&run_dir, &summary)?;
     // Pictures come last: they read the log and the summary just written.

@@ -73,7 +73,7 @@ impl CommonArgs {
     pub fn start(&self, node_name: &str) -> Result<(Bus, SchedulingReport), RuntimeError> {
         let report = apply_scheduling(self.core, self.fifo_priority);
         for w in &report.warnings {
-            eprintln!("{node_name}: warning: {w}");
+            crate::say!("{node_name}: warning: {w}");
         }
         let bus = Bus::open(&self.namespace()?, node_name)?;
         Ok((bus, report))
@@ -97,7 +97,7 @@ impl CommonArgs {
             counters,
         };
         if let Err(e) = facts.write(path) {
-            eprintln!("{process}: could not write {}: {e}", path.display());
+            crate::say!("{process}: could not write {}: {e}", path.display());
         }
     }
 }

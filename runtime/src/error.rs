@@ -50,3 +50,14 @@ mod tests {
         assert!(m.source().is_none());
     }
 }
+
+/// A process could not write what it records (a full disk, a read-only or vanished
+/// filesystem). [`crate::entry`] exits with [`EXIT_CANNOT_WRITE`] for it, so the launcher can
+/// tell "the log is lost, the robot is fine" from a crash even when the process's own log
+/// file cannot be written either.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot write: {0}")]
+pub struct CannotWrite(pub String);
+
+/// The exit code of a [`CannotWrite`] (sysexits' EX_IOERR).
+pub const EXIT_CANNOT_WRITE: i32 = 74;

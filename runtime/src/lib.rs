@@ -28,6 +28,7 @@ mod link;
 mod port;
 mod process;
 mod runner;
+mod say;
 mod sched;
 mod settings;
 mod sink;
@@ -38,7 +39,7 @@ mod wait;
 pub use args::CommonArgs;
 pub use bus::{namespace_from_env, Bus, NAMESPACE_ENV};
 pub use clock::{Clock, ManualClock, MonotonicClock};
-pub use error::RuntimeError;
+pub use error::{CannotWrite, RuntimeError, EXIT_CANNOT_WRITE};
 pub use facts::{
     read_counters, ChannelCounters, FactsCounters, LinkCounters, LoggerCounters, ProcessFacts,
     ResourceUsage, StageCounters,

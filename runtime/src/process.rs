@@ -19,8 +19,12 @@ pub fn entry<A: clap::Parser>(
     match run(args) {
         Ok(()) => 0,
         Err(e) => {
-            eprintln!("{process}: error: {e}");
-            1
+            crate::say!("{process}: error: {e}");
+            if e.downcast_ref::<crate::CannotWrite>().is_some() {
+                crate::EXIT_CANNOT_WRITE
+            } else {
+                1
+            }
         }
     }
 }
@@ -44,7 +48,7 @@ pub fn serve_stage<S: Stage>(
         &MonotonicClock,
         &termination,
         None,
-        |e| eprintln!("{process}: {e}"),
+        |e| crate::say!("{process}: {e}"),
     )?;
     common.finish(
         process,

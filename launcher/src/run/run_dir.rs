@@ -10,6 +10,13 @@ use std::path::{Path, PathBuf};
 /// The lock file inside a run directory, held for the whole run.
 pub const RUN_LOCK: &str = ".run.lock";
 
+/// Space set aside at the start of a run and given back just before the summary is written,
+/// so that a disk the log filled still takes the run's summary and status (issue 14: a full
+/// disk left an empty summary.json).
+pub const RESERVE: &str = ".reserve";
+/// The reserve's size: summary.json and status.json take about 10 KiB each.
+pub const RESERVE_BYTES: usize = 64 * 1024;
+
 /// Files and folders that only a run writes: any of them means the directory holds a run.
 const RUN_FILES: [&str; 9] = [
     "summary.json",
@@ -27,6 +34,20 @@ const RUN_FILES: [&str; 9] = [
 pub struct RunDir {
     pub path: PathBuf,
     _lock: File,
+}
+
+impl RunDir {
+    /// Gives the reserved space back (just before the final files are written).
+    pub fn release_reserve(&self) {
+        let _ = std::fs::remove_file(self.path.join(RESERVE));
+    }
+}
+
+impl Drop for RunDir {
+    /// However the run ends (a failed start too), the reserve does not stay behind.
+    fn drop(&mut self) {
+        self.release_reserve();
+    }
 }
 
 /// Claims `path` for a new run: creates it, locks it, and refuses it if it already holds a run,
@@ -85,6 +106,12 @@ pub fn claim(path: &Path, force: bool) -> Result<RunDir, RunError> {
     for d in [path.join("facts"), path.join("logs")] {
         std::fs::create_dir_all(&d).map_err(|source| RunError::CreateDir { path: d, source })?;
     }
+    // Written, not only sized: a sparse file would reserve nothing.
+    let reserve = path.join(RESERVE);
+    std::fs::write(&reserve, vec![0u8; RESERVE_BYTES]).map_err(|source| RunError::Write {
+        path: reserve,
+        source,
+    })?;
     Ok(RunDir {
         path: path.to_path_buf(),
         _lock: lock,

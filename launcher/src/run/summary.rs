@@ -154,8 +154,12 @@ pub fn summarize(
             (p.spec.slot.to_string(), summary)
         })
         .collect();
+    let log_lost = supervised
+        .log_lost_since
+        .map_or(0, |since| s.monitor.samples_seen.saturating_sub(since));
     let log_dropped = runtime::read_counters::<LoggerCounters>(&facts_dir.join("logger.json"))
-        .map_or(0, |f| f.counters.pipeline_missing());
+        .map_or(0, |f| f.counters.pipeline_missing())
+        + log_lost;
     let latency = &s.monitor.latency;
     Summary {
         outcome,

@@ -16,6 +16,9 @@ pub struct Supervised {
     pub end: EndReason,
     pub events: Vec<String>,
     pub resources: ResourceWatch,
+    /// The launcher's sample count when the logger stopped for a write failure: every sample
+    /// after it is missing from the log.
+    pub log_lost_since: Option<u64>,
 }
 
 /// The loop's own state between rounds.
@@ -36,6 +39,8 @@ struct Watch {
     /// The logger's progress: its telemetry log's size, and the telemetry cycle and time at
     /// which that size last changed.
     logger_log: (u64, Option<u64>, Instant),
+    /// The launcher's sample count when the logger stopped for a write failure.
+    log_lost_since: Option<u64>,
     /// Odometry's lag update on or off: a restarted odometry's resume point depends on it.
     odometry_lag_compensation: bool,
 }
@@ -65,6 +70,7 @@ pub fn supervise(
         until_link_exits: options.until_link_exits,
         logger_log: (0, None, Instant::now()),
         odometry_lag_compensation: c.odometry.lag_compensation,
+        log_lost_since: None,
     };
     let mut progress = crate::console::Progress::new(options.quiet);
     let mut last_status_file = Instant::now() - Duration::from_secs(1);
@@ -96,6 +102,7 @@ pub fn supervise(
         end: w.end.unwrap_or(EndReason::Interrupted),
         events: w.events,
         resources,
+        log_lost_since: w.log_lost_since,
     })
 }
 
@@ -160,6 +167,18 @@ fn kill_hung_logger(s: &mut Started, w: &mut Watch) {
     w.logger_log = (size, Some(cycle), Instant::now());
 }
 
+/// The logger's own reason, when its log file could still take it (a full disk may have
+/// refused even that line).
+fn last_error_line(tail: &str) -> String {
+    tail.lines()
+        .rev()
+        .find(|l| l.contains("error"))
+        .map_or_else(
+            || "its log holds no reason".into(),
+            |l| l.trim().to_string(),
+        )
+}
+
 /// Children that ended on their own: the link's normal end, or a failure (restart by policy).
 fn handle_exits(s: &mut Started, w: &mut Watch) {
     for p in s.procs.iter_mut() {
@@ -171,6 +190,21 @@ fn handle_exits(s: &mut Started, w: &mut Watch) {
             w.end = Some(
                 EndReason::from_state(s.monitor.tracker.state()).unwrap_or(EndReason::Timeout),
             );
+            continue;
+        }
+        if p.spec.slot == "logger" && status.code() == Some(runtime::EXIT_CANNOT_WRITE) {
+            // The robot does not depend on the log: the run goes on, and what the logger
+            // would have written from here is counted as lost.
+            let msg = format!(
+                "logger cannot write the run's log (exit {}; {}): the run goes on without a \
+                 log, which is incomplete from cycle {}",
+                runtime::EXIT_CANNOT_WRITE,
+                last_error_line(&p.log_tail(5)),
+                s.monitor.last_telemetry_cycle.unwrap_or(0)
+            );
+            eprintln!("\n{msg}");
+            w.events.push(msg);
+            w.log_lost_since = Some(s.monitor.samples_seen);
             continue;
         }
         let msg = format!("{} exited unexpectedly ({status})", p.spec.slot);

@@ -132,7 +132,7 @@ impl Channel {
         let (sink, resumed) = JsonLinesSink::open_append(&path)
             .map_err(|e| format!("cannot open {} for appending: {e}", path.display()))?;
         if resumed.dropped_bytes > 0 {
-            eprintln!(
+            runtime::say!(
                 "logger: {}: removed a cut last line ({} bytes) an earlier instance left",
                 path.display(),
                 resumed.dropped_bytes
@@ -143,7 +143,7 @@ impl Channel {
             Some(Ok(seq)) => Some(seq),
             Some(Err(e)) => {
                 // Recording goes on; only the gap since the earlier instance is not known.
-                eprintln!(
+                runtime::say!(
                     "logger: {} ({kept} bytes kept): the last line is not a sample ({e}); \
                      counting gaps from scratch",
                     path.display()
@@ -332,6 +332,12 @@ fn attachment_name(run_dir: &Path, file: &Path) -> String {
         .to_string()
 }
 
+/// A failed write of the log: the logger stops and exits with `runtime::EXIT_CANNOT_WRITE`,
+/// which the launcher reads as "the log is lost from here, the run goes on".
+fn cannot_write(e: Box<dyn Error>) -> Box<dyn Error> {
+    Box::new(runtime::CannotWrite(e.to_string()))
+}
+
 /// Every service's channel and the MCAP file: the logger as a `runtime::SampleSink`.
 pub(crate) struct Logger {
     pub(crate) recorder: Recorder,
@@ -370,16 +376,21 @@ impl SampleSink for Logger {
             .iter_mut()
             .find(|c| c.service == T::SERVICE)
             .ok_or_else(|| format!("no channel for service {}", T::SERVICE))?;
-        channel.record(sample, now_ns, &mut self.recorder)
+        channel
+            .record(sample, now_ns, &mut self.recorder)
+            .map_err(cannot_write)
     }
 
     fn after_wake(&mut self, now_ns: u64) -> Result<(), Box<dyn Error>> {
         for c in &mut self.channels {
             c.sink
                 .flush()
-                .map_err(|e| format!("flushing {}: {e}", c.sink.path()))?;
+                .map_err(|e| cannot_write(format!("flushing {}: {e}", c.sink.path()).into()))?;
         }
-        self.recorder.mcap.maybe_flush(now_ns)?;
+        self.recorder
+            .mcap
+            .maybe_flush(now_ns)
+            .map_err(|e| cannot_write(e.into()))?;
         Ok(())
     }
 }

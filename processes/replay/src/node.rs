@@ -56,9 +56,12 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
     runtime::entry("replay", args, |args: Args| {
         let termination = Termination::install()?;
         let report = run_with(&args, &termination)?;
-        eprintln!(
+        runtime::say!(
             "replay: {} cycles, {} compared: {} matches, {} mismatches",
-            report.cycles, report.compared, report.matches, report.mismatches
+            report.cycles,
+            report.compared,
+            report.matches,
+            report.mismatches
         );
         Ok(())
     })

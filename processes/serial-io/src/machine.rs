@@ -184,7 +184,7 @@ impl LinkMachine {
         if self.stopped_by_command {
             return;
         }
-        eprintln!("serial-io: Stop command: stopping the wheels");
+        runtime::say!("serial-io: Stop command: stopping the wheels");
         self.stopped_by_command = true;
         self.send_stop(now, wire);
     }
@@ -201,7 +201,7 @@ impl LinkMachine {
         if !self.open {
             return;
         }
-        eprintln!(
+        runtime::say!(
             "serial-io: FAULT: link to {} lost ({why}); no telemetry until it is back, \
              reconnecting",
             self.config.port_name
@@ -244,7 +244,7 @@ impl LinkMachine {
             Err(e) => {
                 self.counters.open_failures += 1;
                 if self.counters.open_failures == 1 || self.backoff_ns == BACKOFF_MAX_NS {
-                    eprintln!(
+                    runtime::say!(
                         "serial-io: reopening {} failed: {e}; retrying in {} ms",
                         self.config.port_name,
                         self.backoff_ns / 1_000_000
@@ -271,9 +271,10 @@ impl LinkMachine {
                 if !self.ever_linked {
                     return Err(self.no_hello_error().into());
                 }
-                eprintln!(
+                runtime::say!(
                     "serial-io: no McuHello from {} within {:?}; retrying",
-                    self.config.port_name, self.config.hello_timeout
+                    self.config.port_name,
+                    self.config.hello_timeout
                 );
                 wire.close();
                 self.open = false;
@@ -367,7 +368,7 @@ impl LinkMachine {
     fn report_bad_frame(&self, e: &DecodeError) {
         let bad = self.bad_linked.total();
         if bad <= 5 || bad.is_multiple_of(100) {
-            eprintln!(
+            runtime::say!(
                 "serial-io: bad frame from {} ({e}); {bad} so far, resynchronised",
                 self.config.port_name
             );
@@ -458,9 +459,9 @@ impl LinkMachine {
     fn announce(&mut self, hello: &McuHello) {
         if self.ever_linked {
             self.counters.reconnects += 1;
-            eprintln!("serial-io: link to {} restored", self.config.port_name);
+            runtime::say!("serial-io: link to {} restored", self.config.port_name);
         } else {
-            eprintln!(
+            runtime::say!(
                 "serial-io: linked to {}: protocol v{}, firmware 0x{:04X}, PI period {} us, up \
                  to {} periods, watchdog {} cycles",
                 self.config.port_name,
@@ -482,7 +483,7 @@ impl LinkMachine {
             && !self.stopped_by_command
             && cycle.saturating_sub(sp_cycle) > self.config.stale_setpoint_cycles
         {
-            eprintln!(
+            runtime::say!(
                 "serial-io: no fresh setpoint for {} cycles: sending Stop",
                 cycle - sp_cycle
             );
@@ -513,7 +514,7 @@ impl LinkMachine {
             Ok(()) => s.wheels,
             Err(e) => {
                 self.counters.setpoints_refused += 1;
-                eprintln!("serial-io: {e}; sending zero speeds instead");
+                runtime::say!("serial-io: {e}; sending zero speeds instead");
                 WheelPair::default()
             }
         };

@@ -57,7 +57,7 @@ impl LinkHandler for Robot {
 
     fn on_setpoint(&mut self, s: &SetpointSample, _received_ns: u64) -> Option<u64> {
         if let Err(e) = self.mcu.receive(s) {
-            eprintln!("sim-robot: {e}; wheels commanded to zero");
+            runtime::say!("sim-robot: {e}; wheels commanded to zero");
         }
         Some(0)
     }

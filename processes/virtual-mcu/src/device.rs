@@ -110,9 +110,10 @@ impl Device {
             }
         }
         if self.config.vanish_at_cycle == Some(n.cycles) && self.back_at.is_none() {
-            eprintln!(
+            runtime::say!(
                 "virtual-mcu: port vanishes at cycle {} for {:?}",
-                n.cycles, self.config.vanish_for
+                n.cycles,
+                self.config.vanish_for
             );
             self.link.vanish();
             self.tx.clear();

@@ -127,7 +127,7 @@ pub fn run(args: &Args, termination: &Termination) -> Result<RunReport, Box<dyn 
     let (scenario, _) = Scenario::load(&args.common.scenario)?;
     let scheduling = apply_scheduling(args.common.core, args.common.fifo_priority);
     for w in &scheduling.warnings {
-        eprintln!("virtual-mcu: warning: {w}");
+        runtime::say!("virtual-mcu: warning: {w}");
     }
     let cycle_s = args.common.cycle.as_secs_f64();
     let fw = Firmware::new(args.sim.config(&scenario, cycle_s), args.announce_version);

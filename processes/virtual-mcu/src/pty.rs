@@ -116,7 +116,7 @@ impl PtyLink {
     pub fn reappear(&mut self) -> Result<(), Box<dyn std::error::Error>> {
         let pty = Pty::open().map_err(|e| format!("virtual-mcu: re-creating the pty: {e}"))?;
         pty.link_at(&self.path)?;
-        eprintln!(
+        runtime::say!(
             "virtual-mcu: port back: {} -> {}",
             self.path.display(),
             pty.slave_path().display()

@@ -122,16 +122,37 @@ pub fn plot_run(run_dir: &Path, scenario: &Scenario) -> Result<Vec<PathBuf>, Plo
         out("wheel_speeds.svg"),
         out("latency.svg"),
     ];
-    trajectory::trajectory_svg_logs(&runs, scenario, &files[0])?;
-    trajectory::trajectory_png_logs(&runs, scenario, &files[1])?;
-    wheels::wheel_speeds_svg_log(&log, &files[2])?;
-    latency::latency_svg_log(
-        &log,
-        &latency::summary_figures(run_dir),
-        budget_us(run_dir, &log),
-        &files[3],
-    )?;
+    whole(&files[0], |f| {
+        trajectory::trajectory_svg_logs(&runs, scenario, f)
+    })?;
+    whole(&files[1], |f| {
+        trajectory::trajectory_png_logs(&runs, scenario, f)
+    })?;
+    whole(&files[2], |f| wheels::wheel_speeds_svg_log(&log, f))?;
+    let figures = latency::summary_figures(run_dir);
+    whole(&files[3], |f| {
+        latency::latency_svg_log(&log, &figures, budget_us(run_dir, &log), f)
+    })?;
     Ok(files)
+}
+
+/// Draws into `path` whole or not at all: into a `NAME.part.EXT` file first, renamed when complete,
+/// removed when drawing failed (a full disk left half a picture).
+fn whole(path: &Path, draw: impl FnOnce(&Path) -> Result<(), PlotError>) -> Result<(), PlotError> {
+    // The extension stays last: the bitmap backend picks the image format from it.
+    let stem = path.file_stem().unwrap_or_default().to_string_lossy();
+    let ext = path.extension().unwrap_or_default().to_string_lossy();
+    let part = path.with_file_name(format!("{stem}.part.{ext}"));
+    let drawn = draw(&part).and_then(|()| {
+        std::fs::rename(&part, path).map_err(|e| PlotError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })
+    });
+    if drawn.is_err() {
+        let _ = std::fs::remove_file(&part);
+    }
+    drawn
 }
 
 #[cfg(test)]
