@@ -248,6 +248,42 @@ impl Launch {
         if let Some((key, why)) = c.sim.problem() {
             return err(&format!("sim.{key}"), why);
         }
+        // On a serial line one cycle must carry a Telemetry and a Setpoint frame; a shorter
+        // (wall-time) cycle cannot work whatever the hosts do.
+        let wire_ns = link_protocol::MAX_CYCLE_WIRE_NS;
+        let wall_cycle_ns = |time_scale: f64| c.cycle.as_secs_f64() / time_scale * 1e9;
+        match c.link.implementation {
+            Implementation::VirtualSerial if wall_cycle_ns(c.sim.time_scale) <= wire_ns as f64 => {
+                return err(
+                    "sim.time_scale",
+                    format!(
+                        "is {}: with link virtual-serial a {} cycle then lasts {:.2} ms, not more \
+                         than the {:.2} ms one cycle's frames take at {} baud; at most {:.0}",
+                        c.sim.time_scale,
+                        humantime::format_duration(c.cycle),
+                        wall_cycle_ns(c.sim.time_scale) / 1e6,
+                        wire_ns as f64 / 1e6,
+                        link_protocol::BAUD_RATE,
+                        (wall_cycle_ns(1.0) / wire_ns as f64).ceil() - 1.0
+                    ),
+                );
+            }
+            Implementation::Serial | Implementation::FirmwareEmulated
+                if wall_cycle_ns(1.0) <= wire_ns as f64 =>
+            {
+                return err(
+                    "cycle",
+                    format!(
+                        "is {}: on a serial link it must exceed the {:.2} ms one cycle's frames \
+                         take at {} baud",
+                        humantime::format_duration(c.cycle),
+                        wire_ns as f64 / 1e6,
+                        link_protocol::BAUD_RATE
+                    ),
+                );
+            }
+            _ => {}
+        }
         match c.link.implementation {
             Implementation::Sim
             | Implementation::External

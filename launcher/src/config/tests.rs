@@ -93,6 +93,25 @@ fn bad_launch_files_are_refused_with_key_and_line() {
             &["cycle", "between 1ms and 10s"],
         ),
         (
+            "a virtual serial line too slow for the scaled cycle",
+            "scenario = \"s\"\n[link]\nimpl = \"virtual-serial\"\n[sim]\ntime_scale = 100\n",
+            &[],
+            &[],
+            &[
+                "sim.time_scale",
+                "virtual-serial",
+                "115200 baud",
+                "at most 47",
+            ],
+        ),
+        (
+            "a serial cycle shorter than its frames",
+            "scenario = \"s\"\ncycle = \"5ms\"\n[link]\nimpl = \"serial\"\n",
+            &[],
+            &[],
+            &["`cycle` is 5ms", "serial link"],
+        ),
+        (
             "a watchdog that stops the robot at every cycle",
             "scenario = \"s\"\n[sim]\nwatchdog_cycles = 0\n",
             &[],
