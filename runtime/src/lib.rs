@@ -18,6 +18,10 @@
 //! - [`Settings`] / [`load_section`] / [`Slot`]: a node's typed settings from its section of the
 //!   run's launch file (`--launch`, `$APFNAV_LAUNCH`), with `--set` on top.
 
+// A node's stderr is its log file in the run directory: `eprintln!` would panic when that
+// cannot be written (a full disk), so the runtime writes through `say!`.
+#![deny(clippy::print_stderr)]
+
 mod args;
 mod bus;
 mod clock;

@@ -13,6 +13,10 @@
 //! number they hold, so the gap it reports is what was lost while no logger ran, and writes its
 //! MCAP file to the first free name of `run.mcap`, `run.1.mcap`, `run.2.mcap`, ...
 
+// A node's stderr is its log file in the run directory: `eprintln!` would panic when that
+// cannot be written (a full disk), so nodes write through `runtime::say!`.
+#![deny(clippy::print_stderr)]
+
 pub mod foxglove;
 mod gaps;
 pub mod mcap_sink;

@@ -1,4 +1,8 @@
 //! The odometry node: telemetry in, pose estimate out (`stages::OdometryStage`), served by the
 //! runtime's stage runner.
 
+// A node's stderr is its log file in the run directory: `eprintln!` would panic when that
+// cannot be written (a full disk), so nodes write through `runtime::say!`.
+#![deny(clippy::print_stderr)]
+
 pub mod node;

@@ -9,6 +9,10 @@
 //! - [`report`]: what a replay reports, the stopped telemetry it ends with.
 //! - [`node`]: arguments, the recording as a `runtime::Source`.
 
+// A node's stderr is its log file in the run directory: `eprintln!` would panic when that
+// cannot be written (a full disk), so nodes write through `runtime::say!`.
+#![deny(clippy::print_stderr)]
+
 pub mod compare;
 pub mod node;
 mod player;

@@ -10,6 +10,10 @@
 //! - [`port`]: the serial port as the machine's wire.
 //! - [`node`]: arguments, the bus, the wait.
 
+// A node's stderr is its log file in the run directory: `eprintln!` would panic when that
+// cannot be written (a full disk), so nodes write through `runtime::say!`.
+#![deny(clippy::print_stderr)]
+
 pub mod bridge;
 pub mod counters;
 pub mod machine;

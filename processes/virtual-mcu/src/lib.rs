@@ -7,6 +7,10 @@
 //! cycle goes to a text file for scoring. Faults (drops, bit flips, delays, noise bursts, the port
 //! vanishing) are injected from a seeded generator and counted.
 
+// A node's stderr is its log file in the run directory: `eprintln!` would panic when that
+// cannot be written (a full disk), so nodes write through `runtime::say!`.
+#![deny(clippy::print_stderr)]
+
 mod counters;
 mod device;
 mod faults;
