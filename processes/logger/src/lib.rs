@@ -3,7 +3,8 @@
 //! channel with the scenario, the scenario and launch files attached; Foxglove, `mcap` CLI,
 //! Python's `mcap` package) and to one JSON Lines file per service under `DIR/log/`
 //! (pandas: `pd.read_json(path, lines=True)`; jq). The MCAP file also has channels in
-//! Foxglove's well-known schemas for the 3D panel: see [`foxglove`].
+//! Foxglove's well-known schemas for the 3D panel: see the `views` crate (re-exported here as
+//! [`foxglove`] and [`schema`]), which the live Foxglove bridge shares.
 //! It counts received samples against the publishers' sequence numbers, so a gap is reported
 //! instead of silently missing: in the counters, and as a `gap` message on the `/log_gaps` MCAP
 //! channel.
@@ -13,14 +14,14 @@
 //! number they hold, so the gap it reports is what was lost while no logger ran, and writes its
 //! MCAP file to the first free name of `run.mcap`, `run.1.mcap`, `run.2.mcap`, ...
 
-pub mod foxglove;
 mod gaps;
 pub mod mcap_sink;
 pub mod node;
 mod recorder;
-pub mod schema;
 pub mod settings;
 mod sink;
+
+pub use views::{foxglove, schema};
 
 pub use gaps::{Gap, GapCounter};
 pub use settings::{LoggerSection, LoggerSettings};

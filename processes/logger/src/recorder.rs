@@ -4,13 +4,15 @@
 
 use crate::mcap_sink::McapSink;
 use crate::node::{mcap_path, publish_stamp, Args, GAPS_TOPIC, MAX_INSTANCES, WORLD_TOPIC};
-use crate::{foxglove, schema, Gap, GapCounter, JsonLinesSink, Resumed};
+use crate::{Gap, GapCounter, JsonLinesSink, Resumed};
 use runtime::{Clock, SampleSink};
-use shared_types::{services, PoseEstimate, PoseSample, Sample, Telemetry, STATUS_SIMULATED};
+use shared_types::{services, Sample};
 use std::any::Any;
 use std::collections::BTreeMap;
 use std::error::Error;
 use std::path::Path;
+use views::derived::{Derived, View};
+use views::{foxglove, schema};
 
 /// One service being recorded.
 pub(crate) struct Channel {
@@ -23,26 +25,20 @@ pub(crate) struct Channel {
     resumed: Resumed,
 }
 
-/// The MCAP file, its `/log_gaps` channel and its Foxglove pose channels.
+/// The MCAP file, its `/log_gaps` channel and its Foxglove channels.
 pub(crate) struct Recorder {
     pub(crate) mcap: McapSink,
     gaps_channel: u16,
     pub(crate) gap_messages: u32,
-    /// `/odometry/pose` and its message count.
-    odometry_pose: (u16, u32),
-    /// `/true/pose` and its message count.
-    true_pose: (u16, u32),
-    /// `/tf` and its message count.
-    tf: (u16, u32),
-    /// `/scene` and its message count (the world at start, then the trail).
-    scene: (u16, u32),
-    /// The path so far: the true one on a simulated link, else odometry's.
-    trail: foxglove::Trail,
+    /// The channel and message count of each Foxglove view, in the order of `View::ALL`.
+    views: [(u16, u32); View::ALL.len()],
+    /// Which Foxglove messages a sample gives (shared with the live bridge).
+    derived: Derived,
 }
 
 impl Recorder {
     fn gap(&mut self, service: &str, gap: &Gap, now_ns: u64) -> Result<(), Box<dyn Error>> {
-        let json = serde_json::to_vec(&schema::gap_message(service, gap))
+        let json = serde_json::to_vec(&schema::gap_message(service, gap.from_seq, gap.to_seq))
             .map_err(|e| format!("encoding a gap message: {e}"))?;
         self.gap_messages += 1;
         self.mcap
@@ -50,63 +46,45 @@ impl Recorder {
         Ok(())
     }
 
-    /// Writes a `foxglove.PoseInFrame` message to `/odometry/pose` (`odometry`) or `/true/pose`,
-    /// and the robot frame's `foxglove.FrameTransform` to `/tf`.
-    fn pose(&mut self, odometry: bool, pose: &PoseSample, log_ns: u64) -> Result<(), String> {
-        let unix_ns = self.mcap.unix_ns(log_ns);
-        let json = serde_json::to_vec(&foxglove::pose_in_frame(unix_ns, pose))
-            .map_err(|e| format!("encoding a pose message: {e}"))?;
-        let (channel, count) = if odometry {
-            &mut self.odometry_pose
-        } else {
-            &mut self.true_pose
-        };
+    /// Writes one Foxglove message of `view` logged at `log_ns`.
+    fn write_view(
+        mcap: &mut McapSink,
+        views: &mut [(u16, u32); View::ALL.len()],
+        view: View,
+        message: &serde_json::Value,
+        log_ns: u64,
+    ) -> Result<(), String> {
+        let json = serde_json::to_vec(message)
+            .map_err(|e| format!("encoding a {} message: {e}", view.topic()))?;
+        let slot = View::ALL
+            .iter()
+            .position(|v| *v == view)
+            .ok_or_else(|| format!("no channel for {}", view.topic()))?;
+        let (channel, count) = &mut views[slot];
         *count += 1;
-        let (channel, count) = (*channel, *count);
-        self.mcap.write(channel, count, log_ns, log_ns, &json)?;
-        let frame = if odometry {
-            foxglove::BASE_LINK_ESTIMATE
-        } else {
-            foxglove::BASE_LINK
-        };
-        let json = serde_json::to_vec(&foxglove::frame_transform(unix_ns, frame, pose))
-            .map_err(|e| format!("encoding a transform: {e}"))?;
-        self.tf.1 += 1;
-        self.mcap.write(self.tf.0, self.tf.1, log_ns, log_ns, &json)
-    }
-
-    /// Adds a point to the trail and rewrites the trail in `/scene` now and then.
-    fn trail_point(&mut self, pose: &PoseSample, log_ns: u64) -> Result<(), String> {
-        if self.trail.push(pose.x_m, pose.y_m) {
-            self.write_trail(log_ns)?;
-        }
-        Ok(())
+        mcap.write(*channel, *count, log_ns, log_ns, &json)
     }
 
     /// Writes the trail as it is to `/scene` (also at the end of the run).
     pub(crate) fn write_trail(&mut self, log_ns: u64) -> Result<(), String> {
-        let update = foxglove::trail_update(self.mcap.unix_ns(log_ns), &self.trail);
-        let json = serde_json::to_vec(&update).map_err(|e| format!("encoding the trail: {e}"))?;
-        self.scene.1 += 1;
-        self.mcap
-            .write(self.scene.0, self.scene.1, log_ns, log_ns, &json)
+        let update = self.derived.trail_message(self.mcap.unix_ns(log_ns));
+        Self::write_view(
+            &mut self.mcap,
+            &mut self.views,
+            View::Scene,
+            &update,
+            log_ns,
+        )
     }
 
-    /// The Foxglove messages of a sample: its odometry pose, or a simulated true pose, their
-    /// frames, and the trail (the true path where there is one, else odometry's).
+    /// The Foxglove messages of a sample (see `views::derived`).
     fn foxglove_poses(&mut self, sample: &dyn Any, log_ns: u64) -> Result<(), String> {
-        if let Some(p) = sample.downcast_ref::<PoseEstimate>() {
-            self.pose(true, &p.pose, log_ns)?;
-            if p.link_status & STATUS_SIMULATED == 0 {
-                self.trail_point(&p.pose, log_ns)?;
-            }
-        } else if let Some(t) = sample.downcast_ref::<Telemetry>() {
-            if t.status & STATUS_SIMULATED != 0 {
-                self.pose(false, &t.true_pose, log_ns)?;
-                self.trail_point(&t.true_pose, log_ns)?;
-            }
-        }
-        Ok(())
+        let unix_ns = self.mcap.unix_ns(log_ns);
+        let (mcap, views) = (&mut self.mcap, &mut self.views);
+        self.derived
+            .on_sample(sample, unix_ns, &mut |view, message| {
+                Self::write_view(mcap, views, view, message, log_ns)
+            })
     }
 }
 
@@ -283,24 +261,18 @@ pub(crate) fn start_mcap(args: &Args, clock: &impl Clock) -> Result<Recorder, Bo
     let world_json = serde_json::to_vec(&schema::world_message(&scenario))
         .map_err(|e| format!("encoding the scenario: {e}"))?;
     mcap.write(world, 1, now, now, &world_json)?;
-    let scene = mcap.add_json_channel(
-        foxglove::SCENE_TOPIC,
-        foxglove::SCENE_UPDATE_SCHEMA_NAME,
-        &foxglove::scene_update_schema(),
-    )?;
-    let scene_json = serde_json::to_vec(&foxglove::scene_update(mcap.unix_ns(now), &scenario))
-        .map_err(|e| format!("encoding the scene: {e}"))?;
-    mcap.write(scene, 1, now, now, &scene_json)?;
-    let pose_schema = foxglove::pose_in_frame_schema();
-    let pose_name = foxglove::POSE_IN_FRAME_SCHEMA_NAME;
-    let odometry_pose =
-        mcap.add_json_channel(foxglove::ODOMETRY_POSE_TOPIC, pose_name, &pose_schema)?;
-    let true_pose = mcap.add_json_channel(foxglove::TRUE_POSE_TOPIC, pose_name, &pose_schema)?;
-    let tf = mcap.add_json_channel(
-        foxglove::TF_TOPIC,
-        foxglove::FRAME_TRANSFORM_SCHEMA_NAME,
-        &foxglove::frame_transform_schema(),
-    )?;
+    let mut views = [(0u16, 0u32); View::ALL.len()];
+    for (slot, view) in views.iter_mut().zip(View::ALL) {
+        slot.0 = mcap.add_json_channel(view.topic(), view.schema_name(), &view.schema())?;
+        if view == View::Scene {
+            // The world at start, before any trail.
+            let scene_json =
+                serde_json::to_vec(&foxglove::scene_update(mcap.unix_ns(now), &scenario))
+                    .map_err(|e| format!("encoding the scene: {e}"))?;
+            mcap.write(slot.0, 1, now, now, &scene_json)?;
+            slot.1 = 1;
+        }
+    }
     // Attachments are named as the run directory holds them (its copies of both files), not
     // by wherever the originals were.
     mcap.attach("scenario.toml", "application/toml", &scenario_bytes, now)?;
@@ -313,11 +285,8 @@ pub(crate) fn start_mcap(args: &Args, clock: &impl Clock) -> Result<Recorder, Bo
         mcap,
         gaps_channel,
         gap_messages: 0,
-        odometry_pose: (odometry_pose, 0),
-        true_pose: (true_pose, 0),
-        tf: (tf, 0),
-        scene: (scene, 1),
-        trail: foxglove::Trail::new(),
+        views,
+        derived: Derived::new(),
     })
 }
 

@@ -1,4 +1,5 @@
-//! Hand-written JSON Schemas (draft 2020-12) of the samples as the logger writes them: the
+//! Hand-written JSON Schemas (draft 2020-12) of the samples as the logger and the Foxglove bridge
+//! write them: the
 //! serde_json form of each `shared_types` sample. A test checks that every schema names exactly
 //! the fields serde writes, so a field added to a sample fails the build's tests until the schema
 //! follows.
@@ -193,8 +194,8 @@ pub fn gap() -> Value {
 }
 
 /// The `gap` message for `from_seq..=to_seq` of `service`.
-pub fn gap_message(service: &str, gap: &crate::Gap) -> Value {
-    json!({ "service": service, "from_seq": gap.from_seq, "to_seq": gap.to_seq })
+pub fn gap_message(service: &str, from_seq: u64, to_seq: u64) -> Value {
+    json!({ "service": service, "from_seq": from_seq, "to_seq": to_seq })
 }
 
 pub const WORLD_SCHEMA_NAME: &str = "apfnav.World.v1";
@@ -368,11 +369,7 @@ mod tests {
 
     #[test]
     fn gap_message_conforms_to_its_schema() {
-        let g = crate::Gap {
-            from_seq: 11,
-            to_seq: 15,
-        };
-        let value = gap_message(services::TELEMETRY, &g);
+        let value = gap_message(services::TELEMETRY, 11, 15);
         conforms("gap", &value, &gap()).expect("conforms");
         assert_eq!(value["to_seq"], 15);
     }

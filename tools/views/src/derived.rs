@@ -1,0 +1,169 @@
+//! Which Foxglove messages a sample produces, and on which channel: the one decision the
+//! logger (run.mcap) and the live bridge both follow, so the two show the same thing.
+//!
+//! A `PoseEstimate` gives a `foxglove.PoseInFrame` on `/odometry/pose` and the
+//! `base_link_estimate` frame on `/tf`; a telemetry sample of a simulated link gives the true
+//! pose on `/true/pose` and the `base_link` frame on `/tf`. The trail (the true path where there
+//! is one, else odometry's) is rewritten on `/scene` at the pace [`Trail::push`] sets.
+
+use crate::foxglove::{self, Trail};
+use serde_json::Value;
+use shared_types::{PoseEstimate, PoseSample, Telemetry, STATUS_SIMULATED};
+use std::any::Any;
+
+/// A channel in Foxglove's well-known schemas.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum View {
+    OdometryPose,
+    TruePose,
+    Tf,
+    Scene,
+}
+
+impl View {
+    /// Every view, in the order their channels are added to run.mcap.
+    pub const ALL: [View; 4] = [View::Scene, View::OdometryPose, View::TruePose, View::Tf];
+
+    pub fn topic(self) -> &'static str {
+        match self {
+            View::OdometryPose => foxglove::ODOMETRY_POSE_TOPIC,
+            View::TruePose => foxglove::TRUE_POSE_TOPIC,
+            View::Tf => foxglove::TF_TOPIC,
+            View::Scene => foxglove::SCENE_TOPIC,
+        }
+    }
+
+    pub fn schema_name(self) -> &'static str {
+        match self {
+            View::OdometryPose | View::TruePose => foxglove::POSE_IN_FRAME_SCHEMA_NAME,
+            View::Tf => foxglove::FRAME_TRANSFORM_SCHEMA_NAME,
+            View::Scene => foxglove::SCENE_UPDATE_SCHEMA_NAME,
+        }
+    }
+
+    /// The vendored official JSON Schema of the channel's messages.
+    pub fn schema(self) -> Value {
+        match self {
+            View::OdometryPose | View::TruePose => foxglove::pose_in_frame_schema(),
+            View::Tf => foxglove::frame_transform_schema(),
+            View::Scene => foxglove::scene_update_schema(),
+        }
+    }
+}
+
+/// The state behind the derived messages: the trail so far.
+#[derive(Debug, Clone, Default)]
+pub struct Derived {
+    trail: Trail,
+}
+
+impl Derived {
+    pub fn new() -> Self {
+        Self {
+            trail: Trail::new(),
+        }
+    }
+
+    /// Calls `emit` with each message `sample` produces, stamped `unix_ns`, in the order they
+    /// are written: the pose, its frame, then (when due) the trail.
+    pub fn on_sample<E>(
+        &mut self,
+        sample: &dyn Any,
+        unix_ns: u64,
+        emit: &mut impl FnMut(View, &Value) -> Result<(), E>,
+    ) -> Result<(), E> {
+        if let Some(p) = sample.downcast_ref::<PoseEstimate>() {
+            pose(View::OdometryPose, &p.pose, unix_ns, emit)?;
+            if p.link_status & STATUS_SIMULATED == 0 {
+                self.trail_point(&p.pose, unix_ns, emit)?;
+            }
+        } else if let Some(t) = sample.downcast_ref::<Telemetry>() {
+            if t.status & STATUS_SIMULATED != 0 {
+                pose(View::TruePose, &t.true_pose, unix_ns, emit)?;
+                self.trail_point(&t.true_pose, unix_ns, emit)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn trail_point<E>(
+        &mut self,
+        p: &PoseSample,
+        unix_ns: u64,
+        emit: &mut impl FnMut(View, &Value) -> Result<(), E>,
+    ) -> Result<(), E> {
+        if self.trail.push(p.x_m, p.y_m) {
+            emit(View::Scene, &self.trail_message(unix_ns))?;
+        }
+        Ok(())
+    }
+
+    /// The `/scene` update with the whole trail so far (also written at the end of a run).
+    pub fn trail_message(&self, unix_ns: u64) -> Value {
+        foxglove::trail_update(unix_ns, &self.trail)
+    }
+}
+
+fn pose<E>(
+    view: View,
+    p: &PoseSample,
+    unix_ns: u64,
+    emit: &mut impl FnMut(View, &Value) -> Result<(), E>,
+) -> Result<(), E> {
+    emit(view, &foxglove::pose_in_frame(unix_ns, p))?;
+    let frame = if view == View::OdometryPose {
+        foxglove::BASE_LINK_ESTIMATE
+    } else {
+        foxglove::BASE_LINK
+    };
+    emit(View::Tf, &foxglove::frame_transform(unix_ns, frame, p))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn collect(d: &mut Derived, sample: &dyn Any) -> Vec<(View, Value)> {
+        let mut out = Vec::new();
+        d.on_sample::<()>(sample, 7, &mut |v, m| {
+            out.push((v, m.clone()));
+            Ok(())
+        })
+        .expect("no error");
+        out
+    }
+
+    #[test]
+    fn a_pose_gives_its_pose_its_frame_and_the_first_trail() {
+        let mut d = Derived::new();
+        let mut p = PoseEstimate::default();
+        p.pose.x_m = 1.5;
+        let out = collect(&mut d, &p);
+        let views: Vec<View> = out.iter().map(|(v, _)| *v).collect();
+        assert_eq!(views, [View::OdometryPose, View::Tf, View::Scene]);
+        assert_eq!(out[0].1["pose"]["position"]["x"], 1.5);
+        assert_eq!(out[1].1["child_frame_id"], foxglove::BASE_LINK_ESTIMATE);
+    }
+
+    #[test]
+    fn simulated_telemetry_gives_the_true_pose_and_real_telemetry_nothing() {
+        let mut d = Derived::new();
+        let mut t = Telemetry {
+            status: STATUS_SIMULATED,
+            ..Default::default()
+        };
+        t.true_pose.y_m = -2.0;
+        let out = collect(&mut d, &t);
+        assert_eq!(out[0].0, View::TruePose);
+        assert_eq!(out[1].1["child_frame_id"], foxglove::BASE_LINK);
+        t.status = 0;
+        assert!(collect(&mut d, &t).is_empty());
+        // On a simulated link odometry's pose does not draw the trail.
+        let p = PoseEstimate {
+            link_status: STATUS_SIMULATED,
+            ..Default::default()
+        };
+        let views: Vec<View> = collect(&mut d, &p).iter().map(|(v, _)| *v).collect();
+        assert_eq!(views, [View::OdometryPose, View::Tf]);
+    }
+}
