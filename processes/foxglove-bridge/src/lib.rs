@@ -1,0 +1,18 @@
+//! The Foxglove bridge: subscribes to every service of a run (as the logger does) and serves
+//! them live with the Foxglove SDK's WebSocket server (`foxglove.websocket.v1`), on the same
+//! channels, JSON encoding and JSON schemas as the logger's run.mcap (both come from the
+//! `views` crate). Read-only: no client publishing, services or parameters are advertised.
+//!
+//! It never slows the cycle: it is a reader of iceoryx2 services with safe overflow, so a
+//! bridge that lags loses samples (counted from sequence numbers) instead of holding up a
+//! publisher; and the SDK hands each message to each client's bounded queue without waiting
+//! (a full queue drops its oldest message, see README "Live view in Foxglove").
+
+mod counters;
+pub mod node;
+mod server;
+pub mod settings;
+mod sink;
+
+pub use counters::BridgeCounters;
+pub use settings::{FoxgloveSection, FoxgloveSettings, SettingsError};

@@ -1,0 +1,180 @@
+//! The bridge process: the channels, the server, then `runtime::run_sink` over every service
+//! into [`BridgeSink`] until termination; the facts file at the end.
+
+use crate::server::{self, WORLD_TOPIC};
+use crate::sink::{BridgeSink, Out, ServiceOut};
+use crate::{BridgeCounters, FoxgloveSection, SettingsError};
+use clap::Parser;
+use foxglove::{ChannelBuilder, Context, FoxgloveError, Schema};
+use runtime::{run_sink, AllInputs, Clock, CommonArgs, MonotonicClock, Settings, Termination};
+use shared_types::services;
+use std::error::Error;
+use std::ffi::OsString;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Duration;
+use views::derived::{Derived, View};
+
+/// The file in the run directory that holds the address the server listens on
+/// (`127.0.0.1:8765` and a newline), written once the server is up: with `bind` port 0 it is
+/// the only way to know the port.
+pub const ADDRESS_FILE: &str = "foxglove.addr";
+
+#[derive(Debug, thiserror::Error)]
+pub enum BridgeError {
+    #[error(transparent)]
+    Settings(#[from] SettingsError),
+    #[error("cannot listen on {bind}: {source}")]
+    Listen {
+        bind: SocketAddr,
+        #[source]
+        source: FoxgloveError,
+    },
+    #[error("cannot add the channel {topic}: {source}")]
+    Channel {
+        topic: String,
+        #[source]
+        source: FoxgloveError,
+    },
+    #[error("no JSON schema for service {0}")]
+    NoSchema(&'static str),
+    #[error("cannot write {}: {source}", path.display())]
+    AddressFile {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "foxglove-bridge",
+    about = "Serves the run's services live over the Foxglove WebSocket protocol (read-only)"
+)]
+pub struct Args {
+    /// The `[foxglove]` table of the launch file (`bind`, `allow_remote`, `message_backlog`).
+    #[command(flatten)]
+    pub foxglove: Settings<FoxgloveSection>,
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Run directory: the bound address goes to DIR/foxglove.addr.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
+    runtime::entry("foxglove-bridge", args, run)
+}
+
+fn run(args: Args) -> Result<(), Box<dyn Error>> {
+    let termination = Termination::install()?;
+    run_with(&args, &termination)?;
+    Ok(())
+}
+
+/// A `json` channel with its `jsonschema` schema, as run.mcap has it.
+fn channel(
+    ctx: &Arc<Context>,
+    topic: &'static str,
+    schema_name: &str,
+    schema: &serde_json::Value,
+) -> Result<Out, BridgeError> {
+    let channel = ChannelBuilder::new(topic)
+        .context(ctx)
+        .message_encoding("json")
+        .schema(Schema::new(
+            schema_name,
+            "jsonschema",
+            schema.to_string().into_bytes(),
+        ))
+        .build_raw()
+        .map_err(|source| BridgeError::Channel {
+            topic: topic.to_string(),
+            source,
+        })?;
+    Ok(Out {
+        topic,
+        channel,
+        sent: 0,
+    })
+}
+
+/// Unix-epoch nanoseconds minus `monotonic_now_ns`, read now.
+fn unix_minus_monotonic_ns(monotonic_now_ns: u64) -> i128 {
+    let unix_ns = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as i128)
+        .unwrap_or(0);
+    unix_ns - monotonic_now_ns as i128
+}
+
+fn write_address(dir: &Path, address: SocketAddr) -> Result<(), BridgeError> {
+    let path = dir.join(ADDRESS_FILE);
+    let tmp = dir.join(format!("{ADDRESS_FILE}.tmp"));
+    // Written whole, then renamed: a reader never sees half an address.
+    std::fs::write(&tmp, format!("{address}\n"))
+        .and_then(|()| std::fs::rename(&tmp, &path))
+        .map_err(|source| BridgeError::AddressFile { path, source })
+}
+
+/// Serves until `termination` is requested; returns the counters (also in the facts file).
+pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters, Box<dyn Error>> {
+    let (scenario, _warnings) = scenario::Scenario::load(&args.common.scenario)?;
+    let ctx = Context::new();
+    let mut service_outs = Vec::with_capacity(services::ALL.len());
+    for service in services::ALL {
+        let (name, schema) =
+            views::schema::for_service(service).ok_or(BridgeError::NoSchema(service))?;
+        service_outs.push(ServiceOut::new(channel(&ctx, service, name, &schema)?));
+    }
+    let mut view_outs = Vec::with_capacity(View::ALL.len());
+    for view in View::ALL {
+        view_outs.push(channel(
+            &ctx,
+            view.topic(),
+            view.schema_name(),
+            &view.schema(),
+        )?);
+    }
+    let world = channel(
+        &ctx,
+        WORLD_TOPIC,
+        views::schema::WORLD_SCHEMA_NAME,
+        &views::schema::world(),
+    )?;
+    let live = server::start(&ctx, &args.foxglove)?;
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
+    write_address(&args.out, live.address)?;
+    eprintln!("foxglove-bridge: serving ws://{} (read-only)", live.address);
+    let clock = MonotonicClock;
+    let (bus, scheduling) = args.common.start("foxglove-bridge")?;
+    let inputs = AllInputs::open(&bus, 256)?;
+    let mut sink = BridgeSink {
+        services: service_outs,
+        views: view_outs,
+        world,
+        scenario,
+        derived: Derived::new(),
+        unix_offset_ns: unix_minus_monotonic_ns(clock.now_ns()),
+        watch: live.watch.clone(),
+        buf: Vec::with_capacity(4096),
+        received: 0,
+        missed: 0,
+        unsubscribed: 0,
+    };
+    // The tick only bounds how late a new client's /scene and /world come.
+    let ran = run_sink(
+        &inputs,
+        &mut sink,
+        &clock,
+        termination,
+        Duration::from_millis(100),
+    );
+    live.handle.stop().wait_blocking();
+    ran?;
+    let counters = sink.counters(live.address.to_string());
+    args.common.finish("foxglove-bridge", scheduling, &counters);
+    Ok(counters)
+}

@@ -1,0 +1,67 @@
+//! The Foxglove SDK's WebSocket server: started on the configured address, read-only (no
+//! capabilities advertised: no client publishing, services, parameters or assets), and a
+//! listener that counts clients and notes who asked for the latched `/scene` and `/world`.
+
+use crate::settings::FoxgloveSettings;
+use foxglove::websocket::{ChannelView, Client, ServerListener};
+use foxglove::{Context, WebSocketServerHandle};
+use std::net::SocketAddr;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use views::foxglove::SCENE_TOPIC;
+
+/// The topic of the scenario message (the logger's `/world`).
+pub const WORLD_TOPIC: &str = "/world";
+
+/// What the server's callbacks saw (they run on the SDK's threads).
+#[derive(Debug, Default)]
+pub struct Watch {
+    pub connected: AtomicU64,
+    pub subscriptions: AtomicU64,
+    /// A client subscribed to `/scene` or `/world`: their one-time messages are due again
+    /// (the protocol has no latching; a late client would never see the obstacles).
+    pub world_wanted: AtomicBool,
+}
+
+impl ServerListener for Watch {
+    fn on_client_connect(&self) {
+        self.connected.fetch_add(1, Ordering::Relaxed);
+    }
+
+    fn on_subscribe(&self, _client: Client, channel: ChannelView) {
+        self.subscriptions.fetch_add(1, Ordering::Relaxed);
+        if matches!(channel.topic(), SCENE_TOPIC | WORLD_TOPIC) {
+            self.world_wanted.store(true, Ordering::Release);
+        }
+    }
+}
+
+pub struct Live {
+    pub handle: WebSocketServerHandle,
+    pub address: SocketAddr,
+    pub watch: Arc<Watch>,
+}
+
+/// Starts the server on `settings.bind` (checked first) for the channels of `ctx`.
+pub fn start(
+    ctx: &Arc<Context>,
+    settings: &FoxgloveSettings,
+) -> Result<Live, crate::node::BridgeError> {
+    settings.check()?;
+    let watch = Arc::new(Watch::default());
+    let bind = settings.bind;
+    let handle = ctx
+        .websocket_server()
+        .name("apf-nav")
+        .bind(bind.ip().to_string(), bind.port())
+        .message_backlog_size(settings.message_backlog)
+        .listener(watch.clone())
+        .start_blocking()
+        .map_err(|source| crate::node::BridgeError::Listen { bind, source })?;
+    let address = SocketAddr::new(bind.ip(), handle.port());
+    Ok(Live {
+        handle,
+        address,
+        watch,
+    })
+}
