@@ -303,7 +303,7 @@ fn status_command(run: Option<PathBuf>) -> i32 {
 
 fn run_process(args: &[OsString]) -> i32 {
     let Some(name) = args.first().and_then(|a| a.to_str()) else {
-        eprintln!("apf-nav __process: which process? (sim-robot, serial-io, virtual-mcu, replay, odometry, planner, logger)");
+        eprintln!("apf-nav __process: which process? (sim-robot, serial-io, virtual-mcu, replay, odometry, planner, logger, foxglove)");
         return 2;
     };
     let args = args.to_vec();
@@ -312,6 +312,7 @@ fn run_process(args: &[OsString]) -> i32 {
         "odometry" => odometry::node::main_entry(args),
         "planner" => planner::node::main_entry(args),
         "logger" => logger::node::main_entry(args),
+        "foxglove" => foxglove_bridge::node::main_entry(args),
         "serial-io" => serial_io::node::main_entry(args),
         "virtual-mcu" => virtual_mcu::node::main_entry(args),
         "replay" => replay::node::main_entry(args),

@@ -8,6 +8,7 @@
 //! each process reads its own section from there.
 
 use apf::PlannerSettings;
+use foxglove_bridge::FoxgloveSettings;
 use logger::LoggerSettings;
 use plant::SimSettings;
 use replay::ReplaySettings;
@@ -29,6 +30,17 @@ pub type OdometrySlot = Slot<OdometrySettings>;
 pub type PlannerSlot = Slot<PlannerSettings>;
 /// `[logger]`: the slot keys and [`LoggerSettings`].
 pub type LoggerSlot = Slot<LoggerSettings>;
+
+/// `[foxglove]`: the slot keys and [`FoxgloveSettings`]; off unless asked for.
+pub type FoxgloveSlot = Slot<FoxgloveSettings>;
+
+fn default_foxglove() -> FoxgloveSlot {
+    Slot::with_impl(Implementation::Off)
+}
+
+fn foxglove_slot<'de, D: serde::Deserializer<'de>>(d: D) -> Result<FoxgloveSlot, D::Error> {
+    Slot::deserialize_with_impl(d, Implementation::Off)
+}
 
 fn default_link() -> LinkSlot {
     Slot::with_impl(Implementation::Sim)
@@ -80,6 +92,9 @@ pub struct LaunchConfig {
     pub planner: PlannerSlot,
     #[serde(default)]
     pub logger: LoggerSlot,
+    /// The live Foxglove WebSocket bridge (`impl = "builtin"` to serve the run).
+    #[serde(default = "default_foxglove", deserialize_with = "foxglove_slot")]
+    pub foxglove: FoxgloveSlot,
 }
 
 /// The shortest control cycle a launch file may ask for.
@@ -143,9 +158,12 @@ impl Launch {
             let (slot, imp) = s.split_once('=').ok_or_else(|| {
                 ConfigError(format!("--swap {s:?}: expected SLOT=IMPL, e.g. link=sim"))
             })?;
-            if !matches!(slot, "link" | "odometry" | "planner" | "logger") {
+            if !matches!(
+                slot,
+                "link" | "odometry" | "planner" | "logger" | "foxglove"
+            ) {
                 return Err(ConfigError(format!(
-                    "--swap {s:?}: unknown slot {slot:?} (link, odometry, planner, logger)"
+                    "--swap {s:?}: unknown slot {slot:?} (link, odometry, planner, logger, foxglove)"
                 )));
             }
             apply_set(&mut table, &format!("{slot}.impl=\"{imp}\""), "--swap")?;
@@ -248,6 +266,11 @@ impl Launch {
         if let Some((key, why)) = c.sim.problem() {
             return err(&format!("sim.{key}"), why);
         }
+        if c.foxglove.implementation != Implementation::Off {
+            if let Err(why) = c.foxglove.check() {
+                return Err(ConfigError(format!("{}: {why}", self.source)));
+            }
+        }
         match c.link.implementation {
             Implementation::Sim
             | Implementation::External
@@ -291,10 +314,16 @@ impl Launch {
                 &c.logger.command,
                 c.logger.priority,
             ),
+            (
+                "foxglove",
+                c.foxglove.implementation,
+                &c.foxglove.command,
+                c.foxglove.priority,
+            ),
         ] {
             if slot != "link"
                 && !matches!(imp, Implementation::Builtin | Implementation::External)
-                && !(slot == "logger" && imp == Implementation::Off)
+                && !(matches!(slot, "logger" | "foxglove") && imp == Implementation::Off)
             {
                 return err(
                     &format!("{slot}.impl"),

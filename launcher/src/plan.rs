@@ -159,6 +159,20 @@ pub fn plan(
         ],
         &ctx,
     ));
+    let f = &c.foxglove;
+    specs.extend(slot_spec(
+        "foxglove",
+        f.implementation,
+        &f.command,
+        f.core,
+        f.priority,
+        f.wait,
+        f.restart,
+        f.max_restarts,
+        // The bound address goes to the run directory (foxglove.addr).
+        vec!["--out".into(), run_dir.display().to_string()],
+        &ctx,
+    ));
     let p = &c.planner;
     specs.extend(slot_spec(
         "planner",

@@ -98,8 +98,9 @@ pub fn start(
     let monitor = Monitor::open(&bus, scenario, cycle_s, budget_ns)?;
 
     let logger_on = c.logger.implementation != Implementation::Off;
-    // Telemetry readers: the launcher, odometry, and the logger.
-    let telemetry_subscribers = 2 + logger_on as usize;
+    let foxglove_on = c.foxglove.implementation != Implementation::Off;
+    // Telemetry readers: the launcher, odometry, the logger and the Foxglove bridge.
+    let telemetry_subscribers = 2 + logger_on as usize + foxglove_on as usize;
     let planned = plan(launch, &namespace, run_dir, telemetry_subscribers).map_err(RunError::Plan);
     let started = Instant::now();
     let mut procs: Vec<Managed> = Vec::new();
@@ -150,7 +151,7 @@ fn start_processes(
         let Some(m) = procs.last_mut() else { break };
         let timeout = Duration::from_secs(20);
         match slot {
-            "logger" | "odometry" => wait_ready(
+            "logger" | "foxglove" | "odometry" => wait_ready(
                 m,
                 before_t,
                 || bus.subscriber_count::<Telemetry>().unwrap_or(0),

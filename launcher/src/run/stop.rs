@@ -1,4 +1,4 @@
-//! Stopping: the robot first, then the processes upstream to downstream, the logger last;
+//! Stopping: the robot first, then the processes upstream to downstream, the Foxglove bridge and the logger last;
 //! then the launcher's own ports and whatever is left of the namespace.
 
 use super::start::Started;
@@ -35,8 +35,11 @@ pub fn stop(s: &mut Started) -> Stopped {
         }
     }
     let _ = s.monitor.drain();
-    if let Some(p) = s.procs.iter_mut().find(|p| p.spec.slot == "logger") {
-        p.stop(grace);
+    // The readers last: the Foxglove bridge, then the logger.
+    for slot in ["foxglove", "logger"] {
+        if let Some(p) = s.procs.iter_mut().find(|p| p.spec.slot == slot) {
+            p.stop(grace);
+        }
     }
     let _ = s.monitor.drain();
     Stopped {
