@@ -148,6 +148,13 @@ pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters
         .map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
     write_address(&args.out, live.address)?;
     eprintln!("foxglove-bridge: serving ws://{} (read-only)", live.address);
+    if args.foxglove.wait_for_client {
+        eprintln!("foxglove-bridge: waiting for a client to subscribe before joining the run");
+        if !live.watch.wait_subscribed(|| termination.requested()) {
+            live.handle.stop().wait_blocking();
+            return Err("stopped before any client subscribed".into());
+        }
+    }
     let clock = MonotonicClock;
     let (bus, scheduling) = args.common.start("foxglove-bridge")?;
     let inputs = AllInputs::open(&bus, 256)?;

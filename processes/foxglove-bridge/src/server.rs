@@ -7,7 +7,8 @@ use foxglove::websocket::{ChannelView, Client, ServerListener};
 use foxglove::{Context, WebSocketServerHandle};
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::Duration;
 use views::foxglove::SCENE_TOPIC;
 
 /// The topic of the scenario message (the logger's `/world`).
@@ -21,6 +22,26 @@ pub struct Watch {
     /// A client subscribed to `/scene` or `/world`: their one-time messages are due again
     /// (the protocol has no latching; a late client would never see the obstacles).
     pub world_wanted: AtomicBool,
+    /// Set (and signalled) at the first subscription.
+    subscribed: (Mutex<bool>, Condvar),
+}
+
+impl Watch {
+    /// Blocks until a client subscribed to a channel or `stop()` is true (checked every
+    /// 100 ms); true when a client subscribed.
+    pub fn wait_subscribed(&self, stop: impl Fn() -> bool) -> bool {
+        let (lock, cv) = &self.subscribed;
+        let Ok(mut done) = lock.lock() else {
+            return false;
+        };
+        while !*done && !stop() {
+            done = match cv.wait_timeout(done, Duration::from_millis(100)) {
+                Ok((guard, _)) => guard,
+                Err(_) => return false,
+            };
+        }
+        *done
+    }
 }
 
 impl ServerListener for Watch {
@@ -30,6 +51,11 @@ impl ServerListener for Watch {
 
     fn on_subscribe(&self, _client: Client, channel: ChannelView) {
         self.subscriptions.fetch_add(1, Ordering::Relaxed);
+        let (lock, cv) = &self.subscribed;
+        if let Ok(mut done) = lock.lock() {
+            *done = true;
+            cv.notify_all();
+        }
         if matches!(channel.topic(), SCENE_TOPIC | WORLD_TOPIC) {
             self.world_wanted.store(true, Ordering::Release);
         }

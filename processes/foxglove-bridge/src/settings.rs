@@ -18,6 +18,10 @@ pub struct FoxgloveSettings {
     pub allow_remote: bool,
     /// Messages queued per client; when a slow client's queue is full the oldest is dropped.
     pub message_backlog: usize,
+    /// Hold the run until a client has subscribed to a channel: the bridge joins the bus (and
+    /// the launcher starts the link) only then, so the viewer sees the run from its first
+    /// cycle. The launcher gives a starting process 20 s.
+    pub wait_for_client: bool,
 }
 
 impl Default for FoxgloveSettings {
@@ -26,6 +30,7 @@ impl Default for FoxgloveSettings {
             bind: DEFAULT_BIND,
             allow_remote: false,
             message_backlog: DEFAULT_MESSAGE_BACKLOG,
+            wait_for_client: false,
         }
     }
 }
