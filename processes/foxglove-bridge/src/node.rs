@@ -143,6 +143,10 @@ pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters
         views::schema::WORLD_SCHEMA_NAME,
         &views::schema::world(),
     )?;
+    // Pin first: the server's tokio threads inherit this thread's CPU set, so they share the
+    // bridge's core instead of landing on the pipeline's. (No SCHED_FIFO for them: only the
+    // sink thread gets the slot's priority, in `common.start` below.)
+    let _ = runtime::apply_scheduling(args.common.core, None);
     let live = server::start(&ctx, &args.foxglove)?;
     std::fs::create_dir_all(&args.out)
         .map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
