@@ -1,7 +1,7 @@
 //! Hand-written JSON Schemas (draft 2020-12) of the samples as the logger and the Foxglove
-//! bridge write them: the serde_json form of each `shared_types` sample. A test checks that every schema names exactly
-//! the fields serde writes, so a field added to a sample fails the build's tests until the schema
-//! follows.
+//! bridge write them: the serde_json form of each `shared_types` sample. A test checks that
+//! every schema names exactly the fields serde writes, so a field added to a sample fails the
+//! build's tests until the schema follows.
 
 use serde_json::{json, Value};
 use shared_types::{services, MAX_PI_PERIODS, STAMP_COUNT};
