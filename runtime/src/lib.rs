@@ -45,15 +45,15 @@ pub use facts::{
 };
 pub use fdwait::{run_fd_device, FdDevice, FdSlot, FdWaiter, MAX_WAIT_FDS};
 pub use link::{run_fd_link, FdLink, LinkHandler, LinkSide};
-pub use port::{Input, Output, Waker};
+pub use port::{Input, Output, Unnotified, Waker};
 pub use process::{entry, serve_stage};
 pub use runner::{run_stage, StageCountersView, StageExit};
-pub use sched::{apply_scheduling, SchedulingReport};
+pub use sched::{apply_scheduling, set_idle_policy, SchedulingReport};
 pub use settings::{
     apply_set, launch_path, load_section, section_from_str, Implementation, NoSettings,
     RestartPolicy, Section, Settings, SimSection, Slot, WaitKind, LAUNCH_ENV, SLOT_KEYS,
 };
-pub use sink::{run_sink, AllInputs, SampleSink};
+pub use sink::{run_sink, run_sink_after_cycle, AfterCycleInputs, AllInputs, SampleSink};
 pub use source::{run_source, Pace, Source, SourceExit, SourceOptions};
 pub use stages::{Stage, StepOutcome};
 pub use termination::Termination;

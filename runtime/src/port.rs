@@ -63,6 +63,34 @@ impl<T: Sample> Output<T> {
     }
 }
 
+/// A subscriber without a listener: publishers do not notify it, so reading a service this
+/// way adds no wake-up to the publisher's send. Its owner reads it when something else woke
+/// it (see `run_sink_after_cycle`).
+pub struct Unnotified<T: Sample> {
+    subscriber: Subscriber<ipc::Service, T, ()>,
+}
+
+impl<T: Sample> Unnotified<T> {
+    pub(crate) fn open(bus: &Bus, buffer: usize) -> Result<Self, RuntimeError> {
+        let subscriber = bus
+            .pubsub::<T>()?
+            .subscriber_builder()
+            .buffer_size(buffer.clamp(1, MAX_BUFFER))
+            .create()
+            .map_err(|e| RuntimeError::new(format!("subscriber on {}", T::SERVICE), e))?;
+        Ok(Self { subscriber })
+    }
+
+    /// Takes the oldest unread sample, copied out of shared memory, if any.
+    pub fn try_take(&self) -> Result<Option<T>, RuntimeError> {
+        match self.subscriber.receive() {
+            Ok(Some(sample)) => Ok(Some(*sample.payload())),
+            Ok(None) => Ok(None),
+            Err(e) => Err(RuntimeError::new(format!("receive on {}", T::SERVICE), e)),
+        }
+    }
+}
+
 /// A subscriber and the listener it blocks on.
 pub struct Input<T: Sample> {
     subscriber: Subscriber<ipc::Service, T, ()>,

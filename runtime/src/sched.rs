@@ -48,3 +48,17 @@ pub fn apply_scheduling(core: Option<usize>, fifo_priority: Option<i32>) -> Sche
     }
     report
 }
+
+/// Switches the calling thread (and the threads it starts afterwards, which inherit it) to
+/// SCHED_IDLE: it runs only when no other thread wants the CPU, so waking it never preempts
+/// one that does. Permitted to ordinary users.
+pub fn set_idle_policy() -> std::io::Result<()> {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: sched_setscheduler reads the param struct we own; pid 0 is this thread.
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}

@@ -1,7 +1,7 @@
 //! The sink runner: subscribes to every service and hands each sample, as it arrives, to a
 //! [`SampleSink`] (the logger). One `ppoll` over all the listeners, with a tick.
 
-use crate::{Bus, Clock, FdWaiter, Input, RuntimeError, Termination};
+use crate::{Bus, Clock, FdWaiter, Input, RuntimeError, Termination, Unnotified};
 use shared_types::{Command, CycleReport, PoseEstimate, Sample, SetpointSample, Telemetry};
 use std::error::Error;
 use std::time::Duration;
@@ -46,10 +46,73 @@ fn drain<T: Sample + serde::Serialize>(
     clock: &impl Clock,
 ) -> Result<(), Box<dyn Error>> {
     input.clear_events();
-    while let Some(s) = input.try_take()? {
+    drain_with(|| input.try_take(), sink, clock)
+}
+
+fn drain_with<T: Sample + serde::Serialize>(
+    take: impl Fn() -> Result<Option<T>, RuntimeError>,
+    sink: &mut impl SampleSink,
+    clock: &impl Clock,
+) -> Result<(), Box<dyn Error>> {
+    while let Some(s) = take()? {
         sink.record(&s, clock.now_ns())?;
     }
     Ok(())
+}
+
+/// The inputs of a sink that must add nothing to the cycle's path: telemetry, pose and
+/// setpoint are read without listeners (their publishers notify one listener fewer each; a
+/// listener ahead of the next stage's measurably delayed it, README "Live view in Foxglove"),
+/// and the sink wakes on the cycle report, which the link publishes once the cycle's setpoint
+/// is applied, on a command, or on the tick.
+pub struct AfterCycleInputs {
+    telemetry: Unnotified<Telemetry>,
+    pose: Unnotified<PoseEstimate>,
+    setpoint: Unnotified<SetpointSample>,
+    report: Input<CycleReport>,
+    command: Input<Command>,
+}
+
+impl AfterCycleInputs {
+    /// Subscribes to every service, keeping up to `buffer` unread samples each.
+    pub fn open(bus: &Bus, buffer: usize) -> Result<Self, RuntimeError> {
+        Ok(Self {
+            telemetry: Unnotified::open(bus, buffer)?,
+            pose: Unnotified::open(bus, buffer)?,
+            setpoint: Unnotified::open(bus, buffer)?,
+            report: bus.input(buffer)?,
+            command: bus.input(buffer)?,
+        })
+    }
+}
+
+/// As [`run_sink`], but woken only by the cycle report, a command or `tick`: every sample of
+/// a cycle reaches the sink once the cycle is over (or within `tick` when no report comes),
+/// in the same order as `run_sink` gives them.
+pub fn run_sink_after_cycle(
+    inputs: &AfterCycleInputs,
+    sink: &mut impl SampleSink,
+    clock: &impl Clock,
+    termination: &Termination,
+    tick: Duration,
+) -> Result<(), Box<dyn Error>> {
+    let tick_ns = tick.as_nanos().min(u128::from(u64::MAX)) as u64;
+    let mut waiter = FdWaiter::new();
+    loop {
+        waiter.clear();
+        waiter.add_input(&inputs.report);
+        waiter.add_input(&inputs.command);
+        waiter.wait(tick_ns)?;
+        drain_with(|| inputs.telemetry.try_take(), sink, clock)?;
+        drain_with(|| inputs.pose.try_take(), sink, clock)?;
+        drain_with(|| inputs.setpoint.try_take(), sink, clock)?;
+        drain(&inputs.report, sink, clock)?;
+        drain(&inputs.command, sink, clock)?;
+        sink.after_wake(clock.now_ns())?;
+        if termination.requested() {
+            return Ok(());
+        }
+    }
 }
 
 /// Records until `termination` is requested: waits for any service's event or `tick`, then

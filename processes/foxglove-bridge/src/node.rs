@@ -1,4 +1,4 @@
-//! The bridge process: the channels, the server, then `runtime::run_sink` over every service
+//! The bridge process: the channels, the server, then `runtime::run_sink_after_cycle` over every service
 //! into [`BridgeSink`] until termination; the facts file at the end.
 
 use crate::server::{self, WORLD_TOPIC};
@@ -6,7 +6,10 @@ use crate::sink::{BridgeSink, Out, ServiceOut};
 use crate::{BridgeCounters, FoxgloveSection, SettingsError};
 use clap::Parser;
 use foxglove::{ChannelBuilder, Context, FoxgloveError, Schema};
-use runtime::{run_sink, AllInputs, Clock, CommonArgs, MonotonicClock, Settings, Termination};
+use runtime::{
+    run_sink_after_cycle, AfterCycleInputs, Clock, CommonArgs, MonotonicClock, Settings,
+    Termination,
+};
 use shared_types::services;
 use std::error::Error;
 use std::ffi::OsString;
@@ -147,6 +150,15 @@ pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters
     // bridge's core instead of landing on the pipeline's. (No SCHED_FIFO for them: only the
     // sink thread gets the slot's priority, in `common.start` below.)
     let _ = runtime::apply_scheduling(args.common.core, None);
+    let idle = args.foxglove.sched_idle && args.common.fifo_priority.is_none();
+    let mut idle_warning = None;
+    if idle {
+        if let Err(e) = runtime::set_idle_policy() {
+            idle_warning = Some(format!(
+                "SCHED_IDLE not permitted ({e}); staying on SCHED_OTHER"
+            ));
+        }
+    }
     let live = server::start(&ctx, &args.foxglove)?;
     std::fs::create_dir_all(&args.out)
         .map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
@@ -160,8 +172,16 @@ pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters
         }
     }
     let clock = MonotonicClock;
-    let (bus, scheduling) = args.common.start("foxglove-bridge")?;
-    let inputs = AllInputs::open(&bus, 256)?;
+    let (bus, mut scheduling) = args.common.start("foxglove-bridge")?;
+    match idle_warning {
+        Some(w) => {
+            eprintln!("foxglove-bridge: warning: {w}");
+            scheduling.warnings.push(w);
+        }
+        None if idle => scheduling.policy = "SCHED_IDLE",
+        None => {}
+    }
+    let inputs = AfterCycleInputs::open(&bus, 256)?;
     let mut sink = BridgeSink {
         services: service_outs,
         views: view_outs,
@@ -175,8 +195,10 @@ pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters
         missed: 0,
         unsubscribed: 0,
     };
-    // The tick only bounds how late a new client's /scene and /world come.
-    let ran = run_sink(
+    // Woken once per cycle (its report): the bridge adds no wake-up to the cycle's path. The
+    // tick bounds how late a new client's /scene and /world come, and samples of a link
+    // that sends no reports.
+    let ran = run_sink_after_cycle(
         &inputs,
         &mut sink,
         &clock,

@@ -22,6 +22,11 @@ pub struct FoxgloveSettings {
     /// the launcher starts the link) only then, so the viewer sees the run from its first
     /// cycle. The launcher gives a starting process 20 s.
     pub wait_for_client: bool,
+    /// Run every thread of the bridge under SCHED_IDLE (unless the slot sets a `priority`):
+    /// it gets a CPU only when the pipeline does not want it, so a sample waking the bridge
+    /// never delays the link, odometry or planner on the same core (README "Live view in
+    /// Foxglove" has the measurement).
+    pub sched_idle: bool,
 }
 
 impl Default for FoxgloveSettings {
@@ -31,6 +36,7 @@ impl Default for FoxgloveSettings {
             allow_remote: false,
             message_backlog: DEFAULT_MESSAGE_BACKLOG,
             wait_for_client: false,
+            sched_idle: true,
         }
     }
 }
