@@ -8,7 +8,9 @@ for foxglove.websocket.v1), checks serverInfo (read-only: no publish/services/pa
 advertised channels and schemas, subscribes to every channel, and reads until the bridge closes
 at the run's end. Each /tf and pose message is put in the cycle of the sample the bridge sent just
 before it (apfnav/telemetry or apfnav/pose, which carry header.cycle); every cycle of the run must
-have one of each. Then it compares its counts with the bridge's own (summary.json). Exit 1 on any
+have one of each. Every message of every channel is validated against the JSON schema its
+channel advertised (for the Foxglove topics, the official schemas vendored in tools/views). Then
+it compares its counts with the bridge's own (summary.json). Exit 1 on any
 failure.
 """
 
@@ -18,6 +20,7 @@ import sys
 import time
 from pathlib import Path
 
+import jsonschema
 from websockets.sync.client import connect
 
 SUBPROTOCOL = "foxglove.sdk.v1"
@@ -81,6 +84,7 @@ def main():
                 fail(f"{topic}: schema {c['schemaName']}")
             json.loads(c["schema"])
         topics = list(EXPECTED)
+        validators = {t: jsonschema.Draft202012Validator(json.loads(channels[t]["schema"])) for t in topics}
         ws.send(json.dumps({
             "op": "subscribe",
             "subscriptions": [{"id": i, "channelId": channels[t]["id"]} for i, t in enumerate(topics)],
@@ -99,6 +103,9 @@ def main():
             topic = topics[sub_id]
             v = json.loads(frame[13:])
             received[topic] += 1
+            errors = sorted(validators[topic].iter_errors(v), key=str)
+            if errors:
+                fail(f"{topic}: message does not match its advertised schema: {errors[0].message}")
             if topic == "apfnav/telemetry":
                 telemetry_cycle = v["header"]["cycle"]
             elif topic == "apfnav/pose":
