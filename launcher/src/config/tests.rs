@@ -197,3 +197,24 @@ fn bad_launch_files_are_refused_with_key_and_line() {
         }
     }
 }
+
+#[test]
+fn the_foxglove_slot_is_off_unless_swapped_and_loopback_unless_allowed() {
+    let l = parse(GOOD, &[], &[]).expect("valid");
+    assert_eq!(l.config.foxglove.implementation, Implementation::Off);
+    assert_eq!(l.config.foxglove.bind.to_string(), "127.0.0.1:8765");
+    let l = parse(GOOD, &[], &["foxglove=builtin"]).expect("valid");
+    assert_eq!(l.config.foxglove.implementation, Implementation::Builtin);
+    let e = parse(GOOD, &[], &["foxglove=sim"]).expect_err("not a bridge");
+    assert!(e.0.contains("foxglove.impl"), "{e}");
+    let remote = ["foxglove.bind=\"0.0.0.0:8765\""];
+    let e = parse(GOOD, &remote, &["foxglove=builtin"]).expect_err("remote refused");
+    assert!(e.0.contains("allow_remote"), "{e}");
+    // Off: its settings do not matter.
+    parse(GOOD, &remote, &[]).expect("an unused remote bind is no risk");
+    let allowed = [
+        "foxglove.bind=\"0.0.0.0:8765\"",
+        "foxglove.allow_remote=true",
+    ];
+    parse(GOOD, &allowed, &["foxglove=builtin"]).expect("allowed explicitly");
+}

@@ -3,10 +3,12 @@
 //! channels, JSON encoding and JSON schemas as the logger's run.mcap (both come from the
 //! `views` crate). Read-only: no client publishing, services or parameters are advertised.
 //!
-//! It never slows the cycle: it is a reader of iceoryx2 services with safe overflow, so a
-//! bridge that lags loses samples (counted from sequence numbers) instead of holding up a
-//! publisher; and the SDK hands each message to each client's bounded queue without waiting
-//! (a full queue drops its oldest message, see README "Live view in Foxglove").
+//! It never slows the cycle: it reads telemetry, pose and setpoint without listeners and wakes
+//! on the cycle report (`runtime::run_sink_after_cycle`), so no publisher of the cycle's path
+//! notifies it; it runs under SCHED_IDLE; a bridge that lags loses samples (iceoryx2's safe
+//! overflow; counted from sequence numbers) instead of holding up a publisher; and the SDK
+//! hands each message to each client's bounded queue without waiting (a full queue drops its
+//! oldest message, see README "Live view in Foxglove").
 
 mod counters;
 pub mod node;
