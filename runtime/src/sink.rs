@@ -2,7 +2,9 @@
 //! [`SampleSink`] (the logger). One `ppoll` over all the listeners, with a tick.
 
 use crate::{Bus, Clock, FdWaiter, Input, RuntimeError, Termination};
-use shared_types::{Command, CycleReport, PoseEstimate, Sample, SetpointSample, Telemetry};
+use shared_types::{
+    Command, CycleReport, PoseEstimate, Sample, ScanSample, SetpointSample, Telemetry,
+};
 use std::error::Error;
 use std::time::Duration;
 
@@ -25,6 +27,7 @@ pub struct AllInputs {
     setpoint: Input<SetpointSample>,
     report: Input<CycleReport>,
     command: Input<Command>,
+    scan: Input<ScanSample>,
 }
 
 impl AllInputs {
@@ -36,6 +39,7 @@ impl AllInputs {
             setpoint: bus.input(buffer)?,
             report: bus.input(buffer)?,
             command: bus.input(buffer)?,
+            scan: bus.input(buffer)?,
         })
     }
 }
@@ -53,7 +57,7 @@ fn drain<T: Sample + serde::Serialize>(
 }
 
 /// Records until `termination` is requested: waits for any service's event or `tick`, then
-/// hands every pending sample to the sink (telemetry, pose, setpoint, cycle report, command)
+/// hands every pending sample to the sink (telemetry, pose, setpoint, cycle report, command, scan)
 /// and calls [`SampleSink::after_wake`].
 pub fn run_sink(
     inputs: &AllInputs,
@@ -71,12 +75,14 @@ pub fn run_sink(
         waiter.add_input(&inputs.setpoint);
         waiter.add_input(&inputs.report);
         waiter.add_input(&inputs.command);
+        waiter.add_input(&inputs.scan);
         waiter.wait(tick_ns)?;
         drain(&inputs.telemetry, sink, clock)?;
         drain(&inputs.pose, sink, clock)?;
         drain(&inputs.setpoint, sink, clock)?;
         drain(&inputs.report, sink, clock)?;
         drain(&inputs.command, sink, clock)?;
+        drain(&inputs.scan, sink, clock)?;
         sink.after_wake(clock.now_ns())?;
         if termination.requested() {
             return Ok(());

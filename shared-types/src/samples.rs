@@ -207,6 +207,90 @@ pub struct Command {
     pub kind: u32,
 }
 
+/// Most beams one scan sample carries (the simulated scanner's `world::MAX_BEAMS`; `stages`
+/// asserts they agree). The sample is 4,216 bytes whatever the beam count: a scanner with more
+/// beams must be configured down to this (the scenario's validation refuses more).
+pub const MAX_SCAN_BEAMS: usize = 1024;
+
+/// The range of a beam that met nothing within `range_max_m`. Finite so that every sample is
+/// NaN- and infinity-free (and JSON-encodable); any range above `range_max_m` reads as "no
+/// return", this is the one value written.
+pub const SCAN_NO_RETURN: f32 = f32::MAX;
+
+/// One scan of the range sensor: service `scan`. Beam `i` points at `angle_min_rad + i *
+/// angle_increment_rad` in the robot frame (x forward along the heading, y to the left,
+/// angles counter-clockwise from x; the scanner sits at the robot's centre), and its range is
+/// `ranges_m[i]` in metres, or [`SCAN_NO_RETURN`]. Only the first `n_beams` entries are valid.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("apfnav.ScanSample.v1")
+)]
+pub struct ScanSample {
+    /// The cycle of the telemetry whose sample time the scan was taken at, and its stamps.
+    pub header: Header,
+    /// The pose the scan was taken from, in the world frame, when the sensor knows it: the
+    /// simulated scanner fills the true pose at the cycle's sample time. A planner puts the
+    /// points into the world with its own pose estimate of the same time, never with this.
+    pub pose: PoseSample,
+    pub angle_min_rad: f32,
+    pub angle_increment_rad: f32,
+    pub range_max_m: f32,
+    /// Valid entries of `ranges_m`, at most [`MAX_SCAN_BEAMS`].
+    pub n_beams: u32,
+    pub ranges_m: [f32; MAX_SCAN_BEAMS],
+}
+
+impl Default for ScanSample {
+    fn default() -> Self {
+        Self {
+            header: Header::default(),
+            pose: PoseSample::default(),
+            angle_min_rad: 0.0,
+            angle_increment_rad: 0.0,
+            range_max_m: 0.0,
+            n_beams: 0,
+            ranges_m: [SCAN_NO_RETURN; MAX_SCAN_BEAMS],
+        }
+    }
+}
+
+impl ScanSample {
+    /// The valid ranges, in beam order.
+    pub fn ranges(&self) -> &[f32] {
+        &self.ranges_m[..(self.n_beams as usize).min(MAX_SCAN_BEAMS)]
+    }
+
+    /// Beam `i`'s angle in the robot frame.
+    pub fn beam_angle_rad(&self, i: usize) -> f64 {
+        f64::from(self.angle_min_rad) + i as f64 * f64::from(self.angle_increment_rad)
+    }
+
+    /// Whether a range is a return (not [`SCAN_NO_RETURN`] or anything else beyond range).
+    pub fn is_return(&self, range_m: f32) -> bool {
+        range_m <= self.range_max_m
+    }
+}
+
+// Serialized with only the valid ranges (serde has no arrays above 32, and the log should not
+// carry a thousand unused entries).
+impl serde::Serialize for ScanSample {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let mut st = s.serialize_struct("ScanSample", 7)?;
+        st.serialize_field("header", &self.header)?;
+        st.serialize_field("pose", &self.pose)?;
+        st.serialize_field("angle_min_rad", &self.angle_min_rad)?;
+        st.serialize_field("angle_increment_rad", &self.angle_increment_rad)?;
+        st.serialize_field("range_max_m", &self.range_max_m)?;
+        st.serialize_field("n_beams", &self.n_beams)?;
+        st.serialize_field("ranges_m", self.ranges())?;
+        st.end()
+    }
+}
+
 /// What the transport needs of a sample: iceoryx2's `ZeroCopySend` when the `iceoryx2` feature
 /// is on (the runtime turns it on), nothing otherwise, so that pure crates and the in-process
 /// simulation use the samples without compiling iceoryx2.
@@ -247,6 +331,7 @@ sample!(PoseEstimate, crate::services::POSE);
 sample!(SetpointSample, crate::services::SETPOINT);
 sample!(CycleReport, crate::services::CYCLE_REPORT);
 sample!(Command, crate::services::COMMAND);
+sample!(ScanSample, crate::services::SCAN);
 
 #[cfg(test)]
 mod layout {
@@ -264,5 +349,7 @@ mod layout {
         assert_eq!(size_of::<PoseEstimate>(), 144);
         assert_eq!(offset_of!(PoseEstimate, bridged_cycles), 136);
         assert_eq!(align_of::<Telemetry>(), 8);
+        assert_eq!(size_of::<ScanSample>(), 4216);
+        assert_eq!(offset_of!(ScanSample, ranges_m), 120);
     }
 }

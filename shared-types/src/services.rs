@@ -5,6 +5,8 @@ pub const POSE: &str = "apfnav/pose";
 pub const SETPOINT: &str = "apfnav/setpoint";
 pub const CYCLE_REPORT: &str = "apfnav/cycle_report";
 pub const COMMAND: &str = "apfnav/command";
+/// The range sensor's scans (only when the `[sensor]` slot is on).
+pub const SCAN: &str = "apfnav/scan";
 
 /// Every pub-sub service, for the logger and for cleanup checks.
-pub const ALL: [&str; 5] = [TELEMETRY, POSE, SETPOINT, CYCLE_REPORT, COMMAND];
+pub const ALL: [&str; 6] = [TELEMETRY, POSE, SETPOINT, CYCLE_REPORT, COMMAND, SCAN];

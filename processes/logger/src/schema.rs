@@ -173,6 +173,27 @@ pub fn for_service(service: &str) -> Option<(&'static str, Value)> {
                 }),
             ),
         ),
+        services::SCAN => (
+            "apfnav.ScanSample.v1",
+            object(
+                "ScanSample",
+                "one scan of the range sensor, in the robot frame (x forward, y left)",
+                json!({
+                    "header": header(),
+                    "pose": pose("the pose the scan was taken from (simulated scanner: the true pose)"),
+                    "angle_min_rad": number("angle of beam 0 from the heading, rad"),
+                    "angle_increment_rad": number("angle between consecutive beams, rad"),
+                    "range_max_m": number("longest range measured, m; a larger range is no return"),
+                    "n_beams": integer("beams in this scan (at most 1024)"),
+                    "ranges_m": {
+                        "type": "array",
+                        "items": { "type": "number", "minimum": 0 },
+                        "maxItems": shared_types::MAX_SCAN_BEAMS,
+                        "description": "range per beam, m; 3.4028235e38 (f32::MAX) = no return",
+                    },
+                }),
+            ),
+        ),
         _ => return None,
     })
 }
@@ -267,7 +288,7 @@ pub fn world_message(s: &scenario::Scenario) -> Value {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use shared_types::{Command, CycleReport, PoseEstimate, SetpointSample, Telemetry};
+    use shared_types::{Command, CycleReport, PoseEstimate, ScanSample, SetpointSample, Telemetry};
 
     /// Every object's keys equal its schema's `properties` and `required`, recursively;
     /// arrays are checked item by item. Returns the first mismatch.
@@ -350,6 +371,7 @@ mod tests {
         check::<SetpointSample>();
         check::<CycleReport>();
         check::<Command>();
+        check::<ScanSample>();
         for s in services::ALL {
             assert!(for_service(s).is_some(), "{s} has no schema");
         }
