@@ -121,6 +121,9 @@ enum Cmd {
         /// 1, 2 or 3; all three when omitted.
         #[arg(long, value_parser = clap::value_parser!(u8).range(1..=3))]
         experiment: Option<u8>,
+        /// With `perception = "sensed"`: how scan points become obstacles, clusters or sectors.
+        #[arg(long, default_value = "clusters", value_parser = parse_aggregation)]
+        aggregation: apf::AggregationChoice,
     },
     /// Many in-process missions on random fields (or a scenario) over a parameter grid (issue 16).
     Sweep(sweep_cmd::SweepArgs),
@@ -204,7 +207,8 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
         Some(Cmd::Simulate {
             scenario,
             experiment,
-        }) => simulate_command(&scenario, experiment),
+            aggregation,
+        }) => simulate_command(&scenario, experiment, aggregation),
         Some(Cmd::Plot {
             runs,
             scenario,
@@ -431,7 +435,16 @@ fn fail(e: &dyn std::error::Error) -> i32 {
     1
 }
 
-fn simulate_command(path: &Path, experiment: Option<u8>) -> i32 {
+fn parse_aggregation(name: &str) -> Result<apf::AggregationChoice, String> {
+    apf::AggregationChoice::from_name(name)
+        .ok_or_else(|| format!("{name:?} is not an aggregation: clusters or sectors"))
+}
+
+fn simulate_command(
+    path: &Path,
+    experiment: Option<u8>,
+    aggregation: apf::AggregationChoice,
+) -> i32 {
     let scenario = match Scenario::load(path) {
         Ok((s, warnings)) => {
             for w in warnings {
@@ -461,6 +474,13 @@ fn simulate_command(path: &Path, experiment: Option<u8>) -> i32 {
         if experiment.is_some_and(|e| e != n) {
             continue;
         }
+        let opts = MissionOptions {
+            planner: apf::PlannerSettings {
+                aggregation,
+                ..opts.planner
+            },
+            ..opts
+        };
         let (o, _) = simulate(&scenario, &opts);
         let mut line = format!(
             "experiment {n} ({what}): {} after {} cycles ({:.1} s robot time); final pose ({:.3}, {:.3}); goal error {:.3} m; closest obstacle centre {:.3} m",

@@ -61,7 +61,9 @@ pub fn run_stage<S: Stage>(
                 }
             }
             last_seq = Some(header.seq);
-            header.stamps.set(S::RECEIVED, received_ns);
+            if let Some(stamp) = S::RECEIVED {
+                header.stamps.set(stamp, received_ns);
+            }
             let out = match outcome {
                 StepOutcome::Publish(o) => {
                     counters.processed += 1;
@@ -77,7 +79,9 @@ pub fn run_stage<S: Stage>(
                 let h = o.header_mut();
                 h.cycle = header.cycle;
                 h.stamps = header.stamps;
-                h.stamps.set(S::PUBLISHED, clock.now_ns());
+                if let Some(stamp) = S::PUBLISHED {
+                    h.stamps.set(stamp, clock.now_ns());
+                }
                 output.publish(o)?;
             }
         }

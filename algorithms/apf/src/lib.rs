@@ -19,6 +19,43 @@ pub mod monitor;
 pub mod sensed;
 
 pub use escape::PlannerVariant;
+
+/// The aggregation of scan points a launch file or the CLI names (`clusters` | `sectors`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AggregationChoice {
+    #[default]
+    Clusters,
+    Sectors,
+}
+
+impl AggregationChoice {
+    pub const ALL: [AggregationChoice; 2] =
+        [AggregationChoice::Clusters, AggregationChoice::Sectors];
+    /// Sectors of [`AggregationChoice::Sectors`]: 22.5° each, the count the bench measured.
+    pub const SECTOR_COUNT: usize = 16;
+
+    pub fn aggregation(self) -> sensed::Aggregation {
+        match self {
+            AggregationChoice::Clusters => sensed::Aggregation::Clusters,
+            AggregationChoice::Sectors => sensed::Aggregation::Sectors {
+                count: Self::SECTOR_COUNT,
+            },
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            AggregationChoice::Clusters => "clusters",
+            AggregationChoice::Sectors => "sectors",
+        }
+    }
+
+    /// The choice named `name`, if any.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|a| a.name() == name)
+    }
+}
 pub use monitor::{MissionMonitor, MissionVerdict};
 
 pub type Vec2 = nalgebra::Vector2<f64>;
@@ -32,12 +69,16 @@ pub struct PlannerSettings {
     /// `"paper"` (the default: the paper's method) or `"escape"` (with the escape from local
     /// minima of [`escape`]).
     pub variant: PlannerVariant,
+    /// With `perception = "sensed"`: how scan points become obstacles, `"clusters"` (the
+    /// default) or `"sectors"` ([`sensed::Aggregation`]).
+    pub aggregation: AggregationChoice,
 }
 
 impl PlannerSettings {
     pub const DEFAULT: Self = Self {
         vortex: true,
         variant: PlannerVariant::Paper,
+        aggregation: AggregationChoice::Clusters,
     };
 }
 

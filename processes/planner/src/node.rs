@@ -32,9 +32,11 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
     runtime::entry("planner", args, |args: Args| {
         let (scenario, _) = Scenario::load(&args.common.scenario)?;
         let cycle_s = args.common.cycle.as_secs_f64();
+        let base = PlannerConfig::from_scenario(&scenario, args.settings.vortex, cycle_s);
         let config = PlannerConfig {
             variant: args.settings.variant,
-            ..PlannerConfig::from_scenario(&scenario, args.settings.vortex, cycle_s)
+            sensed: base.sensed.map(|_| args.settings.aggregation),
+            ..base
         };
         let mut stage = PlannerStage::new(config, &scenario);
         runtime::serve_stage(&args.common, "planner", &mut stage)

@@ -1,9 +1,10 @@
 use crate::{EndReason, MissionOptions, Outcome, OutcomeTracker};
 use kinematics::Pose2;
-use scenario::Scenario;
-use shared_types::{PoseEstimate, SetpointSample, Telemetry};
+use scenario::{Perception, Scenario};
+use shared_types::{PoseEstimate, ScanSample, SetpointSample, Telemetry};
 use stages::OdometryStage;
 use stages::PlannerStage;
+use stages::SensorStage;
 use stages::{SimMicrocontroller, Stage, StepOutcome};
 
 /// One cycle of a closed-loop run, for pictures and analysis.
@@ -14,6 +15,8 @@ pub struct CycleRecord {
     pub pose: Option<PoseEstimate>,
     /// None when the planner had no pose to answer.
     pub setpoint: Option<SetpointSample>,
+    /// The range sensor's scan of the cycle (with `perception = "sensed"`; None otherwise).
+    pub scan: Option<ScanSample>,
 }
 
 impl CycleRecord {
@@ -27,6 +30,8 @@ pub struct Simulation {
     mcu: SimMicrocontroller,
     odometry: OdometryStage,
     planner: PlannerStage,
+    /// The simulated range sensor, with `perception = "sensed"`.
+    sensor: Option<SensorStage>,
     tracker: OutcomeTracker,
 }
 
@@ -45,6 +50,8 @@ impl Simulation {
             mcu: SimMicrocontroller::new(options.sim_config(scenario)),
             odometry: OdometryStage::new(options.odometry_config(scenario)),
             planner: PlannerStage::new(options.planner_config(scenario), scenario),
+            sensor: (scenario.perception == Perception::Sensed)
+                .then(|| SensorStage::new(scenario.sensor, scenario.world())),
             tracker: OutcomeTracker::new(scenario, options.cycle_s),
         }
     }
@@ -59,6 +66,12 @@ impl Simulation {
     pub fn step_with(&mut self, link: impl FnOnce(&mut Telemetry)) -> CycleRecord {
         let mut telemetry = self.mcu.run_cycle();
         self.tracker.on_telemetry(&telemetry);
+        // The scan is taken at the cycle's sample time from the true pose, before the link can
+        // alter the telemetry (the sensor is not behind the robot's link).
+        let scan = self
+            .sensor
+            .as_mut()
+            .and_then(|s| handed_on(Stage::step(s, &telemetry)));
         link(&mut telemetry);
         // A refused telemetry yields no pose and so no setpoint this cycle: the simulated
         // microcontroller's watchdog stops the robot if that goes on, as it does in the pipeline.
@@ -66,7 +79,10 @@ impl Simulation {
         if let Some(p) = &pose {
             self.tracker.on_pose(p);
         }
-        let setpoint = pose.and_then(|p| handed_on(Stage::step(&mut self.planner, &p)));
+        let setpoint = pose.and_then(|p| match &scan {
+            Some(scan) => handed_on(self.planner.step_sensed_outcome(&p, scan)),
+            None => handed_on(Stage::step(&mut self.planner, &p)),
+        });
         if let Some(s) = &setpoint {
             self.tracker.on_setpoint(s);
             if self.mcu.receive(s).is_err() {
@@ -77,6 +93,7 @@ impl Simulation {
             telemetry,
             pose,
             setpoint,
+            scan,
         }
     }
 

@@ -47,9 +47,11 @@ impl MissionOptions {
     };
 
     pub fn planner_config(&self, scenario: &Scenario) -> PlannerConfig {
+        let base = PlannerConfig::from_scenario(scenario, self.planner.vortex, self.cycle_s);
         PlannerConfig {
             variant: self.planner.variant,
-            ..PlannerConfig::from_scenario(scenario, self.planner.vortex, self.cycle_s)
+            sensed: base.sensed.map(|_| self.planner.aggregation),
+            ..base
         }
     }
 

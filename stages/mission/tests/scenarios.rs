@@ -46,8 +46,68 @@ fn every_shipped_scenario_runs_to_an_end() {
         "room_door.toml",
         "u_trap.toml",
         "cluttered.toml",
+        "corridor_bend_sensed.toml",
+        "room_door_sensed.toml",
+        "u_trap_sensed.toml",
+        "cluttered_sensed.toml",
     ] {
         let o = run(name);
         assert_ne!(o.end_reason, EndReason::Interrupted, "{name}: {o:?}");
     }
+}
+
+fn load(name: &str) -> Scenario {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenarios")
+        .join(name);
+    Scenario::load(&path).unwrap_or_else(|e| panic!("{e}")).0
+}
+
+/// The sensed variants: the planner is told nothing and drives on the range sensor's scans.
+/// The corridor and the door are driven through, the U traps the robot (honestly a stall, not
+/// an unnoticed collision); what the dense field does is recorded as it is (README, "Sensed
+/// worlds").
+#[test]
+fn the_sensed_worlds_end_as_described() {
+    assert_eq!(
+        run("corridor_bend_sensed.toml").end_reason,
+        EndReason::GoalReached
+    );
+    assert_eq!(
+        run("room_door_sensed.toml").end_reason,
+        EndReason::GoalReached
+    );
+    let trap = run("u_trap_sensed.toml");
+    assert_eq!(trap.end_reason, EndReason::Stalled, "{trap:?}");
+    let field = run("cluttered_sensed.toml");
+    assert_ne!(field.end_reason, EndReason::Interrupted, "{field:?}");
+}
+
+/// In the closed loop every cycle of a sensed run carries a scan taken from the cycle's true
+/// pose; without returns the robot drives into a wall: the sensor is what keeps it off.
+#[test]
+fn a_sensed_run_scans_every_cycle_and_without_the_sensor_it_collides() {
+    let sensed = load("room_door_sensed.toml");
+    let (o, records) = simulate(&sensed, &MissionOptions::EXPERIMENT_2);
+    assert_eq!(o.end_reason, EndReason::GoalReached, "{o:?}");
+    for r in &records {
+        let scan = r.scan.expect("a scan per cycle");
+        assert_eq!(scan.header.cycle, r.telemetry.header.cycle);
+        assert_eq!(scan.pose, r.telemetry.true_pose);
+        assert_eq!(scan.n_beams, sensed.sensor.beams);
+        assert!(
+            scan.ranges().iter().any(|&d| scan.is_return(d)),
+            "walls all round"
+        );
+    }
+    // The corridor (its goal up the second leg, behind a wall from the start) with a sensor
+    // that sees nothing (1 cm of range, inside the body): the planner gets no points and drives
+    // into the wall; with its sensor it reaches the goal (the test above).
+    let mut blind = load("corridor_bend_sensed.toml");
+    blind.sensor.range_max_m = 0.01;
+    let (o, records) = simulate(&blind, &MissionOptions::EXPERIMENT_2);
+    assert!(records.iter().all(|r| r
+        .scan
+        .is_some_and(|s| !s.ranges().iter().any(|&d| s.is_return(d)))));
+    assert_eq!(o.end_reason, EndReason::Collision, "{o:?}");
 }

@@ -6,16 +6,21 @@
 //! - [`PlannerStage`]: pose estimate in, setpoint out (`apf`'s math).
 //! - [`SimMicrocontroller`]: the simulated microcontroller (`plant`'s model) as a source of
 //!   telemetry and a sink of setpoints.
+//! - [`SensorStage`]: telemetry (its true pose) in, a range scan of the world out (`plant::Scanner`).
 
 mod mcu;
 mod odometry;
 mod planner;
+mod sensor;
 mod stage;
 
 pub use mcu::SimMicrocontroller;
 pub use odometry::{OdometryConfig, OdometryStage};
 pub use planner::{PlannerConfig, PlannerStage};
+pub use sensor::SensorStage;
 pub use stage::{Stage, StepOutcome};
 
 // The plant fills fixed arrays that the telemetry sample carries: one size for both.
 const _: () = assert!(plant::MAX_PI_PERIODS == shared_types::MAX_PI_PERIODS);
+// The scanner's scan fits the scan sample.
+const _: () = assert!(world::MAX_BEAMS == shared_types::MAX_SCAN_BEAMS);

@@ -150,8 +150,8 @@ impl OdometryStage {
 impl Stage for OdometryStage {
     type Input = Telemetry;
     type Output = PoseEstimate;
-    const RECEIVED: Stamp = Stamp::OdometryReceived;
-    const PUBLISHED: Stamp = Stamp::OdometryPublished;
+    const RECEIVED: Option<Stamp> = Some(Stamp::OdometryReceived);
+    const PUBLISHED: Option<Stamp> = Some(Stamp::OdometryPublished);
 
     fn step(&mut self, input: &Telemetry) -> StepOutcome<PoseEstimate> {
         match OdometryStage::step(self, input) {

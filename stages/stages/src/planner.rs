@@ -5,13 +5,17 @@ use apf::escape::{
 };
 use apf::field::{resultant_force, ResultantForce};
 use apf::force_limit::limit_force;
+use apf::sensed::{sensed_resultant_force, SensedObstacles};
+use apf::AggregationChoice;
 use apf::MissionMonitor;
 use apf::PlannerVariant;
 use apf::Vec2;
 use kinematics::{Pose2, RobotGeometry, WheelSpeeds};
 use scenario::{ApfParams, ControllerParams, Obstacle, Perception, Scenario};
 use shared_types::Stamp;
-use shared_types::{MissionState, PoseEstimate, SampleError, SetpointSample};
+use shared_types::{
+    MissionState, PoseEstimate, SampleError, ScanSample, SetpointSample, MAX_SCAN_BEAMS,
+};
 use world::{Point2, Polygon, Shape, Wall};
 
 /// Everything the planner needs, built once from the scenario and the launch options.
@@ -35,7 +39,16 @@ pub struct PlannerConfig {
     /// Issue 16: the paper's planner (default) or the one with the escape (`apf::escape`).
     /// To be wired to the launch file's `planner.variant` after the `PlannerSettings` merge.
     pub variant: PlannerVariant,
+    /// With `perception = "sensed"`: how the scan's points are aggregated (None with "known":
+    /// the planner then takes no scan).
+    pub sensed: Option<AggregationChoice>,
 }
+
+/// Side of the cells the scan points are binned in: the robot's width (2L = 0.147 m) plus a
+/// margin, a gap it could not drive through anyway (docs/sensed-obstacles.md).
+pub const SENSED_CELL_M: f64 = 0.2;
+/// Most aggregated obstacles the field sees per cycle (the nearest are kept).
+pub const SENSED_MAX_OBSTACLES: usize = 64;
 
 impl PlannerConfig {
     pub fn from_scenario(scenario: &Scenario, vortex: bool, cycle_s: f64) -> Self {
@@ -66,6 +79,7 @@ impl PlannerConfig {
             vortex,
             cycle_s,
             variant: PlannerVariant::Paper,
+            sensed: (!known).then_some(AggregationChoice::Clusters),
         }
     }
 }
@@ -143,6 +157,55 @@ pub struct PlannerStage {
     monitor: MissionMonitor,
     cycle_obstacles: Vec<Obstacle>,
     escape: EscapeMemory,
+    sensed: Option<SensedMemory>,
+}
+
+/// The sensed planner's storage, all sized at construction: the scan's points in the world
+/// frame, their grid, and the buffer of aggregated obstacles.
+#[derive(Debug, Clone)]
+struct SensedMemory {
+    points: Vec<Vec2>,
+    grid: SensedObstacles,
+    buffer: Vec<Obstacle>,
+}
+
+impl SensedMemory {
+    fn new(choice: AggregationChoice) -> Self {
+        Self {
+            points: Vec::with_capacity(MAX_SCAN_BEAMS),
+            grid: SensedObstacles::with_capacity(
+                MAX_SCAN_BEAMS,
+                SENSED_CELL_M,
+                choice.aggregation(),
+            ),
+            buffer: vec![
+                Obstacle {
+                    x_m: 0.0,
+                    y_m: 0.0,
+                    radius_m: 0.0
+                };
+                SENSED_MAX_OBSTACLES
+            ],
+        }
+    }
+
+    /// The scan's returns into the world frame with `from` (the odometry pose of the scan's
+    /// sample time), and the grid rebuilt from them. Allocates nothing (`points` keeps its
+    /// capacity of MAX_SCAN_BEAMS, the most a valid scan has).
+    fn take_scan(&mut self, scan: &ScanSample, from: Pose2) {
+        self.points.clear();
+        for (i, r) in scan.ranges().iter().enumerate() {
+            if !scan.is_return(*r) {
+                continue;
+            }
+            let a = from.theta_rad + scan.beam_angle_rad(i);
+            let r = f64::from(*r);
+            self.points
+                .push(Vec2::new(from.x_m + r * a.cos(), from.y_m + r * a.sin()));
+        }
+        // Every point is finite and there are at most capacity of them: nothing is dropped.
+        let _ = self.grid.rebuild(&self.points);
+    }
 }
 
 impl PlannerStage {
@@ -152,10 +215,16 @@ impl PlannerStage {
         cycle_obstacles.extend_from_slice(&config.obstacles);
         Self {
             monitor: MissionMonitor::new(scenario.goal, scenario.limits),
+            sensed: config.sensed.map(SensedMemory::new),
             config,
             cycle_obstacles,
             escape: EscapeMemory::default(),
         }
+    }
+
+    /// Whether this planner senses its obstacles (and so wants a scan each cycle).
+    pub fn is_sensed(&self) -> bool {
+        self.sensed.is_some()
     }
 }
 
@@ -185,7 +254,34 @@ impl PlannerStage {
     /// One cycle: pose estimate in, setpoints out. A sample with non-finite values is refused:
     /// the planner latches a fault and commands a stop from then on.
     pub fn step(&mut self, input: &PoseEstimate) -> Result<SetpointSample, SampleError> {
-        if let Err(e) = input.check() {
+        self.plan(input, None)
+    }
+
+    /// One cycle of the sensed planner: the pose estimate and the scan of the same sample
+    /// time in, setpoints out. The scan's robot-frame ranges go into the world frame with the
+    /// estimate's `pose` (the odometry pose at the sample time t_k the scan was taken at); the
+    /// field is then evaluated where [`Self::step`] evaluates it (the predicted pose when
+    /// prediction is on), so the one-cycle prediction moves the robot, not the points. A
+    /// refused scan latches a fault and stops, as a refused pose does. Without a scan for a
+    /// cycle ([`Self::step`]) a sensed planner keeps the last scan's points: they are in the
+    /// world frame, so they stay where they were seen. Allocates nothing.
+    pub fn step_sensed(
+        &mut self,
+        input: &PoseEstimate,
+        scan: &ScanSample,
+    ) -> Result<SetpointSample, SampleError> {
+        self.plan(input, Some(scan))
+    }
+
+    fn plan(
+        &mut self,
+        input: &PoseEstimate,
+        scan: Option<&ScanSample>,
+    ) -> Result<SetpointSample, SampleError> {
+        if let Err(e) = input
+            .check()
+            .and_then(|()| scan.map_or(Ok(()), |s| s.check()))
+        {
             self.monitor.fault();
             return Err(e);
         }
@@ -198,6 +294,39 @@ impl PlannerStage {
         let verdict = self.monitor.update(pose.x_m, pose.y_m, time_s);
         let position = Vec2::new(pose.x_m, pose.y_m);
         let (apf, vortex, goal) = (self.config.apf, self.config.vortex, self.config.goal);
+        if let (Some(sensed), Some(scan)) = (self.sensed.as_mut(), scan) {
+            sensed.take_scan(scan, input.pose.into());
+        }
+        let resultant = if let Some(sensed) = self.sensed.as_mut() {
+            if self.config.variant == PlannerVariant::Escape && vortex {
+                // The escape variant takes plain obstacles: the aggregated ones' nearest points.
+                let found = sensed.grid.query(position, apf.rho0_m, &mut sensed.buffer);
+                self.escape.force(
+                    &self.config,
+                    &sensed.buffer[..found.len],
+                    position,
+                    verdict.distance_to_goal_m,
+                    time_s,
+                )
+            } else {
+                sensed_resultant_force(
+                    &apf,
+                    vortex,
+                    position,
+                    goal,
+                    &mut sensed.grid,
+                    &mut sensed.buffer,
+                )
+            }
+        } else {
+            self.known_force(position, verdict.distance_to_goal_m, time_s)
+        };
+        self.finish(input, pose, verdict, resultant)
+    }
+
+    /// The force from the obstacles the planner was told (the paper's setting).
+    fn known_force(&mut self, position: Vec2, distance_m: f64, time_s: f64) -> ResultantForce {
+        let (apf, vortex, goal) = (self.config.apf, self.config.vortex, self.config.goal);
         let obstacles: &[Obstacle] =
             if self.config.walls.is_empty() && self.config.polygons.is_empty() {
                 &self.config.obstacles
@@ -206,17 +335,22 @@ impl PlannerStage {
                 &self.cycle_obstacles
             };
         // The escape variant only changes the vortex field, so without one it is the paper's.
-        let resultant = if self.config.variant == PlannerVariant::Escape && vortex {
-            self.escape.force(
-                &self.config,
-                obstacles,
-                position,
-                verdict.distance_to_goal_m,
-                time_s,
-            )
+        if self.config.variant == PlannerVariant::Escape && vortex {
+            self.escape
+                .force(&self.config, obstacles, position, distance_m, time_s)
         } else {
             resultant_force(&apf, vortex, position, goal, obstacles)
-        };
+        }
+    }
+
+    /// The limited force, the wheel speeds and the output sample of a cycle.
+    fn finish(
+        &mut self,
+        input: &PoseEstimate,
+        pose: Pose2,
+        verdict: apf::MissionVerdict,
+        resultant: ResultantForce,
+    ) -> Result<SetpointSample, SampleError> {
         let c = &self.config;
         let force = limit_force(resultant.force, c.apf.force_max);
         let wheels = if verdict.state == MissionState::Driving {
@@ -255,11 +389,29 @@ impl PlannerStage {
     }
 }
 
+impl PlannerStage {
+    /// [`Self::step_sensed`] as a stage outcome: a refused pose or scan still produces an
+    /// explicit stop, as [`Stage::step`] does.
+    pub fn step_sensed_outcome(
+        &mut self,
+        input: &PoseEstimate,
+        scan: &ScanSample,
+    ) -> StepOutcome<SetpointSample> {
+        match self.step_sensed(input, scan) {
+            Ok(s) => StepOutcome::Publish(s),
+            Err(error) => StepOutcome::Refused {
+                error,
+                fallback: Some(self.stop_sample(input)),
+            },
+        }
+    }
+}
+
 impl Stage for PlannerStage {
     type Input = PoseEstimate;
     type Output = SetpointSample;
-    const RECEIVED: Stamp = Stamp::PlannerReceived;
-    const PUBLISHED: Stamp = Stamp::PlannerPublished;
+    const RECEIVED: Option<Stamp> = Some(Stamp::PlannerReceived);
+    const PUBLISHED: Option<Stamp> = Some(Stamp::PlannerPublished);
 
     fn step(&mut self, input: &PoseEstimate) -> StepOutcome<SetpointSample> {
         match PlannerStage::step(self, input) {
@@ -376,5 +528,57 @@ mod tests {
         let (f, out) = force_at(&s, 0.0);
         assert!(f.y.abs() < 1e-12 && f.x > 0.0, "pure attraction: {f:?}");
         assert_eq!(out.vortex_active, 0);
+    }
+
+    /// The sensed planner on a noiseless scan of the wall at y = 0.3: the points go into the
+    /// world with the odometry pose of the scan's time, the field is evaluated at the predicted
+    /// pose, and the push matches the known planner's (the wall's nearest point as the obstacle)
+    /// there, up to the beams' spacing.
+    #[test]
+    fn a_scanned_wall_pushes_as_the_known_wall_at_the_predicted_pose() {
+        let s = scenario("sensed");
+        let mut sensor = crate::SensorStage::new(
+            world::SensorSettings {
+                beams: 1024,
+                noise_std_m: 0.0,
+                ..Default::default()
+            },
+            s.world(),
+        );
+        let scan = sensor.scan_from(Pose2::new(0.0, 0.0, 0.0));
+        let at = |x_m: f64| PoseSample {
+            x_m,
+            y_m: 0.0,
+            theta_rad: 0.0,
+        };
+        let input = PoseEstimate {
+            pose: at(0.0),
+            predicted: at(0.2),
+            use_predicted: 1,
+            ..Default::default()
+        };
+        let config = PlannerConfig::from_scenario(&s, false, 0.48);
+        let mut planner = PlannerStage::new(config, &s);
+        assert!(planner.is_sensed());
+        let out = planner.step_sensed(&input, &scan).expect("valid");
+        assert_eq!(out.input_pose, at(0.2));
+        let sensed = Vec2::new(out.force_x, out.force_y);
+        let (known, _) = force_at(&scenario("known"), 0.2);
+        assert!(sensed.y < 0.0, "pushed away from the wall: {sensed:?}");
+        assert!(
+            (sensed - known).norm() < 0.02 * known.norm(),
+            "{sensed:?} vs {known:?}"
+        );
+        // Without a new scan the points stay where they were seen (world frame).
+        let again = planner.step(&input).expect("valid");
+        assert_eq!((again.force_x, again.force_y), (out.force_x, out.force_y));
+        // A scan with a NaN range latches a fault and stops.
+        let mut bad = scan;
+        bad.ranges_m[3] = f32::NAN;
+        let e = planner.step_sensed(&input, &bad).expect_err("refused");
+        assert_eq!((e.sample, e.field), ("scan", "ranges_m"));
+        let later = planner.step_sensed(&input, &scan).expect("a stop");
+        assert_eq!(later.mission_state(), Some(MissionState::Fault));
+        assert_eq!(later.wheels.left_rad_s, 0.0);
     }
 }

@@ -17,9 +17,9 @@ pub enum StepOutcome<O> {
 pub trait Stage {
     type Input: Sample;
     type Output: Sample;
-    /// Stamps the runner sets on the way through.
-    const RECEIVED: Stamp;
-    const PUBLISHED: Stamp;
+    /// Stamps the runner sets on the way through (None: the stage has no point in the trail).
+    const RECEIVED: Option<Stamp>;
+    const PUBLISHED: Option<Stamp>;
 
     fn step(&mut self, input: &Self::Input) -> StepOutcome<Self::Output>;
 }
