@@ -307,7 +307,7 @@ fn status_command(run: Option<PathBuf>) -> i32 {
 
 fn run_process(args: &[OsString]) -> i32 {
     let Some(name) = args.first().and_then(|a| a.to_str()) else {
-        eprintln!("apf-nav __process: which process? (sim-robot, serial-io, virtual-mcu, replay, odometry, planner, logger)");
+        eprintln!("apf-nav __process: which process? (sim-robot, serial-io, virtual-mcu, replay, odometry, planner, range-sensor, logger)");
         return 2;
     };
     let args = args.to_vec();
@@ -315,6 +315,7 @@ fn run_process(args: &[OsString]) -> i32 {
         "sim-robot" => sim_robot::node::main_entry(args),
         "odometry" => odometry::node::main_entry(args),
         "planner" => planner::node::main_entry(args),
+        "range-sensor" => range_sensor::node::main_entry(args),
         "logger" => logger::node::main_entry(args),
         "serial-io" => serial_io::node::main_entry(args),
         "virtual-mcu" => virtual_mcu::node::main_entry(args),

@@ -46,8 +46,8 @@ pub use facts::{
 pub use fdwait::{run_fd_device, FdDevice, FdSlot, FdWaiter, MAX_WAIT_FDS};
 pub use link::{run_fd_link, FdLink, LinkHandler, LinkSide};
 pub use port::{Input, Output, Waker};
-pub use process::{entry, serve_stage};
-pub use runner::{run_stage, StageCountersView, StageExit};
+pub use process::{entry, serve_side_stage, serve_stage};
+pub use runner::{run_side_stage, run_stage, SideCounters, StageCountersView, StageExit};
 pub use sched::{apply_scheduling, SchedulingReport};
 pub use settings::{
     apply_set, launch_path, load_section, section_from_str, Implementation, NoSettings,
@@ -55,6 +55,6 @@ pub use settings::{
 };
 pub use sink::{run_sink, AllInputs, SampleSink};
 pub use source::{run_source, Pace, Source, SourceExit, SourceOptions};
-pub use stages::{Stage, StepOutcome};
+pub use stages::{SideStage, Stage, StepOutcome};
 pub use termination::Termination;
 pub use wait::WaitStrategy;

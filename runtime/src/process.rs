@@ -1,4 +1,5 @@
-use crate::{run_stage, CommonArgs, MonotonicClock, Stage, Termination};
+use crate::{run_side_stage, run_stage, CommonArgs, MonotonicClock, SideStage, Stage, Termination};
+use std::time::Duration;
 use std::error::Error;
 use std::ffi::OsString;
 
@@ -46,6 +47,50 @@ pub fn serve_stage<S: Stage>(
         None,
         |e| eprintln!("{process}: {e}"),
     )?;
+    common.finish(
+        process,
+        scheduling,
+        crate::StageCounters {
+            processed: counters.processed(),
+            refused: counters.refused(),
+            input_gaps: counters.input_gaps(),
+        },
+    );
+    Ok(())
+}
+
+/// [`serve_stage`] for a [`SideStage`]: also subscribes to the side service and pairs each
+/// input with the side sample of its cycle ([`run_side_stage`]). How many inputs went without
+/// theirs is printed at the end (a count, not a per-cycle line).
+pub fn serve_side_stage<S: SideStage>(
+    common: &CommonArgs,
+    process: &str,
+    stage: &mut S,
+    side_timeout: Duration,
+) -> Result<(), Box<dyn Error>> {
+    let termination = Termination::install()?;
+    let (bus, scheduling) = common.start(process)?;
+    let side = bus.input::<S::Side>(16)?;
+    let input = bus.input::<S::Input>(16)?;
+    let mut output = bus.output::<S::Output>()?;
+    let (_, counters, pairing) = run_side_stage(
+        stage,
+        &input,
+        &side,
+        &mut output,
+        common.wait,
+        &MonotonicClock,
+        &termination,
+        side_timeout,
+        None,
+        |e| eprintln!("{process}: {e}"),
+    )?;
+    eprintln!(
+        "{process}: {} inputs paired with their {} sample, {} without (stepped on the last one)",
+        pairing.paired,
+        <S::Side as shared_types::Sample>::SERVICE,
+        pairing.unpaired
+    );
     common.finish(
         process,
         scheduling,

@@ -1,6 +1,6 @@
 use crate::{Clock, Input, Output, RuntimeError, Termination, WaitStrategy};
 use shared_types::{Sample, SampleError};
-use stages::{Stage, StepOutcome};
+use stages::{SideStage, Stage, StepOutcome};
 use std::time::Duration;
 
 /// Why [`run_stage`] returned.
@@ -101,5 +101,116 @@ impl StageCountersView {
     }
     pub fn input_gaps(&self) -> u64 {
         self.0.input_gaps
+    }
+}
+
+/// What [`run_side_stage`] counted beyond [`StageCountersView`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SideCounters {
+    /// Inputs stepped with their cycle's side sample.
+    pub paired: u64,
+    /// Inputs stepped alone: their cycle's side sample had not come within the side timeout.
+    pub unpaired: u64,
+}
+
+/// The loop of a [`SideStage`] (the sensed planner): as [`run_stage`], and for each input the
+/// side sample of the same `header.cycle`, waited for up to `side_timeout` on the side's
+/// listener (the scan and the pose are computed in parallel from the same telemetry, so either
+/// may come first). Without it in time the input is stepped alone ([`Stage::step`]). The side
+/// samples are copied into one slot that is reused, so the loop allocates nothing.
+#[allow(clippy::too_many_arguments)]
+pub fn run_side_stage<S: SideStage>(
+    stage: &mut S,
+    input: &Input<S::Input>,
+    side: &Input<S::Side>,
+    output: &mut Output<S::Output>,
+    strategy: WaitStrategy,
+    clock: &impl Clock,
+    termination: &Termination,
+    side_timeout: Duration,
+    max_cycles: Option<u64>,
+    mut on_refused: impl FnMut(&SampleError),
+) -> Result<(StageExit, StageCountersView, SideCounters), RuntimeError> {
+    let mut counters = StageCounters::default();
+    let mut pairing = SideCounters::default();
+    let mut last_seq: Option<u64> = None;
+    let mut latest: Option<S::Side> = None;
+    const IDLE_WAKE: Duration = Duration::from_millis(100);
+    let side_timeout_ns = side_timeout.as_nanos().min(u64::MAX as u128) as u64;
+    loop {
+        if termination.requested() {
+            return Ok((StageExit::Terminated, StageCountersView(counters), pairing));
+        }
+        if max_cycles.is_some_and(|m| counters.processed + counters.refused >= m) {
+            return Ok((StageExit::CycleLimit, StageCountersView(counters), pairing));
+        }
+        input.wait(strategy, IDLE_WAKE, clock)?;
+        loop {
+            let received_ns = clock.now_ns();
+            let Some(sample) = input.try_take()? else {
+                break;
+            };
+            let mut header = *sample.header();
+            let cycle = header.cycle;
+            // The newest side sample up to this cycle; wait while it is older.
+            let waited_from = clock.now_ns();
+            loop {
+                while let Some(s) = side.try_take()? {
+                    latest = Some(s);
+                }
+                let have = latest.as_ref().map(|s| s.header().cycle);
+                if have.is_some_and(|c| c >= cycle) {
+                    break;
+                }
+                let spent = clock.now_ns().saturating_sub(waited_from);
+                if spent >= side_timeout_ns || termination.requested() {
+                    break;
+                }
+                side.wait(
+                    strategy,
+                    Duration::from_nanos(side_timeout_ns - spent),
+                    clock,
+                )?;
+            }
+            let outcome = match latest.as_ref().filter(|s| s.header().cycle == cycle) {
+                Some(s) => {
+                    pairing.paired += 1;
+                    stage.step_with_side(&sample, s)
+                }
+                None => {
+                    pairing.unpaired += 1;
+                    Stage::step(stage, &sample)
+                }
+            };
+            if let Some(prev) = last_seq {
+                if header.seq != prev + 1 {
+                    counters.input_gaps += 1;
+                }
+            }
+            last_seq = Some(header.seq);
+            if let Some(stamp) = S::RECEIVED {
+                header.stamps.set(stamp, received_ns);
+            }
+            let out = match outcome {
+                StepOutcome::Publish(o) => {
+                    counters.processed += 1;
+                    Some(o)
+                }
+                StepOutcome::Refused { error, fallback } => {
+                    counters.refused += 1;
+                    on_refused(&error);
+                    fallback
+                }
+            };
+            if let Some(mut o) = out {
+                let h = o.header_mut();
+                h.cycle = header.cycle;
+                h.stamps = header.stamps;
+                if let Some(stamp) = S::PUBLISHED {
+                    h.stamps.set(stamp, clock.now_ns());
+                }
+                output.publish(o)?;
+            }
+        }
     }
 }

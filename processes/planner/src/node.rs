@@ -5,6 +5,7 @@ use runtime::{CommonArgs, Section, Settings};
 use scenario::Scenario;
 use stages::{PlannerConfig, PlannerStage};
 use std::ffi::OsString;
+use std::time::Duration;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -17,7 +18,17 @@ pub struct Args {
     pub settings: Settings<PlannerSection>,
     #[command(flatten)]
     pub common: CommonArgs,
+    /// Subscribe to the range sensor's scans (`apfnav/scan`) and plan on them: wiring the
+    /// launcher gives when the `[sensor]` slot is on and the scenario's perception is "sensed".
+    #[arg(long)]
+    pub with_scan: bool,
 }
+
+/// How long the planner waits for a cycle's scan once its pose is in: the scan and the pose
+/// are computed in parallel from the same telemetry (a scan of 360 beams takes tens of
+/// microseconds), so this only bounds a late or dead sensor. Then the cycle is planned on the
+/// last scan's points, which stay where they were seen (world frame).
+pub const SCAN_WAIT: Duration = Duration::from_millis(20);
 
 /// Where the planner's settings are in the launch file.
 pub struct PlannerSection;
@@ -39,6 +50,10 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
             ..base
         };
         let mut stage = PlannerStage::new(config, &scenario);
-        runtime::serve_stage(&args.common, "planner", &mut stage)
+        if args.with_scan && stage.is_sensed() {
+            runtime::serve_side_stage(&args.common, "planner", &mut stage, SCAN_WAIT)
+        } else {
+            runtime::serve_stage(&args.common, "planner", &mut stage)
+        }
     })
 }

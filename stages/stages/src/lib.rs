@@ -18,7 +18,7 @@ pub use mcu::SimMicrocontroller;
 pub use odometry::{OdometryConfig, OdometryStage};
 pub use planner::{PlannerConfig, PlannerStage};
 pub use sensor::SensorStage;
-pub use stage::{Stage, StepOutcome};
+pub use stage::{SideStage, Stage, StepOutcome};
 
 // The plant fills fixed arrays that the telemetry sample carries: one size for both.
 const _: () = assert!(plant::MAX_PI_PERIODS == shared_types::MAX_PI_PERIODS);

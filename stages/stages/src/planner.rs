@@ -1,4 +1,4 @@
-use crate::{Stage, StepOutcome};
+use crate::{SideStage, Stage, StepOutcome};
 use apf::controller::wheel_speeds_from_force;
 use apf::escape::{
     commit_direction, commitment_over, escape_force, progress_stopped, Commitment, EscapeParams,
@@ -422,6 +422,18 @@ impl Stage for PlannerStage {
                 fallback: Some(self.stop_sample(input)),
             },
         }
+    }
+}
+
+impl SideStage for PlannerStage {
+    type Side = ScanSample;
+
+    fn step_with_side(
+        &mut self,
+        input: &PoseEstimate,
+        scan: &ScanSample,
+    ) -> StepOutcome<SetpointSample> {
+        self.step_sensed_outcome(input, scan)
     }
 }
 

@@ -23,3 +23,18 @@ pub trait Stage {
 
     fn step(&mut self, input: &Self::Input) -> StepOutcome<Self::Output>;
 }
+
+/// A stage that takes, beside its input, a second sample of the same cycle (the sensed
+/// planner: the pose estimate and the scan of the same sample time). The runner pairs them by
+/// `header.cycle`; when the side sample of a cycle does not come in time, it calls
+/// [`Stage::step`] alone and the stage decides what that means (the planner keeps the last
+/// scan's points).
+pub trait SideStage: Stage {
+    type Side: Sample;
+
+    fn step_with_side(
+        &mut self,
+        input: &Self::Input,
+        side: &Self::Side,
+    ) -> StepOutcome<Self::Output>;
+}

@@ -1,0 +1,3 @@
+fn main() {
+    std::process::exit(range_sensor::node::main_entry(std::env::args_os()));
+}
