@@ -1,4 +1,4 @@
-//! Heap allocations per cycle on the odometry, planner and link paths, counted by a global
+//! Heap allocations per cycle on the odometry, planner, range-sensor and link paths, counted by a global
 //! allocator over 1,000 cycles after a warm-up.
 //!
 //! Our code allocates nothing per cycle: the steps, the simulated link's cycle, the runner's
@@ -8,14 +8,16 @@
 //! ours per cycle fails it.
 
 use mission::MissionOptions;
-use runtime::{run_stage, Bus, MonotonicClock, Termination, WaitStrategy};
+use runtime::{run_side_stage, run_stage, Bus, MonotonicClock, Termination, WaitStrategy};
 use scenario::Scenario;
-use shared_types::{PoseEstimate, SetpointSample, Telemetry};
+use shared_types::{PoseEstimate, ScanSample, SetpointSample, Telemetry};
 use stages::OdometryStage;
 use stages::PlannerStage;
 use stages::SimMicrocontroller;
+use stages::{SensorStage, Stage, StepOutcome};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
+use std::time::Duration;
 
 struct Counting;
 
@@ -160,4 +162,162 @@ fn a_pipeline_cycle_allocates_only_inside_iceoryx2_send() {
         counted <= 1000 * PUBLISHES_PER_CYCLE,
         "{counted} heap allocations in 1,000 cycles"
     );
+}
+
+/// The sensed room-door scenario (walls all round, 360 beams).
+fn sensed_scenario() -> Scenario {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/room_door_sensed.toml");
+    Scenario::load(&path).expect("room_door_sensed.toml").0
+}
+
+#[test]
+fn the_sensed_steps_allocate_nothing() {
+    let scenario = sensed_scenario();
+    let opts = MissionOptions::EXPERIMENT_2;
+    let mut mcu = SimMicrocontroller::new(opts.sim_config(&scenario));
+    let mut sensor = SensorStage::new(scenario.sensor, scenario.world());
+    let mut odometry = OdometryStage::new(opts.odometry_config(&scenario));
+    let mut planner = PlannerStage::new(opts.planner_config(&scenario), &scenario);
+    assert!(planner.is_sensed());
+    let mut cycle = |count: bool| {
+        counting(count);
+        let t = mcu.run_cycle();
+        let scan = sensor.step(&t).expect("a simulated robot");
+        let p = odometry.step(&t).expect("finite telemetry");
+        let s = planner
+            .step_sensed(&p, &scan)
+            .expect("finite pose and scan");
+        mcu.receive(&s).expect("finite setpoint");
+        counting(false);
+        scan
+    };
+    for _ in 0..50 {
+        cycle(false);
+    }
+    let before = allocations();
+    let mut returns = 0;
+    for _ in 0..1000 {
+        let scan = cycle(true);
+        returns += scan.ranges().iter().filter(|&&r| scan.is_return(r)).count();
+    }
+    assert_eq!(allocations() - before, 0);
+    assert!(
+        returns > 100_000,
+        "the scans saw the walls: {returns} returns"
+    );
+}
+
+/// Publishes per sensed cycle: telemetry, scan, pose, setpoint.
+const SENSED_PUBLISHES_PER_CYCLE: u64 = 4;
+
+#[test]
+fn a_sensed_pipeline_cycle_allocates_only_inside_iceoryx2_send() {
+    let scenario = sensed_scenario();
+    let opts = MissionOptions::EXPERIMENT_2;
+    let ns = format!("allocsensed{}", std::process::id());
+    let bus = Bus::open(&ns, "alloc-test").expect("bus");
+    let mut telemetry_out = bus.output::<Telemetry>().expect("telemetry out");
+    let telemetry_in_sensor = bus.input::<Telemetry>(16).expect("telemetry in");
+    let telemetry_in = bus.input::<Telemetry>(16).expect("telemetry in");
+    let mut scan_out = bus.output::<ScanSample>().expect("scan out");
+    let scan_in = bus.input::<ScanSample>(16).expect("scan in");
+    let mut pose_out = bus.output::<PoseEstimate>().expect("pose out");
+    let pose_in = bus.input::<PoseEstimate>(16).expect("pose in");
+    let mut setpoint_out = bus.output::<SetpointSample>().expect("setpoint out");
+    let setpoint_in = bus.input::<SetpointSample>(16).expect("setpoint in");
+    let mut mcu = SimMicrocontroller::new(opts.sim_config(&scenario));
+    let mut sensor = SensorStage::new(scenario.sensor, scenario.world());
+    let mut odometry = OdometryStage::new(opts.odometry_config(&scenario));
+    let mut planner = PlannerStage::new(opts.planner_config(&scenario), &scenario);
+    let termination = Termination::manual();
+    let clock = MonotonicClock;
+    let mut paired = 0;
+
+    let mut cycle = |count: bool| {
+        counting(count);
+        telemetry_out.publish(mcu.run_cycle()).expect("publish");
+        run_stage(
+            &mut sensor,
+            &telemetry_in_sensor,
+            &mut scan_out,
+            WaitStrategy::Event,
+            &clock,
+            &termination,
+            Some(1),
+            |_| {},
+        )
+        .expect("sensor");
+        run_stage(
+            &mut odometry,
+            &telemetry_in,
+            &mut pose_out,
+            WaitStrategy::Event,
+            &clock,
+            &termination,
+            Some(1),
+            |_| {},
+        )
+        .expect("odometry");
+        let (_, _, pairing) = run_side_stage(
+            &mut planner,
+            &pose_in,
+            &scan_in,
+            &mut setpoint_out,
+            WaitStrategy::Event,
+            &clock,
+            &termination,
+            Duration::from_secs(5),
+            Some(1),
+            |_| {},
+        )
+        .expect("planner");
+        let s = setpoint_in
+            .try_take()
+            .expect("receive")
+            .expect("a setpoint came back");
+        mcu.receive(&s).expect("finite setpoint");
+        counting(false);
+        pairing.paired
+    };
+    for _ in 0..50 {
+        cycle(false);
+    }
+    let before = allocations();
+    for _ in 0..1000 {
+        paired += cycle(true);
+    }
+    let counted = allocations() - before;
+    drop((
+        telemetry_out,
+        telemetry_in_sensor,
+        telemetry_in,
+        scan_out,
+        scan_in,
+        pose_out,
+        pose_in,
+        setpoint_out,
+        setpoint_in,
+        bus,
+    ));
+    let _ = Bus::remove_namespace_segment(&ns);
+    eprintln!("{counted} allocations in 1,000 sensed pipeline cycles");
+    assert_eq!(paired, 1000, "every pose met the scan of its cycle");
+    assert!(
+        counted <= 1000 * SENSED_PUBLISHES_PER_CYCLE,
+        "{counted} heap allocations in 1,000 cycles"
+    );
+}
+
+/// The sensor stage refuses telemetry with no true pose (a real robot's link) and publishes
+/// nothing for it.
+#[test]
+fn the_sensor_refuses_telemetry_without_a_true_pose() {
+    let scenario = sensed_scenario();
+    let mut sensor = SensorStage::new(scenario.sensor, scenario.world());
+    let real = Telemetry::default();
+    match Stage::step(&mut sensor, &real) {
+        StepOutcome::Refused { fallback, .. } => assert!(fallback.is_none()),
+        StepOutcome::Publish(_) => panic!("a scan without a true pose"),
+    }
 }

@@ -1,7 +1,7 @@
 use crate::{run_side_stage, run_stage, CommonArgs, MonotonicClock, SideStage, Stage, Termination};
-use std::time::Duration;
 use std::error::Error;
 use std::ffi::OsString;
+use std::time::Duration;
 
 /// A process's `main`: parses its arguments, runs it, turns an error into a message naming the
 /// process and exit code 1.
