@@ -339,16 +339,31 @@ fn validate(file: &Path, sets: &[String], swaps: &[String]) -> i32 {
         }
     };
     match Scenario::load(&launch.scenario_path()) {
-        Ok((_, warnings)) => {
+        Ok((scenario, warnings)) => {
             for w in warnings {
                 eprintln!("warning: {w}");
             }
+            let sensor = match launch.sensor_implementation(&scenario) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return 1;
+                }
+            };
+            if sensor == crate::config::Implementation::Off
+                && scenario.perception == scenario::Perception::Sensed
+            {
+                eprintln!(
+                    "warning: the scenario's perception is \"sensed\" but sensor.impl is \"off\": the planner sees no obstacle"
+                );
+            }
             println!(
-                "{}: valid (scenario {}, cycle {:?}, link {})",
+                "{}: valid (scenario {}, cycle {:?}, link {}, sensor {})",
                 file.display(),
                 launch.scenario_path().display(),
                 launch.config.cycle,
-                launch.config.link.implementation.name()
+                launch.config.link.implementation.name(),
+                sensor.name()
             );
             0
         }

@@ -29,6 +29,9 @@ pub type OdometrySlot = Slot<OdometrySettings>;
 pub type PlannerSlot = Slot<PlannerSettings>;
 /// `[logger]`: the slot keys and [`LoggerSettings`].
 pub type LoggerSlot = Slot<LoggerSettings>;
+/// `[sensor]`: the range sensor's slot keys only; the scanner's settings (beams, field of view,
+/// range, noise, seed) are the scenario's `[sensor]`, beside the world it scans.
+pub type SensorSlot = Slot<NoSettings>;
 
 fn default_link() -> LinkSlot {
     Slot::with_impl(Implementation::Sim)
@@ -80,6 +83,11 @@ pub struct LaunchConfig {
     pub planner: PlannerSlot,
     #[serde(default)]
     pub logger: LoggerSlot,
+    /// The range sensor. Without an `impl` it follows the scenario
+    /// ([`Launch::sensor_implementation`]): "builtin" when its perception is "sensed", "off"
+    /// otherwise.
+    #[serde(default)]
+    pub sensor: SensorSlot,
 }
 
 /// The shortest control cycle a launch file may ask for.
@@ -111,6 +119,9 @@ pub struct Launch {
     pub table: toml::Table,
     /// The overrides, as given (`--set K=V`, `--swap S=I`).
     pub overrides: Vec<String>,
+    /// Whether `sensor.impl` was given (in the file or by an override); if not, the scenario
+    /// decides.
+    pub sensor_impl_given: bool,
 }
 
 impl Launch {
@@ -143,9 +154,9 @@ impl Launch {
             let (slot, imp) = s.split_once('=').ok_or_else(|| {
                 ConfigError(format!("--swap {s:?}: expected SLOT=IMPL, e.g. link=sim"))
             })?;
-            if !matches!(slot, "link" | "odometry" | "planner" | "logger") {
+            if !matches!(slot, "link" | "odometry" | "planner" | "logger" | "sensor") {
                 return Err(ConfigError(format!(
-                    "--swap {s:?}: unknown slot {slot:?} (link, odometry, planner, logger)"
+                    "--swap {s:?}: unknown slot {slot:?} (link, odometry, planner, logger, sensor)"
                 )));
             }
             apply_set(&mut table, &format!("{slot}.impl=\"{imp}\""), "--swap")?;
@@ -161,6 +172,10 @@ impl Launch {
                 overrides.join(" ")
             ))
         })?;
+        let sensor_impl_given = table
+            .get("sensor")
+            .and_then(toml::Value::as_table)
+            .is_some_and(|t| t.contains_key("impl"));
         let launch = Self {
             config,
             base_dir,
@@ -168,6 +183,7 @@ impl Launch {
             text: text.to_string(),
             table,
             overrides,
+            sensor_impl_given,
         };
         launch.check()?;
         Ok(launch)
@@ -175,6 +191,39 @@ impl Launch {
 
     pub fn scenario_path(&self) -> PathBuf {
         self.base_dir.join(&self.config.scenario)
+    }
+
+    /// The range sensor this run starts, for this scenario: `sensor.impl` when given, else
+    /// "builtin" if the scenario's perception is "sensed" and "off" if it is "known". The
+    /// builtin sensor scans from the simulated robot's true pose, so it needs `link.impl =
+    /// "sim"`; any other link is refused here (a real scanner is `sensor.impl = "external"`).
+    pub fn sensor_implementation(
+        &self,
+        scenario: &scenario::Scenario,
+    ) -> Result<Implementation, ConfigError> {
+        let imp = if self.sensor_impl_given {
+            self.config.sensor.implementation
+        } else if scenario.perception == scenario::Perception::Sensed {
+            Implementation::Builtin
+        } else {
+            Implementation::Off
+        };
+        let link = self.config.link.implementation;
+        if imp == Implementation::Builtin && link != Implementation::Sim {
+            let why = if self.sensor_impl_given {
+                "is \"builtin\"".to_string()
+            } else {
+                "defaults to \"builtin\" (the scenario's perception is \"sensed\")".to_string()
+            };
+            return Err(ConfigError(format!(
+                "{}: `sensor.impl` {why}, but the builtin range sensor scans from the simulated \
+                 robot's true pose and link {:?} has none (only link \"sim\" does): use \
+                 sensor.impl = \"external\" for a real scanner, or \"off\"",
+                self.source,
+                link.name()
+            )));
+        }
+        Ok(imp)
     }
 
     /// The launch file as this run uses it: the file with the overrides applied, its paths
@@ -291,17 +340,25 @@ impl Launch {
                 &c.logger.command,
                 c.logger.priority,
             ),
+            (
+                "sensor",
+                c.sensor.implementation,
+                &c.sensor.command,
+                c.sensor.priority,
+            ),
         ] {
             if slot != "link"
                 && !matches!(imp, Implementation::Builtin | Implementation::External)
-                && !(slot == "logger" && imp == Implementation::Off)
+                && !(matches!(slot, "logger" | "sensor") && imp == Implementation::Off)
             {
+                let takes = if matches!(slot, "logger" | "sensor") {
+                    "\"builtin\", \"external\" or \"off\""
+                } else {
+                    "\"builtin\" or \"external\""
+                };
                 return err(
                     &format!("{slot}.impl"),
-                    format!(
-                        "is {:?}: this slot takes \"builtin\" or \"external\"",
-                        imp.name()
-                    ),
+                    format!("is {:?}: this slot takes {takes}", imp.name()),
                 );
             }
             if imp == Implementation::External && command.is_empty() {

@@ -105,11 +105,14 @@ struct SpecContext {
     facts_dir: PathBuf,
 }
 
+/// `sensor` is the range sensor's implementation for this run's scenario
+/// ([`Launch::sensor_implementation`]); when it is on, the planner subscribes to its scans.
 pub fn plan(
     launch: &Launch,
     namespace: &str,
     run_dir: &Path,
     telemetry_subscribers: usize,
+    sensor: Implementation,
 ) -> Result<Plan, String> {
     let c = &launch.config;
     let exe = std::env::current_exe().map_err(|e| format!("cannot find my own executable: {e}"))?;
@@ -160,6 +163,7 @@ pub fn plan(
         &ctx,
     ));
     let p = &c.planner;
+    let sensor_on = sensor != Implementation::Off;
     specs.extend(slot_spec(
         "planner",
         p.implementation,
@@ -169,7 +173,11 @@ pub fn plan(
         p.wait,
         p.restart,
         p.max_restarts,
-        Vec::new(),
+        if sensor_on {
+            vec!["--with-scan".into()]
+        } else {
+            Vec::new()
+        },
         &ctx,
     ));
     let o = &c.odometry;
@@ -185,6 +193,28 @@ pub fn plan(
         Vec::new(),
         &ctx,
     ));
+    // The sensor before the link: the link waits for every telemetry reader, the sensor's too.
+    let r = &c.sensor;
+    specs.extend(
+        slot_spec(
+            "sensor",
+            sensor,
+            &r.command,
+            r.core,
+            r.priority,
+            r.wait,
+            r.restart,
+            r.max_restarts,
+            Vec::new(),
+            &ctx,
+        )
+        .map(|mut spec| {
+            if sensor == Implementation::Builtin {
+                spec.args[1] = "range-sensor".to_string();
+            }
+            spec
+        }),
+    );
     let k = &c.link;
     let serial = &c.serial;
     // serial-io's port is the pty in the run directory when the far end is simulated.
@@ -330,7 +360,7 @@ mod tests {
                 &["link=replay"][..],
             ),
         ] {
-            let plan = plan(&launch(sets, swaps), "ns", run_dir, 3).expect("plan");
+            let plan = plan(&launch(sets, swaps), "ns", run_dir, 3, Implementation::Off).expect("plan");
             for spec in &plan.specs {
                 let line = spec.command_line();
                 for flag in [
@@ -355,7 +385,13 @@ mod tests {
                     .contains(&(LAUNCH_ENV.to_string(), "/run/x/launch.toml".to_string())));
             }
         }
-        let plan = plan(&launch(&[], &["link=virtual-serial"]), "ns", run_dir, 3).expect("plan");
+        let plan = plan(
+            &launch(&[], &["link=virtual-serial"]),
+            "ns",
+            run_dir,
+            3,
+            Implementation::Off,
+        ).expect("plan");
         let link = plan.specs.iter().find(|s| s.slot == "link").expect("link");
         assert!(
             link.command_line()

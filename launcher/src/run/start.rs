@@ -98,9 +98,18 @@ pub fn start(
     let monitor = Monitor::open(&bus, scenario, cycle_s, budget_ns)?;
 
     let logger_on = c.logger.implementation != Implementation::Off;
-    // Telemetry readers: the launcher, odometry, and the logger.
-    let telemetry_subscribers = 2 + logger_on as usize;
-    let planned = plan(launch, &namespace, run_dir, telemetry_subscribers).map_err(RunError::Plan);
+    let sensor = launch
+        .sensor_implementation(scenario)
+        .map_err(|e| RunError::Plan(e.to_string()));
+    // The builtin sensor reads telemetry (its true pose); an external one (a real scanner's
+    // driver) need not.
+    let sensor_reads_telemetry = matches!(sensor, Ok(Implementation::Builtin));
+    // Telemetry readers: the launcher, odometry, the logger and the builtin range sensor.
+    let telemetry_subscribers = 2 + logger_on as usize + sensor_reads_telemetry as usize;
+    let planned = sensor
+        .and_then(|sensor| {
+            plan(launch, &namespace, run_dir, telemetry_subscribers, sensor).map_err(RunError::Plan)
+        });
     let started = Instant::now();
     let mut procs: Vec<Managed> = Vec::new();
     let launched = planned.and_then(|plan| start_processes(&plan.specs, &bus, run_dir, &mut procs));
@@ -143,14 +152,19 @@ fn start_processes(
 ) -> Result<(), RunError> {
     let log_dir = run_dir.join("logs");
     for spec in specs.iter().cloned() {
-        let slot = spec.slot;
+        // The builtin sensor is ready once it reads telemetry; an external one is not waited for.
+        let slot = match spec.slot {
+            "sensor" if spec.args.get(1).is_some_and(|a| a == "range-sensor") => "sensor",
+            "sensor" => "external-sensor",
+            other => other,
+        };
         let before_t = bus.subscriber_count::<Telemetry>()?;
         let before_p = bus.subscriber_count::<PoseEstimate>()?;
         procs.push(Managed::start(spec, &log_dir)?);
         let Some(m) = procs.last_mut() else { break };
         let timeout = Duration::from_secs(20);
         match slot {
-            "logger" | "odometry" => wait_ready(
+            "logger" | "odometry" | "sensor" => wait_ready(
                 m,
                 before_t,
                 || bus.subscriber_count::<Telemetry>().unwrap_or(0),
