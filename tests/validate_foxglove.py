@@ -21,11 +21,13 @@ required = sys.argv[sys.argv.index("--require") + 1 :] if "--require" in sys.arg
 
 validators = {}
 counts = Counter()
+raw = Counter()
 first_log_time = None
 with open(run / "run.mcap", "rb") as f:
     for schema, channel, message in make_reader(f).iter_messages():
         if first_log_time is None:
             first_log_time = message.log_time
+        raw[channel.topic] += 1
         if schema is None or not schema.name.startswith("foxglove."):
             continue
         name = schema.name.split(".", 1)[1]
@@ -40,6 +42,9 @@ with open(run / "run.mcap", "rb") as f:
 missing = [t for t in required if counts[t] == 0]
 if missing:
     sys.exit(f"run.mcap lacks Foxglove channels {missing}; has {dict(counts)}")
+# The range sensor's scans: one foxglove.LaserScan per scan sample, in the robot frame /tf has.
+if raw["apfnav/scan"] != counts["/scan"]:
+    sys.exit(f"{raw['apfnav/scan']} scan samples but {counts['/scan']} /scan LaserScan messages")
 now_ns = time.time_ns()
 if first_log_time is None or abs(now_ns - first_log_time) > 86_400 * 10**9:
     sys.exit(f"log_time is not Unix-epoch nanoseconds near now: {first_log_time} vs {now_ns}")

@@ -360,7 +360,8 @@ mod tests {
                 &["link=replay"][..],
             ),
         ] {
-            let plan = plan(&launch(sets, swaps), "ns", run_dir, 3, Implementation::Off).expect("plan");
+            let plan =
+                plan(&launch(sets, swaps), "ns", run_dir, 3, Implementation::Off).expect("plan");
             for spec in &plan.specs {
                 let line = spec.command_line();
                 for flag in [
@@ -391,7 +392,8 @@ mod tests {
             run_dir,
             3,
             Implementation::Off,
-        ).expect("plan");
+        )
+        .expect("plan");
         let link = plan.specs.iter().find(|s| s.slot == "link").expect("link");
         assert!(
             link.command_line()

@@ -106,10 +106,9 @@ pub fn start(
     let sensor_reads_telemetry = matches!(sensor, Ok(Implementation::Builtin));
     // Telemetry readers: the launcher, odometry, the logger and the builtin range sensor.
     let telemetry_subscribers = 2 + logger_on as usize + sensor_reads_telemetry as usize;
-    let planned = sensor
-        .and_then(|sensor| {
-            plan(launch, &namespace, run_dir, telemetry_subscribers, sensor).map_err(RunError::Plan)
-        });
+    let planned = sensor.and_then(|sensor| {
+        plan(launch, &namespace, run_dir, telemetry_subscribers, sensor).map_err(RunError::Plan)
+    });
     let started = Instant::now();
     let mut procs: Vec<Managed> = Vec::new();
     let launched = planned.and_then(|plan| start_processes(&plan.specs, &bus, run_dir, &mut procs));

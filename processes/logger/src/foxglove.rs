@@ -12,6 +12,9 @@ pub const ODOMETRY_POSE_TOPIC: &str = "/odometry/pose";
 pub const TRUE_POSE_TOPIC: &str = "/true/pose";
 /// The scenario as 3D primitives (one message at start).
 pub const SCENE_TOPIC: &str = "/scene";
+/// The range sensor's scans as `foxglove.LaserScan`, in the true robot's frame [`BASE_LINK`]
+/// (the scanner sits at the robot's centre, x forward), one message per scan sample.
+pub const SCAN_TOPIC: &str = "/scan";
 /// The robot's frames: world -> base_link from the true pose (simulated links only) and
 /// world -> base_link_estimate from odometry, one `foxglove.FrameTransform` per sample.
 pub const TF_TOPIC: &str = "/tf";
@@ -107,6 +110,27 @@ pub fn frame_transform(ns: u64, child: &str, pose: &PoseSample) -> Value {
         "child_frame_id": child,
         "translation": p["position"],
         "rotation": p["orientation"],
+    })
+}
+
+/// The `foxglove.LaserScan` of a scan taken at `ns`, in [`BASE_LINK`]. Foxglove's LaserScan has
+/// no range limits and JSON has no infinity, so a beam without a return is written as range 0
+/// with intensity 0 (a return has intensity 1): colour by intensity to hide them.
+pub fn laser_scan(ns: u64, scan: &shared_types::ScanSample) -> Value {
+    let ranges = scan.ranges();
+    let last = ranges.len().saturating_sub(1);
+    let returns = ranges.iter().map(|&r| scan.is_return(r));
+    json!({
+        "timestamp": time(ns),
+        "frame_id": BASE_LINK,
+        "pose": planar_pose(0.0, 0.0, 0.0, 0.0),
+        "start_angle": scan.beam_angle_rad(0),
+        "end_angle": scan.beam_angle_rad(last),
+        "ranges": ranges
+            .iter()
+            .map(|&r| if scan.is_return(r) { f64::from(r) } else { 0.0 })
+            .collect::<Vec<f64>>(),
+        "intensities": returns.map(|hit| if hit { 1.0 } else { 0.0 }).collect::<Vec<f64>>(),
     })
 }
 
@@ -347,6 +371,29 @@ mod tests {
         ] {
             assert_eq!(schema["title"], title);
             assert!(schema["properties"].is_object(), "{title}");
+        }
+    }
+
+    #[test]
+    fn a_laser_scan_is_in_the_robot_frame_and_no_return_reads_zero() {
+        let mut scan = shared_types::ScanSample {
+            n_beams: 3,
+            angle_min_rad: -0.5,
+            angle_increment_rad: 0.5,
+            range_max_m: 4.0,
+            ..Default::default()
+        };
+        scan.ranges_m[..3].copy_from_slice(&[1.5, shared_types::SCAN_NO_RETURN, 4.0]);
+        let v = laser_scan(3_000_000_001, &scan);
+        assert_eq!(v["frame_id"], BASE_LINK);
+        assert_eq!(v["timestamp"]["sec"], 3);
+        assert_eq!(v["start_angle"], -0.5);
+        assert_eq!(v["end_angle"], 0.5);
+        assert_eq!(v["ranges"], json!([1.5, 0.0, 4.0]));
+        assert_eq!(v["intensities"], json!([1.0, 0.0, 1.0]));
+        let schema = laser_scan_schema();
+        for key in schema["required"].as_array().expect("required") {
+            assert!(v.get(key.as_str().expect("a name")).is_some(), "{key}");
         }
     }
 

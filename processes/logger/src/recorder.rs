@@ -36,6 +36,8 @@ pub(crate) struct Recorder {
     tf: (u16, u32),
     /// `/scene` and its message count (the world at start, then the trail).
     scene: (u16, u32),
+    /// `/scan` (`foxglove.LaserScan`) and its message count.
+    scan: (u16, u32),
     /// The path so far: the true one on a simulated link, else odometry's.
     trail: foxglove::Trail,
 }
@@ -105,6 +107,13 @@ impl Recorder {
                 self.pose(false, &t.true_pose, log_ns)?;
                 self.trail_point(&t.true_pose, log_ns)?;
             }
+        } else if let Some(scan) = sample.downcast_ref::<shared_types::ScanSample>() {
+            let unix_ns = self.mcap.unix_ns(log_ns);
+            let json = serde_json::to_vec(&foxglove::laser_scan(unix_ns, scan))
+                .map_err(|e| format!("encoding a laser scan: {e}"))?;
+            self.scan.1 += 1;
+            self.mcap
+                .write(self.scan.0, self.scan.1, log_ns, log_ns, &json)?;
         }
         Ok(())
     }
@@ -301,6 +310,11 @@ pub(crate) fn start_mcap(args: &Args, clock: &impl Clock) -> Result<Recorder, Bo
         foxglove::FRAME_TRANSFORM_SCHEMA_NAME,
         &foxglove::frame_transform_schema(),
     )?;
+    let scan = mcap.add_json_channel(
+        foxglove::SCAN_TOPIC,
+        foxglove::LASER_SCAN_SCHEMA_NAME,
+        &foxglove::laser_scan_schema(),
+    )?;
     // Attachments are named as the run directory holds them (its copies of both files), not
     // by wherever the originals were.
     mcap.attach("scenario.toml", "application/toml", &scenario_bytes, now)?;
@@ -317,6 +331,7 @@ pub(crate) fn start_mcap(args: &Args, clock: &impl Clock) -> Result<Recorder, Bo
         true_pose: (true_pose, 0),
         tf: (tf, 0),
         scene: (scene, 1),
+        scan: (scan, 0),
         trail: foxglove::Trail::new(),
     })
 }
