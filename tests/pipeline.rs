@@ -496,3 +496,122 @@ fn an_overflowing_gain_ends_the_run_as_a_fault_with_its_cause() {
     assert!(stdout.contains("cause: planner refused"), "{stdout}");
     assert_eq!(s["robot_stopped"], true, "{s}");
 }
+
+/// The messages of each topic in a run's run.mcap, and their schema names.
+fn mcap_topics(dir: &Path) -> std::collections::BTreeMap<String, (String, u64)> {
+    let bytes = std::fs::read(dir.join("run.mcap")).expect("run.mcap");
+    let mut topics = std::collections::BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).expect("an MCAP file") {
+        let m = m.expect("a message");
+        let schema = m
+            .channel
+            .schema
+            .as_ref()
+            .map(|s| s.name.clone())
+            .unwrap_or_default();
+        topics
+            .entry(m.channel.topic.clone())
+            .or_insert((schema, 0))
+            .1 += 1;
+    }
+    topics
+}
+
+/// Issue 15: a world the planner is told nothing of (`perception = "sensed"`), through the
+/// launcher. The sensor slot follows the scenario (builtin), the range-sensor process scans
+/// each telemetry's true pose, the planner pairs each pose with the scan of its cycle, and the
+/// run matches the in-process closed loop of the same scenario. run.mcap holds one
+/// foxglove.LaserScan per cycle, in the robot frame /tf places.
+#[test]
+fn a_sensed_world_reaches_the_goal_on_the_range_sensors_scans() {
+    let scenario_file = "scenarios/room_door_sensed.toml";
+    let (_, s) = run(
+        "sensed",
+        &[LOCKSTEP, &format!("scenario=\"{scenario_file}\"")],
+    );
+    assert_eq!(s["end_reason"], "goal_reached", "{s}");
+    assert_clean(&s);
+    let (scenario, _) = scenario::Scenario::load(&repo().join(scenario_file)).expect("scenario");
+    let (expected, _) = mission::simulate(&scenario, &mission::MissionOptions::EXPERIMENT_2);
+    assert_eq!(expected.end_reason, mission::EndReason::GoalReached);
+    assert_matches_in_process(&s, &expected);
+    let counter = |slot: &str, key: &str| {
+        s["processes"][slot]["facts"]["counters"][key]
+            .as_u64()
+            .unwrap_or_else(|| panic!("{slot} {key}: {s}"))
+    };
+    let sensor_command = s["processes"]["sensor"]["command"]
+        .as_str()
+        .expect("sensor");
+    assert!(sensor_command.contains("range-sensor"), "{sensor_command}");
+    let telemetry = counter("link", "cycles") + 1;
+    assert_eq!(
+        counter("sensor", "processed"),
+        telemetry,
+        "a scan per telemetry"
+    );
+    let dir = PathBuf::from(s["run_dir"].as_str().expect("run_dir"));
+    let topics = mcap_topics(&dir);
+    assert_eq!(
+        topics["/scan"],
+        ("foxglove.LaserScan".to_string(), telemetry),
+        "{topics:?}"
+    );
+    assert_eq!(topics["apfnav/scan"].1, telemetry, "{topics:?}");
+    // The planner planned every cycle on the scan of that cycle.
+    let planner_log = std::fs::read_to_string(dir.join("logs/planner.log")).expect("planner log");
+    let paired = format!(
+        "{} inputs paired with their apfnav/scan sample, 0 without",
+        counter("planner", "processed")
+    );
+    assert!(planner_log.contains(&paired), "{planner_log}");
+    // The LaserScan frame is the true robot's frame, which /tf publishes.
+    let bytes = std::fs::read(dir.join("run.mcap")).expect("run.mcap");
+    let scan = mcap::MessageStream::new(&bytes)
+        .expect("mcap")
+        .map(|m| m.expect("message"))
+        .find(|m| m.channel.topic == "/scan")
+        .expect("a scan");
+    let scan: Value = serde_json::from_slice(&scan.data).expect("JSON");
+    assert_eq!(scan["frame_id"], "base_link");
+    assert_eq!(
+        scan["ranges"].as_array().map(Vec::len),
+        Some(scenario.sensor.beams as usize)
+    );
+}
+
+/// `--swap sensor=off` is today's pipeline: on the paper's scenario (known obstacles, where the
+/// sensor is off anyway) no sensor process starts, nothing is scanned, and the run is the
+/// in-process experiment 2.
+#[test]
+fn swapping_the_sensor_off_leaves_the_papers_pipeline_unchanged() {
+    let out = temp_dir("sensoroff");
+    let (o, s) = run_in(&out, &[LOCKSTEP], &["--swap", "sensor=off"]);
+    assert_eq!(o.status.code(), Some(0), "{s}");
+    assert_eq!(s["end_reason"], "goal_reached", "{s}");
+    assert!(s["processes"].get("sensor").is_none(), "{s}");
+    assert_matches_in_process(&s, &in_process(&mission::MissionOptions::EXPERIMENT_2));
+    assert_clean(&s);
+    let topics = mcap_topics(&out);
+    assert!(!topics.contains_key("/scan"), "{topics:?}");
+    assert!(!topics.contains_key("apfnav/scan"), "{topics:?}");
+}
+
+/// The builtin sensor scans from the simulated robot's true pose; a link without one is
+/// refused before anything starts, naming the fix.
+#[test]
+fn a_builtin_sensor_on_a_serial_link_is_refused() {
+    let o = Command::new(EXE)
+        .arg("validate")
+        .arg(repo().join("launch.toml"))
+        .args(["--set", "scenario=\"scenarios/room_door_sensed.toml\""])
+        .args(["--swap", "link=serial"])
+        .output()
+        .expect("runs");
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("sensor.impl") && err.contains("true pose") && err.contains("external"),
+        "{err}"
+    );
+}

@@ -174,7 +174,13 @@ pub fn plan(
         p.restart,
         p.max_restarts,
         if sensor_on {
-            vec!["--with-scan".into()]
+            // A cycle's scan is waited for up to the cycle's wall-clock length.
+            let wall_cycle = c.cycle.div_f64(c.sim.time_scale.max(1e-3));
+            vec![
+                "--with-scan".into(),
+                "--scan-wait".into(),
+                format!("{}us", wall_cycle.as_micros().max(1)),
+            ]
         } else {
             Vec::new()
         },

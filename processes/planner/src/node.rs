@@ -22,13 +22,14 @@ pub struct Args {
     /// launcher gives when the `[sensor]` slot is on and the scenario's perception is "sensed".
     #[arg(long)]
     pub with_scan: bool,
+    /// How long to wait for a cycle's scan once its pose is in (wall time; the launcher gives
+    /// one cycle's wall-clock budget). The scan and the pose are computed in parallel from the
+    /// same telemetry (a scan of 360 beams takes tens of microseconds), so this only bounds a
+    /// late or dead sensor; then the cycle is planned on the last scan's points, which stay
+    /// where they were seen (world frame).
+    #[arg(long, default_value = "480ms", value_parser = humantime::parse_duration)]
+    pub scan_wait: Duration,
 }
-
-/// How long the planner waits for a cycle's scan once its pose is in: the scan and the pose
-/// are computed in parallel from the same telemetry (a scan of 360 beams takes tens of
-/// microseconds), so this only bounds a late or dead sensor. Then the cycle is planned on the
-/// last scan's points, which stay where they were seen (world frame).
-pub const SCAN_WAIT: Duration = Duration::from_millis(20);
 
 /// Where the planner's settings are in the launch file.
 pub struct PlannerSection;
@@ -51,7 +52,7 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
         };
         let mut stage = PlannerStage::new(config, &scenario);
         if args.with_scan && stage.is_sensed() {
-            runtime::serve_side_stage(&args.common, "planner", &mut stage, SCAN_WAIT)
+            runtime::serve_side_stage(&args.common, "planner", &mut stage, args.scan_wait)
         } else {
             runtime::serve_stage(&args.common, "planner", &mut stage)
         }
