@@ -558,6 +558,11 @@ fn a_sensed_world_reaches_the_goal_on_the_range_sensors_scans() {
         "{topics:?}"
     );
     assert_eq!(topics["apfnav/scan"].1, telemetry, "{topics:?}");
+    // The latency table has the sensor's rows (its scan and its hop from the link).
+    for row in ["sensor", "hop_link_sensor"] {
+        let n = s["latency_us"][row]["count"].as_u64().unwrap_or(0);
+        assert!(n > 0 && n <= telemetry, "{row}: {n} of {telemetry}: {s}");
+    }
     // The planner planned every cycle on the scan of that cycle.
     let planner_log = std::fs::read_to_string(dir.join("logs/planner.log")).expect("planner log");
     let paired = format!(
@@ -590,6 +595,7 @@ fn swapping_the_sensor_off_leaves_the_papers_pipeline_unchanged() {
     assert_eq!(o.status.code(), Some(0), "{s}");
     assert_eq!(s["end_reason"], "goal_reached", "{s}");
     assert!(s["processes"].get("sensor").is_none(), "{s}");
+    assert!(s["latency_us"].get("sensor").is_none(), "no sensor row: {s}");
     assert_matches_in_process(&s, &in_process(&mission::MissionOptions::EXPERIMENT_2));
     assert_clean(&s);
     let topics = mcap_topics(&out);

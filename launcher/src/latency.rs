@@ -4,7 +4,7 @@
 use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
-use shared_types::{CycleReport, Stamp};
+use shared_types::{CycleReport, ScanSample, Stamp};
 use std::collections::BTreeMap;
 
 /// (name, from, to): the hops between processes and the compute inside each stage.
@@ -33,8 +33,15 @@ pub struct DeadlineMiss {
 /// The spans that are a stage's own compute; the others are waits on the host (hops, wake-ups).
 const COMPUTE_SPANS: [&str; 4] = ["link_publish", "odometry", "planner", "link_apply"];
 
+/// The range sensor's spans, from each scan's own times (the sensor is beside the ring, not in
+/// the cycle's stamp trail): the hop from the link's telemetry publish to the sensor, and the
+/// sensor's scan. Only in the table when a sensor ran.
+pub const SENSOR_SPANS: [&str; 2] = ["hop_link_sensor", "sensor"];
+
 pub struct LatencyBook {
     spans: Vec<Histogram<u64>>,
+    /// [`SENSOR_SPANS`], in that order.
+    sensor: [Histogram<u64>; 2],
     e2e: Histogram<u64>,
     budget_ns: u64,
     misses: u64,
@@ -90,6 +97,7 @@ impl LatencyBook {
     pub fn new(budget_ns: u64) -> Self {
         Self {
             spans: stage_spans().iter().map(|_| histogram()).collect(),
+            sensor: [histogram(), histogram()],
             e2e: histogram(),
             budget_ns,
             misses: 0,
@@ -139,6 +147,19 @@ impl LatencyBook {
         }
     }
 
+    /// A scan's hop and compute (from the telemetry's publish stamp, which the scan carries,
+    /// and the sensor's own times).
+    pub fn record_scan(&mut self, scan: &ScanSample) {
+        let published = scan.header.stamps.get(Stamp::TelemetryPublished);
+        let (received, done) = (scan.sensor_received_ns, scan.sensor_published_ns);
+        if published != 0 && received >= published {
+            self.sensor[0].saturating_record((received - published).max(1));
+        }
+        if received != 0 && done >= received {
+            self.sensor[1].saturating_record((done - received).max(1));
+        }
+    }
+
     pub fn misses(&self) -> u64 {
         self.misses
     }
@@ -173,6 +194,12 @@ impl LatencyBook {
             .iter()
             .position(|(n, _, _)| *n == name)
             .map(|i| &self.spans[i])
+            .or_else(|| {
+                SENSOR_SPANS
+                    .iter()
+                    .position(|n| *n == name)
+                    .map(|i| &self.sensor[i])
+            })
     }
 
     /// The `latency_us` object of summary.json: one entry per span and `e2e`.
@@ -182,6 +209,11 @@ impl LatencyBook {
             .zip(&self.spans)
             .map(|((name, _, _), h)| (name.to_string(), summarize(h)))
             .collect();
+        for (name, h) in SENSOR_SPANS.iter().zip(&self.sensor) {
+            if !h.is_empty() {
+                m.insert(name.to_string(), summarize(h));
+            }
+        }
         m.insert("e2e".into(), summarize(&self.e2e));
         m
     }
@@ -228,6 +260,25 @@ mod tests {
         let j = b.json();
         assert_eq!(j["e2e"]["count"], 3);
         assert!(j["planner"]["max"].as_f64().unwrap_or(0.0) > 1990.0);
+    }
+
+    #[test]
+    fn the_sensor_spans_come_from_the_scans_and_only_when_there_are_scans() {
+        let mut b = LatencyBook::new(1_000_000);
+        assert!(b.json().get("sensor").is_none(), "no sensor, no row");
+        let mut scan = ScanSample::default();
+        scan.header.stamps.set(Stamp::TelemetryPublished, 1_000_000);
+        scan.sensor_received_ns = 1_050_000;
+        scan.sensor_published_ns = 1_080_000;
+        b.record_scan(&scan);
+        let hop = b.span("hop_link_sensor").map_or(0, |h| h.max());
+        assert!((49_950..=50_050).contains(&hop), "{hop}");
+        let compute = b.span("sensor").map_or(0, |h| h.max());
+        assert!((29_970..=30_030).contains(&compute), "{compute}");
+        assert_eq!(b.json()["sensor"]["count"], 1);
+        // An unstamped scan (an external sensor that leaves the times 0) is not counted.
+        b.record_scan(&ScanSample::default());
+        assert_eq!(b.json()["sensor"]["count"], 1);
     }
 
     #[test]

@@ -6,7 +6,7 @@ use mission::OutcomeTracker;
 use runtime::{Bus, Input, MonotonicClock, Output, RuntimeError, WaitStrategy, Waker};
 use scenario::Scenario;
 use shared_types::{
-    Command, CommandKind, CycleReport, Header, PoseEstimate, SetpointSample, Telemetry,
+    Command, CommandKind, CycleReport, Header, PoseEstimate, ScanSample, SetpointSample, Telemetry,
     STATUS_STOPPED, STATUS_WATCHDOG,
 };
 use std::time::{Duration, Instant};
@@ -16,6 +16,8 @@ pub struct Monitor {
     pose: Input<PoseEstimate>,
     setpoint: Input<SetpointSample>,
     report: Input<CycleReport>,
+    /// The range sensor's scans, for its latency rows (none arrive when it is off).
+    scan: Input<ScanSample>,
     command: Output<Command>,
     link_waker: Waker<SetpointSample>,
     pub tracker: OutcomeTracker,
@@ -42,6 +44,7 @@ impl Monitor {
             pose: bus.input(256)?,
             setpoint: bus.input(256)?,
             report: bus.input(256)?,
+            scan: bus.input(16)?,
             command: bus.output()?,
             link_waker: bus.waker()?,
             tracker: OutcomeTracker::new(scenario, cycle_s),
@@ -86,6 +89,11 @@ impl Monitor {
         }
         while let Some(r) = self.report.try_take()? {
             self.latency.record(&r);
+        }
+        // Up to 16 scans wait between drains (the launcher drains every few ms); older ones
+        // are overwritten and missing from the sensor's rows, not from the run.
+        while let Some(s) = self.scan.try_take()? {
+            self.latency.record_scan(&s);
         }
         Ok(())
     }

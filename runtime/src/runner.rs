@@ -79,9 +79,11 @@ pub fn run_stage<S: Stage>(
                 let h = o.header_mut();
                 h.cycle = header.cycle;
                 h.stamps = header.stamps;
+                let published_ns = clock.now_ns();
                 if let Some(stamp) = S::PUBLISHED {
-                    h.stamps.set(stamp, clock.now_ns());
+                    h.stamps.set(stamp, published_ns);
                 }
+                S::stamp_output(&mut o, received_ns, published_ns);
                 output.publish(o)?;
             }
         }
@@ -206,9 +208,11 @@ pub fn run_side_stage<S: SideStage>(
                 let h = o.header_mut();
                 h.cycle = header.cycle;
                 h.stamps = header.stamps;
+                let published_ns = clock.now_ns();
                 if let Some(stamp) = S::PUBLISHED {
-                    h.stamps.set(stamp, clock.now_ns());
+                    h.stamps.set(stamp, published_ns);
                 }
+                S::stamp_output(&mut o, received_ns, published_ns);
                 output.publish(o)?;
             }
         }

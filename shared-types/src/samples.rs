@@ -208,7 +208,7 @@ pub struct Command {
 }
 
 /// Most beams one scan sample carries (the simulated scanner's `world::MAX_BEAMS`; `stages`
-/// asserts they agree). The sample is 4,216 bytes whatever the beam count: a scanner with more
+/// asserts they agree). The sample is 4,232 bytes whatever the beam count: a scanner with more
 /// beams must be configured down to this (the scenario's validation refuses more).
 pub const MAX_SCAN_BEAMS: usize = 1024;
 
@@ -240,6 +240,12 @@ pub struct ScanSample {
     pub range_max_m: f32,
     /// Valid entries of `ranges_m`, at most [`MAX_SCAN_BEAMS`].
     pub n_beams: u32,
+    /// CLOCK_MONOTONIC ns when the sensor took the cycle's telemetry and when it published
+    /// the scan (0: not stamped). The cycle's stamp trail (`header.stamps`, the telemetry's)
+    /// has no sensor points, so the sensor's own are here; the launcher's latency table reads
+    /// them (`sensor`, `hop_link_sensor`).
+    pub sensor_received_ns: u64,
+    pub sensor_published_ns: u64,
     pub ranges_m: [f32; MAX_SCAN_BEAMS],
 }
 
@@ -252,6 +258,8 @@ impl Default for ScanSample {
             angle_increment_rad: 0.0,
             range_max_m: 0.0,
             n_beams: 0,
+            sensor_received_ns: 0,
+            sensor_published_ns: 0,
             ranges_m: [SCAN_NO_RETURN; MAX_SCAN_BEAMS],
         }
     }
@@ -279,13 +287,15 @@ impl ScanSample {
 impl serde::Serialize for ScanSample {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         use serde::ser::SerializeStruct;
-        let mut st = s.serialize_struct("ScanSample", 7)?;
+        let mut st = s.serialize_struct("ScanSample", 9)?;
         st.serialize_field("header", &self.header)?;
         st.serialize_field("pose", &self.pose)?;
         st.serialize_field("angle_min_rad", &self.angle_min_rad)?;
         st.serialize_field("angle_increment_rad", &self.angle_increment_rad)?;
         st.serialize_field("range_max_m", &self.range_max_m)?;
         st.serialize_field("n_beams", &self.n_beams)?;
+        st.serialize_field("sensor_received_ns", &self.sensor_received_ns)?;
+        st.serialize_field("sensor_published_ns", &self.sensor_published_ns)?;
         st.serialize_field("ranges_m", self.ranges())?;
         st.end()
     }
@@ -349,7 +359,7 @@ mod layout {
         assert_eq!(size_of::<PoseEstimate>(), 144);
         assert_eq!(offset_of!(PoseEstimate, bridged_cycles), 136);
         assert_eq!(align_of::<Telemetry>(), 8);
-        assert_eq!(size_of::<ScanSample>(), 4216);
-        assert_eq!(offset_of!(ScanSample, ranges_m), 120);
+        assert_eq!(size_of::<ScanSample>(), 4232);
+        assert_eq!(offset_of!(ScanSample, ranges_m), 136);
     }
 }

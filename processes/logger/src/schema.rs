@@ -185,6 +185,8 @@ pub fn for_service(service: &str) -> Option<(&'static str, Value)> {
                     "angle_increment_rad": number("angle between consecutive beams, rad"),
                     "range_max_m": number("longest range measured, m; a larger range is no return"),
                     "n_beams": integer("beams in this scan (at most 1024)"),
+                    "sensor_received_ns": integer("CLOCK_MONOTONIC ns the sensor took the telemetry (0 = not stamped)"),
+                    "sensor_published_ns": integer("CLOCK_MONOTONIC ns the sensor published the scan (0 = not stamped)"),
                     "ranges_m": {
                         "type": "array",
                         "items": { "type": "number", "minimum": 0 },

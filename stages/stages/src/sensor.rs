@@ -87,9 +87,14 @@ impl Stage for SensorStage {
     type Input = Telemetry;
     type Output = ScanSample;
     // The stamp trail has no sensor points (adding them would change every sample's layout):
-    // the scan carries the telemetry's stamps on.
+    // the scan carries the telemetry's stamps on, and its own times in its fields.
     const RECEIVED: Option<Stamp> = None;
     const PUBLISHED: Option<Stamp> = None;
+
+    fn stamp_output(output: &mut ScanSample, received_ns: u64, published_ns: u64) {
+        output.sensor_received_ns = received_ns;
+        output.sensor_published_ns = published_ns;
+    }
 
     fn step(&mut self, input: &Telemetry) -> StepOutcome<ScanSample> {
         match SensorStage::step(self, input) {

@@ -22,6 +22,11 @@ pub trait Stage {
     const PUBLISHED: Option<Stamp>;
 
     fn step(&mut self, input: &Self::Input) -> StepOutcome<Self::Output>;
+
+    /// Called by the runner on an output just before it is published, with when its input was
+    /// received and now: a stage with no point in the stamp trail records its times in its
+    /// output here (the sensor). Nothing by default.
+    fn stamp_output(_output: &mut Self::Output, _received_ns: u64, _published_ns: u64) {}
 }
 
 /// A stage that takes, beside its input, a second sample of the same cycle (the sensed
