@@ -595,7 +595,10 @@ fn swapping_the_sensor_off_leaves_the_papers_pipeline_unchanged() {
     assert_eq!(o.status.code(), Some(0), "{s}");
     assert_eq!(s["end_reason"], "goal_reached", "{s}");
     assert!(s["processes"].get("sensor").is_none(), "{s}");
-    assert!(s["latency_us"].get("sensor").is_none(), "no sensor row: {s}");
+    assert!(
+        s["latency_us"].get("sensor").is_none(),
+        "no sensor row: {s}"
+    );
     assert_matches_in_process(&s, &in_process(&mission::MissionOptions::EXPERIMENT_2));
     assert_clean(&s);
     let topics = mcap_topics(&out);

@@ -66,6 +66,32 @@ pub struct CycleReportRow {
     pub header: HeaderRow,
 }
 
+/// A range sensor's scan (`scan.jsonl`): the pose it was taken from and its ranges.
+#[derive(Debug, Clone, Default, Deserialize)]
+pub struct ScanRow {
+    pub header: HeaderRow,
+    pub pose: PoseRow,
+    pub angle_min_rad: f64,
+    pub angle_increment_rad: f64,
+    pub range_max_m: f64,
+    pub ranges_m: Vec<f64>,
+}
+
+impl ScanRow {
+    /// The returns as world points, placed with the pose the scan was taken from.
+    pub fn world_points(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        self.ranges_m
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| **r <= self.range_max_m)
+            .map(|(i, r)| {
+                let a =
+                    self.pose.theta_rad + self.angle_min_rad + i as f64 * self.angle_increment_rad;
+                (self.pose.x_m + r * a.cos(), self.pose.y_m + r * a.sin())
+            })
+    }
+}
+
 #[derive(Deserialize)]
 struct Line<T> {
     #[allow(dead_code)]
@@ -80,6 +106,8 @@ pub struct RunLog {
     pub pose: Vec<PoseEstimateRow>,
     pub setpoint: Vec<SetpointRow>,
     pub cycle_report: Vec<CycleReportRow>,
+    /// Empty for a run without a range sensor.
+    pub scan: Vec<ScanRow>,
 }
 
 /// Reads one JSON Lines file. A missing file is an empty log (a run without that stage); a
@@ -114,7 +142,7 @@ pub fn read_jsonl<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>, PlotError>
 }
 
 impl RunLog {
-    /// Reads `run_dir/log/{telemetry,pose,setpoint,cycle_report}.jsonl`.
+    /// Reads `run_dir/log/{telemetry,pose,setpoint,cycle_report,scan}.jsonl`.
     pub fn read(run_dir: &Path) -> Result<Self, PlotError> {
         let log = run_dir.join("log");
         if !log.is_dir() {
@@ -128,6 +156,7 @@ impl RunLog {
             pose: read_jsonl(&log.join("pose.jsonl"))?,
             setpoint: read_jsonl(&log.join("setpoint.jsonl"))?,
             cycle_report: read_jsonl(&log.join("cycle_report.jsonl"))?,
+            scan: read_jsonl(&log.join("scan.jsonl"))?,
         })
     }
 

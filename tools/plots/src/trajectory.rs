@@ -26,6 +26,10 @@ pub(crate) const PALETTE: [RGBColor; 6] = [
 ];
 const VORTEX: RGBColor = RGBColor(255, 127, 14);
 const INFLUENCE: RGBColor = RGBColor(150, 150, 150);
+/// Walls, circles and polygons.
+const SHAPE: RGBColor = RGBColor(90, 90, 90);
+/// Scan returns.
+const SCAN: RGBColor = RGBColor(214, 39, 40);
 
 /// A circle of `r` metres around (x, y) as a closed polyline (plotters' `Circle` is in pixels).
 /// Points of a circle, each coordinate kept within [`MAX_EXTENT_M`] (a radius of 1e308 would
@@ -46,6 +50,44 @@ struct RunPaths {
     truth: Vec<(f64, f64)>,
     odometry: Vec<(f64, f64)>,
     vortex: Vec<(f64, f64)>,
+    /// The returns of a few scans (first, two between, last), in the world.
+    scans: Vec<(f64, f64)>,
+}
+
+/// How many scans of a run the picture shows.
+pub const SCANS_SHOWN: usize = 4;
+
+/// The indices of `SCANS_SHOWN` scans spread over `n` (all when fewer).
+fn scan_moments(n: usize) -> Vec<usize> {
+    if n <= SCANS_SHOWN {
+        return (0..n).collect();
+    }
+    let mut v: Vec<usize> = (0..SCANS_SHOWN)
+        .map(|k| k * (n - 1) / (SCANS_SHOWN - 1))
+        .collect();
+    v.dedup();
+    v
+}
+
+/// The outline of a wall: its segment widened by the thickness (a line when it has none).
+fn wall_outline(w: &world::Wall) -> Vec<(f64, f64)> {
+    let (a, b) = ((w.from.x_m, w.from.y_m), (w.to.x_m, w.to.y_m));
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let len = (dx * dx + dy * dy).sqrt();
+    if len == 0.0 || w.thickness_m <= 0.0 {
+        return vec![a, b];
+    }
+    let (nx, ny) = (
+        -dy / len * w.thickness_m / 2.0,
+        dx / len * w.thickness_m / 2.0,
+    );
+    vec![
+        (a.0 + nx, a.1 + ny),
+        (b.0 + nx, b.1 + ny),
+        (b.0 - nx, b.1 - ny),
+        (a.0 - nx, a.1 - ny),
+        (a.0 + nx, a.1 + ny),
+    ]
 }
 
 fn finite(p: &(f64, f64)) -> bool {
@@ -73,6 +115,11 @@ fn paths(label: &str, log: &RunLog) -> RunPaths {
             .iter()
             .filter(|s| s.vortex_active == 1)
             .map(|s| (s.input_pose.x_m, s.input_pose.y_m))
+            .filter(finite)
+            .collect(),
+        scans: scan_moments(log.scan.len())
+            .into_iter()
+            .flat_map(|i| log.scan[i].world_points().collect::<Vec<_>>())
             .filter(finite)
             .collect(),
     }
@@ -152,6 +199,16 @@ fn draw_on<DB: DrawingBackend>(
             let r = o.radius_m + rho0;
             [(o.x_m - r, o.y_m - r), (o.x_m + r, o.y_m + r)]
         })
+        .chain(s.walls.iter().flat_map(wall_outline))
+        .chain(s.circles.iter().flat_map(|c| {
+            let (x, y, r) = (c.centre.x_m, c.centre.y_m, c.radius_m);
+            [(x - r, y - r), (x + r, y + r)]
+        }))
+        .chain(
+            s.polygons
+                .iter()
+                .flat_map(|g| g.points.iter().map(|p| (p.x_m, p.y_m))),
+        )
         .chain([(s.start.x_m, s.start.y_m)])
         .chain([
             (
@@ -205,6 +262,37 @@ fn draw_on<DB: DrawingBackend>(
                 ))
             )?;
         }
+    }
+    // Walls, circles and polygons: the world the robot drives in (and a sensor scans).
+    let shapes: Vec<Vec<(f64, f64)>> = s
+        .walls
+        .iter()
+        .map(wall_outline)
+        .chain(
+            s.circles
+                .iter()
+                .map(|c| circle_points(c.centre.x_m, c.centre.y_m, c.radius_m, 60)),
+        )
+        .chain(s.polygons.iter().map(|g| {
+            let mut v: Vec<(f64, f64)> = g.points.iter().map(|p| (p.x_m, p.y_m)).collect();
+            v.extend(v.first().copied());
+            v
+        }))
+        .collect();
+    for (i, outline) in shapes.into_iter().enumerate() {
+        let series = draw!(
+            path,
+            chart.draw_series([Polygon::new(outline.clone(), SHAPE.mix(0.35).filled())])
+        )?;
+        if i == 0 {
+            series
+                .label("wall, circle, polygon")
+                .legend(|(x, y)| Rectangle::new([(x, y - 4), (x + 20, y + 4)], SHAPE.filled()));
+        }
+        draw!(
+            path,
+            chart.draw_series(LineSeries::new(outline, SHAPE.stroke_width(1)))
+        )?;
     }
     if !s.obstacles.is_empty() {
         draw!(
@@ -262,6 +350,21 @@ fn draw_on<DB: DrawingBackend>(
             )?
             .label(format!("{}: odometry", r.label))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+        }
+        if !r.scans.is_empty() {
+            draw!(
+                path,
+                chart.draw_series(r.scans.iter().map(|&p| Circle::new(
+                    p,
+                    1,
+                    SCAN.mix(0.7).filled()
+                )))
+            )?
+            .label(format!(
+                "{}: scan returns at {SCANS_SHOWN} moments",
+                r.label
+            ))
+            .legend(|(x, y)| Circle::new((x + 10, y), 2, SCAN.filled()));
         }
         if !r.vortex.is_empty() {
             draw!(
