@@ -276,7 +276,8 @@ fn cylinder(x: f64, y: f64, diameter: f64, height: f64, color: Value) -> Value {
 
 /// The `foxglove.SceneUpdate` message of a scenario: per obstacle a cylinder for its body and
 /// a translucent disc of diameter 2·(radius + rho0) for its influence radius; the goal as a sphere with
-/// its precision circle as a flat disc.
+/// its precision circle as a flat disc; walls as grey boxes, circles as grey cylinders,
+/// polygons as grey closed lines.
 pub fn scene_update(now_ns: u64, s: &scenario::Scenario) -> Value {
     let rho0 = s.apf.rho0_m;
     let mut cylinders = Vec::new();
@@ -298,6 +299,57 @@ pub fn scene_update(now_ns: u64, s: &scenario::Scenario) -> Value {
             color(1.0, 0.6, 0.0, 0.15),
         ));
     }
+    // The world's shapes: walls as boxes along their segment, circles as cylinders, polygons
+    // as closed lines on the ground.
+    let wall_colour = || color(0.45, 0.45, 0.45, 1.0);
+    let walls: Vec<Value> = s
+        .walls
+        .iter()
+        .map(|w| {
+            let (dx, dy) = (w.to.x_m - w.from.x_m, w.to.y_m - w.from.y_m);
+            let length = (dx * dx + dy * dy).sqrt();
+            json!({
+                "pose": planar_pose(
+                    (w.from.x_m + w.to.x_m) / 2.0,
+                    (w.from.y_m + w.to.y_m) / 2.0,
+                    OBSTACLE_HEIGHT_M / 2.0,
+                    dy.atan2(dx),
+                ),
+                // The ends are rounded (half the thickness past each end point).
+                "size": {
+                    "x": length + w.thickness_m,
+                    "y": w.thickness_m.max(DISC_HEIGHT_M),
+                    "z": OBSTACLE_HEIGHT_M,
+                },
+                "color": wall_colour(),
+            })
+        })
+        .collect();
+    for c in &s.circles {
+        cylinders.push(cylinder(
+            c.centre.x_m,
+            c.centre.y_m,
+            2.0 * c.radius_m.max(MIN_DRAWN_RADIUS_M),
+            OBSTACLE_HEIGHT_M,
+            wall_colour(),
+        ));
+    }
+    let lines: Vec<Value> = s
+        .polygons
+        .iter()
+        .map(|g| {
+            json!({
+                "type": 1, // LINE_LOOP
+                "pose": planar_pose(0.0, 0.0, 0.0, 0.0),
+                "thickness": 0.03,
+                "scale_invariant": false,
+                "points": g.points.iter().map(|p| json!({ "x": p.x_m, "y": p.y_m, "z": 0.0 })).collect::<Vec<_>>(),
+                "color": wall_colour(),
+                "colors": [],
+                "indices": [],
+            })
+        })
+        .collect();
     let g = &s.goal;
     cylinders.push(cylinder(
         g.x_m,
@@ -329,11 +381,11 @@ pub fn scene_update(now_ns: u64, s: &scenario::Scenario) -> Value {
         "entities": [entity(
             now_ns,
             "world",
-            // The start as a cube, the goal as a sphere.
-            vec![start_marker],
+            // The start as a cube, the goal as a sphere, the walls as boxes.
+            std::iter::once(start_marker).chain(walls).collect(),
             vec![goal_sphere],
             cylinders,
-            Vec::new(),
+            lines,
             texts,
         )],
     })
@@ -458,5 +510,31 @@ mod tests {
         assert!(texts.contains(&"start") && texts.contains(&"goal"));
         assert_eq!(e["cylinders"][1]["color"]["a"], 0.15);
         assert_eq!(e["cylinders"][1]["size"]["x"], 2.0 * s.apf.rho0_m);
+    }
+
+    /// Walls are boxes along their segment (length plus the rounded ends), circles cylinders,
+    /// polygons closed lines.
+    #[test]
+    fn scene_shows_walls_circles_and_polygons() {
+        let text = "[start]\nx_m = 0\ny_m = 0\n[goal]\nx_m = 3\ny_m = 0\n\
+             [[walls]]\nfrom = [1, -1]\nto = [1, 1]\nthickness_m = 0.1\n\
+             [[circles]]\ncentre = [2, 1]\nradius_m = 0.2\n\
+             [[polygons]]\npoints = [[2, -1], [2.5, -1], [2.5, -0.5]]\n";
+        let (s, _) = scenario::Scenario::parse(text, "t").expect("valid");
+        let e = &scene_update(1, &s)["entities"][0];
+        let cubes = e["cubes"].as_array().expect("cubes");
+        assert_eq!(cubes.len(), 2, "the start and the wall");
+        assert_eq!(cubes[1]["size"]["x"], 2.1);
+        assert_eq!(cubes[1]["size"]["y"], 0.1);
+        assert_eq!(cubes[1]["pose"]["position"]["x"], 1.0);
+        assert_eq!(
+            e["cylinders"].as_array().map(Vec::len),
+            Some(2),
+            "circle, goal disc"
+        );
+        let lines = e["lines"].as_array().expect("lines");
+        assert_eq!(lines.len(), 1);
+        assert_eq!(lines[0]["type"], 1);
+        assert_eq!(lines[0]["points"].as_array().map(Vec::len), Some(3));
     }
 }
