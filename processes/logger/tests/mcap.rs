@@ -3,14 +3,14 @@
 
 use clap::Parser;
 use logger::foxglove::{
-    ODOMETRY_POSE_TOPIC, POSE_IN_FRAME_SCHEMA_NAME, SCENE_TOPIC, SCENE_UPDATE_SCHEMA_NAME,
-    TF_TOPIC, TRUE_POSE_TOPIC,
+    LASER_SCAN_SCHEMA_NAME, ODOMETRY_POSE_TOPIC, POSE_IN_FRAME_SCHEMA_NAME, SCAN_TOPIC,
+    SCENE_TOPIC, SCENE_UPDATE_SCHEMA_NAME, TF_TOPIC, TRUE_POSE_TOPIC,
 };
 use logger::node::{run_with, Args, MCAP_FILE, WORLD_TOPIC};
 use runtime::{Bus, Termination};
 use shared_types::{
-    services, Command, CycleReport, PoseEstimate, PoseSample, Sample, SetpointSample, Stamp,
-    Telemetry, STATUS_SIMULATED,
+    services, Command, CycleReport, PoseEstimate, PoseSample, Sample, ScanSample, SetpointSample,
+    Stamp, Telemetry, STATUS_SIMULATED,
 };
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -102,6 +102,7 @@ struct Publishers {
     setpoint: runtime::Output<SetpointSample>,
     report: runtime::Output<CycleReport>,
     command: runtime::Output<Command>,
+    scan: runtime::Output<ScanSample>,
 }
 
 fn stamped<T: Sample>(cycle: u64) -> T {
@@ -124,8 +125,8 @@ fn pose_of(c: u64, offset: f64) -> PoseSample {
     }
 }
 
-/// Messages per run of `cycles` cycles: 5 services, `/world`, `/scene`, `/odometry/pose` per
-/// cycle, `/true/pose` per simulated (even) cycle.
+/// Messages per run of `cycles` cycles: 6 services, `/world`, `/scene`, `/odometry/pose` and
+/// `/scan` per cycle, `/true/pose` per simulated (even) cycle.
 fn expected_messages(cycles: u64) -> u64 {
     // One /odometry/pose per pose, one /true/pose per simulated telemetry (every other cycle).
     let poses = cycles + cycles / 2;
@@ -134,7 +135,7 @@ fn expected_messages(cycles: u64) -> u64 {
     // the end.
     let mut trail = logger::foxglove::Trail::new();
     let trail_writes = (0..poses).filter(|_| trail.push(0.0, 0.0)).count() as u64 + 1;
-    5 * cycles + 1 + 1 + poses + poses + trail_writes
+    6 * cycles + cycles + 1 + 1 + poses + poses + trail_writes
 }
 
 impl Publishers {
@@ -145,6 +146,7 @@ impl Publishers {
             setpoint: bus.output().expect("output"),
             report: bus.output().expect("output"),
             command: bus.output().expect("output"),
+            scan: bus.output().expect("output"),
         }
     }
 
@@ -175,6 +177,14 @@ impl Publishers {
             // The command carries no publish stamp: its publish time is the log time.
             cmd.header.stamps = Default::default();
             self.command.publish(cmd).expect("publish");
+            let mut scan = ScanSample {
+                n_beams: 3,
+                angle_increment_rad: 0.5,
+                range_max_m: 4.0,
+                ..stamped(c)
+            };
+            scan.ranges_m[..3].copy_from_slice(&[1.0, 2.0, shared_types::SCAN_NO_RETURN]);
+            self.scan.publish(scan).expect("publish");
         }
     }
 }
@@ -273,8 +283,14 @@ fn every_sample_lands_in_run_mcap_with_its_schema_and_times() {
     // Times and sequence numbers.
     for m in &messages {
         let v: serde_json::Value = serde_json::from_slice(&m.data).expect("JSON");
-        if [ODOMETRY_POSE_TOPIC, TRUE_POSE_TOPIC, SCENE_TOPIC, TF_TOPIC]
-            .contains(&m.channel.topic.as_str())
+        if [
+            ODOMETRY_POSE_TOPIC,
+            TRUE_POSE_TOPIC,
+            SCENE_TOPIC,
+            TF_TOPIC,
+            SCAN_TOPIC,
+        ]
+        .contains(&m.channel.topic.as_str())
         {
             continue; // checked below
         }
@@ -354,6 +370,13 @@ fn every_sample_lands_in_run_mcap_with_its_schema_and_times() {
             .count() as u64
     };
     assert_eq!(frames(logger::foxglove::BASE_LINK), CYCLES / 2);
+    // One LaserScan per scan sample, in the true robot's frame, no return as range 0.
+    assert_eq!(schema_of(SCAN_TOPIC).0, LASER_SCAN_SCHEMA_NAME);
+    assert_eq!(count(SCAN_TOPIC), CYCLES);
+    for v in &topics[SCAN_TOPIC] {
+        assert_eq!(v["frame_id"], logger::foxglove::BASE_LINK);
+        assert_eq!(v["ranges"], serde_json::json!([1.0, 2.0, 0.0]));
+    }
     assert_eq!(frames(logger::foxglove::BASE_LINK_ESTIMATE), CYCLES);
     let check_pose = |v: &serde_json::Value, expected: PoseSample| {
         assert_eq!(v["frame_id"], "world");
