@@ -101,15 +101,24 @@ pub struct LoggerCounters {
     pub setpoint: ChannelCounters,
     pub cycle_report: ChannelCounters,
     pub command: ChannelCounters,
+    /// The range sensor's scans (all zero when no sensor ran).
+    #[serde(default)]
+    pub scan: ChannelCounters,
 }
 
 impl LoggerCounters {
     /// Samples of the pipeline's own services the logger missed (the command service is the
     /// launcher's, not counted).
     pub fn pipeline_missing(&self) -> u64 {
-        [self.telemetry, self.pose, self.setpoint, self.cycle_report]
-            .iter()
-            .map(|c| c.missing)
-            .sum()
+        [
+            self.telemetry,
+            self.pose,
+            self.setpoint,
+            self.cycle_report,
+            self.scan,
+        ]
+        .iter()
+        .map(|c| c.missing)
+        .sum()
     }
 }

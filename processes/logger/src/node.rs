@@ -109,6 +109,7 @@ pub fn run_with(
         setpoint: logger.report(services::SETPOINT),
         cycle_report: logger.report(services::CYCLE_REPORT),
         command: logger.report(services::COMMAND),
+        scan: logger.report(services::SCAN),
     };
     // The whole path, whatever the trail's pace left out at the end.
     logger

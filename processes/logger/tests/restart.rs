@@ -102,6 +102,7 @@ struct Publishers {
     setpoint: runtime::Output<SetpointSample>,
     report: runtime::Output<CycleReport>,
     command: runtime::Output<Command>,
+    scan: runtime::Output<shared_types::ScanSample>,
 }
 
 fn stamped<T: Sample>(cycle: u64) -> T {
@@ -123,6 +124,7 @@ impl Publishers {
             setpoint: bus.output().expect("output"),
             report: bus.output().expect("output"),
             command: bus.output().expect("output"),
+            scan: bus.output().expect("output"),
         }
     }
 
@@ -134,6 +136,7 @@ impl Publishers {
             self.setpoint.publish(stamped(c)).expect("publish");
             self.report.publish(stamped(c)).expect("publish");
             self.command.publish(stamped(c)).expect("publish");
+            self.scan.publish(stamped(c)).expect("publish");
         }
     }
 }
