@@ -84,6 +84,7 @@ fn wait_for_logger(bus: &Bus, logger: &Logger) {
             bus.subscriber_count::<SetpointSample>(),
             bus.subscriber_count::<CycleReport>(),
             bus.subscriber_count::<Command>(),
+            bus.subscriber_count::<ScanSample>(),
         ]
         .iter()
         .all(|c| matches!(c, Ok(n) if *n >= 1));

@@ -81,6 +81,7 @@ fn wait_for_subscribers(bus: &Bus, count: usize, mut alive: impl FnMut() -> bool
             bus.subscriber_count::<SetpointSample>(),
             bus.subscriber_count::<CycleReport>(),
             bus.subscriber_count::<Command>(),
+            bus.subscriber_count::<shared_types::ScanSample>(),
         ]
         .iter()
         .all(|c| matches!(c, Ok(n) if *n == count));
@@ -246,7 +247,7 @@ fn a_restarted_logger_appends_writes_run_1_mcap_and_records_the_gap() {
         let second_path = mcap_path(dir.path(), 1);
         assert!(second_path.ends_with("run.1.mcap"));
         assert_eq!(b["mcap_file"], second_path.display().to_string());
-        assert_eq!(b["gap_messages"], 5);
+        assert_eq!(b["gap_messages"].as_u64(), Some(services::ALL.len() as u64));
         assert_eq!(b["telemetry"]["resumed_after_seq"], 10);
         assert_eq!(b["telemetry"]["gaps"], 1);
         assert_eq!(b["telemetry"]["received"], 5);
