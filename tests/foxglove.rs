@@ -142,11 +142,13 @@ fn a_websocket_client_sees_tf_and_poses_every_cycle_of_a_live_run() {
         "/true/pose",
         "/scene",
         "/world",
+        "/scan",
         "apfnav/telemetry",
         "apfnav/pose",
         "apfnav/setpoint",
         "apfnav/cycle_report",
         "apfnav/command",
+        "apfnav/scan",
     ];
     assert_eq!(topics, expected.into_iter().collect(), "advertised topics");
     for (topic, (_, c)) in &channels {

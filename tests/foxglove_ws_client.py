@@ -30,11 +30,13 @@ EXPECTED = {
     "/true/pose": "foxglove.PoseInFrame",
     "/scene": "foxglove.SceneUpdate",
     "/world": "apfnav.World.v1",
+    "/scan": "foxglove.LaserScan",
     "apfnav/telemetry": None,
     "apfnav/pose": None,
     "apfnav/setpoint": None,
     "apfnav/cycle_report": None,
     "apfnav/command": None,
+    "apfnav/scan": None,
 }
 
 

@@ -121,6 +121,9 @@ enum Cmd {
         /// 1, 2 or 3; all three when omitted.
         #[arg(long, value_parser = clap::value_parser!(u8).range(1..=3))]
         experiment: Option<u8>,
+        /// With `perception = "sensed"`: how scan points become obstacles, clusters or sectors.
+        #[arg(long, default_value = "clusters", value_parser = parse_aggregation)]
+        aggregation: apf::AggregationChoice,
     },
     /// Many in-process missions on random fields (or a scenario) over a parameter grid (issue 16).
     Sweep(sweep_cmd::SweepArgs),
@@ -204,7 +207,8 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
         Some(Cmd::Simulate {
             scenario,
             experiment,
-        }) => simulate_command(&scenario, experiment),
+            aggregation,
+        }) => simulate_command(&scenario, experiment, aggregation),
         Some(Cmd::Plot {
             runs,
             scenario,
@@ -303,7 +307,7 @@ fn status_command(run: Option<PathBuf>) -> i32 {
 
 fn run_process(args: &[OsString]) -> i32 {
     let Some(name) = args.first().and_then(|a| a.to_str()) else {
-        eprintln!("apf-nav __process: which process? (sim-robot, serial-io, virtual-mcu, replay, odometry, planner, logger, foxglove)");
+        eprintln!("apf-nav __process: which process? (sim-robot, serial-io, virtual-mcu, replay, odometry, planner, range-sensor, logger, foxglove)");
         return 2;
     };
     let args = args.to_vec();
@@ -311,6 +315,7 @@ fn run_process(args: &[OsString]) -> i32 {
         "sim-robot" => sim_robot::node::main_entry(args),
         "odometry" => odometry::node::main_entry(args),
         "planner" => planner::node::main_entry(args),
+        "range-sensor" => range_sensor::node::main_entry(args),
         "logger" => logger::node::main_entry(args),
         "foxglove" => foxglove_bridge::node::main_entry(args),
         "serial-io" => serial_io::node::main_entry(args),
@@ -335,16 +340,31 @@ fn validate(file: &Path, sets: &[String], swaps: &[String]) -> i32 {
         }
     };
     match Scenario::load(&launch.scenario_path()) {
-        Ok((_, warnings)) => {
+        Ok((scenario, warnings)) => {
             for w in warnings {
                 eprintln!("warning: {w}");
             }
+            let sensor = match launch.sensor_implementation(&scenario) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return 1;
+                }
+            };
+            if sensor == crate::config::Implementation::Off
+                && scenario.perception == scenario::Perception::Sensed
+            {
+                eprintln!(
+                    "warning: the scenario's perception is \"sensed\" but sensor.impl is \"off\": the planner sees no obstacle"
+                );
+            }
             println!(
-                "{}: valid (scenario {}, cycle {:?}, link {})",
+                "{}: valid (scenario {}, cycle {:?}, link {}, sensor {})",
                 file.display(),
                 launch.scenario_path().display(),
                 launch.config.cycle,
-                launch.config.link.implementation.name()
+                launch.config.link.implementation.name(),
+                sensor.name()
             );
             0
         }
@@ -432,7 +452,16 @@ fn fail(e: &dyn std::error::Error) -> i32 {
     1
 }
 
-fn simulate_command(path: &Path, experiment: Option<u8>) -> i32 {
+fn parse_aggregation(name: &str) -> Result<apf::AggregationChoice, String> {
+    apf::AggregationChoice::from_name(name)
+        .ok_or_else(|| format!("{name:?} is not an aggregation: clusters or sectors"))
+}
+
+fn simulate_command(
+    path: &Path,
+    experiment: Option<u8>,
+    aggregation: apf::AggregationChoice,
+) -> i32 {
     let scenario = match Scenario::load(path) {
         Ok((s, warnings)) => {
             for w in warnings {
@@ -462,6 +491,13 @@ fn simulate_command(path: &Path, experiment: Option<u8>) -> i32 {
         if experiment.is_some_and(|e| e != n) {
             continue;
         }
+        let opts = MissionOptions {
+            planner: apf::PlannerSettings {
+                aggregation,
+                ..opts.planner
+            },
+            ..opts
+        };
         let (o, _) = simulate(&scenario, &opts);
         let mut line = format!(
             "experiment {n} ({what}): {} after {} cycles ({:.1} s robot time); final pose ({:.3}, {:.3}); goal error {:.3} m; closest obstacle centre {:.3} m",

@@ -105,11 +105,14 @@ struct SpecContext {
     facts_dir: PathBuf,
 }
 
+/// `sensor` is the range sensor's implementation for this run's scenario
+/// ([`Launch::sensor_implementation`]); when it is on, the planner subscribes to its scans.
 pub fn plan(
     launch: &Launch,
     namespace: &str,
     run_dir: &Path,
     telemetry_subscribers: usize,
+    sensor: Implementation,
 ) -> Result<Plan, String> {
     let c = &launch.config;
     let exe = std::env::current_exe().map_err(|e| format!("cannot find my own executable: {e}"))?;
@@ -174,6 +177,7 @@ pub fn plan(
         &ctx,
     ));
     let p = &c.planner;
+    let sensor_on = sensor != Implementation::Off;
     specs.extend(slot_spec(
         "planner",
         p.implementation,
@@ -183,7 +187,17 @@ pub fn plan(
         p.wait,
         p.restart,
         p.max_restarts,
-        Vec::new(),
+        if sensor_on {
+            // A cycle's scan is waited for up to the cycle's wall-clock length.
+            let wall_cycle = c.cycle.div_f64(c.sim.time_scale.max(1e-3));
+            vec![
+                "--with-scan".into(),
+                "--scan-wait".into(),
+                format!("{}us", wall_cycle.as_micros().max(1)),
+            ]
+        } else {
+            Vec::new()
+        },
         &ctx,
     ));
     let o = &c.odometry;
@@ -199,6 +213,28 @@ pub fn plan(
         Vec::new(),
         &ctx,
     ));
+    // The sensor before the link: the link waits for every telemetry reader, the sensor's too.
+    let r = &c.sensor;
+    specs.extend(
+        slot_spec(
+            "sensor",
+            sensor,
+            &r.command,
+            r.core,
+            r.priority,
+            r.wait,
+            r.restart,
+            r.max_restarts,
+            Vec::new(),
+            &ctx,
+        )
+        .map(|mut spec| {
+            if sensor == Implementation::Builtin {
+                spec.args[1] = "range-sensor".to_string();
+            }
+            spec
+        }),
+    );
     let k = &c.link;
     let serial = &c.serial;
     // serial-io's port is the pty in the run directory when the far end is simulated.
@@ -344,7 +380,8 @@ mod tests {
                 &["link=replay"][..],
             ),
         ] {
-            let plan = plan(&launch(sets, swaps), "ns", run_dir, 3).expect("plan");
+            let plan =
+                plan(&launch(sets, swaps), "ns", run_dir, 3, Implementation::Off).expect("plan");
             for spec in &plan.specs {
                 let line = spec.command_line();
                 for flag in [
@@ -369,7 +406,14 @@ mod tests {
                     .contains(&(LAUNCH_ENV.to_string(), "/run/x/launch.toml".to_string())));
             }
         }
-        let plan = plan(&launch(&[], &["link=virtual-serial"]), "ns", run_dir, 3).expect("plan");
+        let plan = plan(
+            &launch(&[], &["link=virtual-serial"]),
+            "ns",
+            run_dir,
+            3,
+            Implementation::Off,
+        )
+        .expect("plan");
         let link = plan.specs.iter().find(|s| s.slot == "link").expect("link");
         assert!(
             link.command_line()

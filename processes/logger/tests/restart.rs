@@ -81,6 +81,7 @@ fn wait_for_subscribers(bus: &Bus, count: usize, mut alive: impl FnMut() -> bool
             bus.subscriber_count::<SetpointSample>(),
             bus.subscriber_count::<CycleReport>(),
             bus.subscriber_count::<Command>(),
+            bus.subscriber_count::<shared_types::ScanSample>(),
         ]
         .iter()
         .all(|c| matches!(c, Ok(n) if *n == count));
@@ -102,6 +103,7 @@ struct Publishers {
     setpoint: runtime::Output<SetpointSample>,
     report: runtime::Output<CycleReport>,
     command: runtime::Output<Command>,
+    scan: runtime::Output<shared_types::ScanSample>,
 }
 
 fn stamped<T: Sample>(cycle: u64) -> T {
@@ -123,6 +125,7 @@ impl Publishers {
             setpoint: bus.output().expect("output"),
             report: bus.output().expect("output"),
             command: bus.output().expect("output"),
+            scan: bus.output().expect("output"),
         }
     }
 
@@ -134,6 +137,7 @@ impl Publishers {
             self.setpoint.publish(stamped(c)).expect("publish");
             self.report.publish(stamped(c)).expect("publish");
             self.command.publish(stamped(c)).expect("publish");
+            self.scan.publish(stamped(c)).expect("publish");
         }
     }
 }
@@ -243,7 +247,7 @@ fn a_restarted_logger_appends_writes_run_1_mcap_and_records_the_gap() {
         let second_path = mcap_path(dir.path(), 1);
         assert!(second_path.ends_with("run.1.mcap"));
         assert_eq!(b["mcap_file"], second_path.display().to_string());
-        assert_eq!(b["gap_messages"], 5);
+        assert_eq!(b["gap_messages"].as_u64(), Some(services::ALL.len() as u64));
         assert_eq!(b["telemetry"]["resumed_after_seq"], 10);
         assert_eq!(b["telemetry"]["gaps"], 1);
         assert_eq!(b["telemetry"]["received"], 5);

@@ -5,6 +5,7 @@ use runtime::{CommonArgs, Section, Settings};
 use scenario::Scenario;
 use stages::{PlannerConfig, PlannerStage};
 use std::ffi::OsString;
+use std::time::Duration;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -17,6 +18,17 @@ pub struct Args {
     pub settings: Settings<PlannerSection>,
     #[command(flatten)]
     pub common: CommonArgs,
+    /// Subscribe to the range sensor's scans (`apfnav/scan`) and plan on them: wiring the
+    /// launcher gives when the `[sensor]` slot is on and the scenario's perception is "sensed".
+    #[arg(long)]
+    pub with_scan: bool,
+    /// How long to wait for a cycle's scan once its pose is in (wall time; the launcher gives
+    /// one cycle's wall-clock budget). The scan and the pose are computed in parallel from the
+    /// same telemetry (a scan of 360 beams takes tens of microseconds), so this only bounds a
+    /// late or dead sensor; then the cycle is planned on the last scan's points, which stay
+    /// where they were seen (world frame).
+    #[arg(long, default_value = "480ms", value_parser = humantime::parse_duration)]
+    pub scan_wait: Duration,
 }
 
 /// Where the planner's settings are in the launch file.
@@ -32,11 +44,17 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
     runtime::entry("planner", args, |args: Args| {
         let (scenario, _) = Scenario::load(&args.common.scenario)?;
         let cycle_s = args.common.cycle.as_secs_f64();
+        let base = PlannerConfig::from_scenario(&scenario, args.settings.vortex, cycle_s);
         let config = PlannerConfig {
             variant: args.settings.variant,
-            ..PlannerConfig::from_scenario(&scenario, args.settings.vortex, cycle_s)
+            sensed: base.sensed.map(|_| args.settings.aggregation),
+            ..base
         };
         let mut stage = PlannerStage::new(config, &scenario);
-        runtime::serve_stage(&args.common, "planner", &mut stage)
+        if args.with_scan && stage.is_sensed() {
+            runtime::serve_side_stage(&args.common, "planner", &mut stage, args.scan_wait)
+        } else {
+            runtime::serve_stage(&args.common, "planner", &mut stage)
+        }
     })
 }

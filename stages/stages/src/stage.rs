@@ -17,9 +17,29 @@ pub enum StepOutcome<O> {
 pub trait Stage {
     type Input: Sample;
     type Output: Sample;
-    /// Stamps the runner sets on the way through.
-    const RECEIVED: Stamp;
-    const PUBLISHED: Stamp;
+    /// Stamps the runner sets on the way through (None: the stage has no point in the trail).
+    const RECEIVED: Option<Stamp>;
+    const PUBLISHED: Option<Stamp>;
 
     fn step(&mut self, input: &Self::Input) -> StepOutcome<Self::Output>;
+
+    /// Called by the runner on an output just before it is published, with when its input was
+    /// received and now: a stage with no point in the stamp trail records its times in its
+    /// output here (the sensor). Nothing by default.
+    fn stamp_output(_output: &mut Self::Output, _received_ns: u64, _published_ns: u64) {}
+}
+
+/// A stage that takes, beside its input, a second sample of the same cycle (the sensed
+/// planner: the pose estimate and the scan of the same sample time). The runner pairs them by
+/// `header.cycle`; when the side sample of a cycle does not come in time, it calls
+/// [`Stage::step`] alone and the stage decides what that means (the planner keeps the last
+/// scan's points).
+pub trait SideStage: Stage {
+    type Side: Sample;
+
+    fn step_with_side(
+        &mut self,
+        input: &Self::Input,
+        side: &Self::Side,
+    ) -> StepOutcome<Self::Output>;
 }

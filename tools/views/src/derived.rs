@@ -4,11 +4,12 @@
 //! A `PoseEstimate` gives a `foxglove.PoseInFrame` on `/odometry/pose` and the
 //! `base_link_estimate` frame on `/tf`; a telemetry sample of a simulated link gives the true
 //! pose on `/true/pose` and the `base_link` frame on `/tf`. The trail (the true path where there
-//! is one, else odometry's) is rewritten on `/scene` at the pace [`Trail::push`] sets.
+//! is one, else odometry's) is rewritten on `/scene` at the pace [`Trail::push`] sets. A scan
+//! gives a `foxglove.LaserScan` on `/scan`.
 
 use crate::foxglove::{self, Trail};
 use serde_json::Value;
-use shared_types::{PoseEstimate, PoseSample, Telemetry, STATUS_SIMULATED};
+use shared_types::{PoseEstimate, PoseSample, ScanSample, Telemetry, STATUS_SIMULATED};
 use std::any::Any;
 
 /// A channel in Foxglove's well-known schemas.
@@ -18,11 +19,19 @@ pub enum View {
     TruePose,
     Tf,
     Scene,
+    /// The range sensor's scan, `foxglove.LaserScan` in the robot's frame.
+    Scan,
 }
 
 impl View {
     /// Every view, in the order their channels are added to run.mcap.
-    pub const ALL: [View; 4] = [View::Scene, View::OdometryPose, View::TruePose, View::Tf];
+    pub const ALL: [View; 5] = [
+        View::Scene,
+        View::OdometryPose,
+        View::TruePose,
+        View::Tf,
+        View::Scan,
+    ];
 
     pub fn topic(self) -> &'static str {
         match self {
@@ -30,6 +39,7 @@ impl View {
             View::TruePose => foxglove::TRUE_POSE_TOPIC,
             View::Tf => foxglove::TF_TOPIC,
             View::Scene => foxglove::SCENE_TOPIC,
+            View::Scan => foxglove::SCAN_TOPIC,
         }
     }
 
@@ -38,6 +48,7 @@ impl View {
             View::OdometryPose | View::TruePose => foxglove::POSE_IN_FRAME_SCHEMA_NAME,
             View::Tf => foxglove::FRAME_TRANSFORM_SCHEMA_NAME,
             View::Scene => foxglove::SCENE_UPDATE_SCHEMA_NAME,
+            View::Scan => foxglove::LASER_SCAN_SCHEMA_NAME,
         }
     }
 
@@ -47,6 +58,7 @@ impl View {
             View::OdometryPose | View::TruePose => foxglove::pose_in_frame_schema(),
             View::Tf => foxglove::frame_transform_schema(),
             View::Scene => foxglove::scene_update_schema(),
+            View::Scan => foxglove::laser_scan_schema(),
         }
     }
 }
@@ -82,6 +94,8 @@ impl Derived {
                 pose(View::TruePose, &t.true_pose, unix_ns, emit)?;
                 self.trail_point(&t.true_pose, unix_ns, emit)?;
             }
+        } else if let Some(scan) = sample.downcast_ref::<ScanSample>() {
+            emit(View::Scan, &foxglove::laser_scan(unix_ns, scan))?;
         }
         Ok(())
     }

@@ -12,6 +12,9 @@ pub const ODOMETRY_POSE_TOPIC: &str = "/odometry/pose";
 pub const TRUE_POSE_TOPIC: &str = "/true/pose";
 /// The scenario as 3D primitives (one message at start).
 pub const SCENE_TOPIC: &str = "/scene";
+/// The range sensor's scans as `foxglove.LaserScan`, in the true robot's frame [`BASE_LINK`]
+/// (the scanner sits at the robot's centre, x forward), one message per scan sample.
+pub const SCAN_TOPIC: &str = "/scan";
 /// The robot's frames: world -> base_link from the true pose (simulated links only) and
 /// world -> base_link_estimate from odometry, one `foxglove.FrameTransform` per sample.
 pub const TF_TOPIC: &str = "/tf";
@@ -107,6 +110,27 @@ pub fn frame_transform(ns: u64, child: &str, pose: &PoseSample) -> Value {
         "child_frame_id": child,
         "translation": p["position"],
         "rotation": p["orientation"],
+    })
+}
+
+/// The `foxglove.LaserScan` of a scan taken at `ns`, in [`BASE_LINK`]. Foxglove's LaserScan has
+/// no range limits and JSON has no infinity, so a beam without a return is written as range 0
+/// with intensity 0 (a return has intensity 1): colour by intensity to hide them.
+pub fn laser_scan(ns: u64, scan: &shared_types::ScanSample) -> Value {
+    let ranges = scan.ranges();
+    let last = ranges.len().saturating_sub(1);
+    let returns = ranges.iter().map(|&r| scan.is_return(r));
+    json!({
+        "timestamp": time(ns),
+        "frame_id": BASE_LINK,
+        "pose": planar_pose(0.0, 0.0, 0.0, 0.0),
+        "start_angle": scan.beam_angle_rad(0),
+        "end_angle": scan.beam_angle_rad(last),
+        "ranges": ranges
+            .iter()
+            .map(|&r| if scan.is_return(r) { f64::from(r) } else { 0.0 })
+            .collect::<Vec<f64>>(),
+        "intensities": returns.map(|hit| if hit { 1.0 } else { 0.0 }).collect::<Vec<f64>>(),
     })
 }
 
@@ -252,7 +276,8 @@ fn cylinder(x: f64, y: f64, diameter: f64, height: f64, color: Value) -> Value {
 
 /// The `foxglove.SceneUpdate` message of a scenario: per obstacle a cylinder for its body and
 /// a translucent disc of diameter 2·(radius + rho0) for its influence radius; the goal as a sphere with
-/// its precision circle as a flat disc.
+/// its precision circle as a flat disc; walls as grey boxes, circles as grey cylinders,
+/// polygons as grey closed lines.
 pub fn scene_update(now_ns: u64, s: &scenario::Scenario) -> Value {
     let rho0 = s.apf.rho0_m;
     let mut cylinders = Vec::new();
@@ -274,6 +299,57 @@ pub fn scene_update(now_ns: u64, s: &scenario::Scenario) -> Value {
             color(1.0, 0.6, 0.0, 0.15),
         ));
     }
+    // The world's shapes: walls as boxes along their segment, circles as cylinders, polygons
+    // as closed lines on the ground.
+    let wall_colour = || color(0.45, 0.45, 0.45, 1.0);
+    let walls: Vec<Value> = s
+        .walls
+        .iter()
+        .map(|w| {
+            let (dx, dy) = (w.to.x_m - w.from.x_m, w.to.y_m - w.from.y_m);
+            let length = (dx * dx + dy * dy).sqrt();
+            json!({
+                "pose": planar_pose(
+                    (w.from.x_m + w.to.x_m) / 2.0,
+                    (w.from.y_m + w.to.y_m) / 2.0,
+                    OBSTACLE_HEIGHT_M / 2.0,
+                    dy.atan2(dx),
+                ),
+                // The ends are rounded (half the thickness past each end point).
+                "size": {
+                    "x": length + w.thickness_m,
+                    "y": w.thickness_m.max(DISC_HEIGHT_M),
+                    "z": OBSTACLE_HEIGHT_M,
+                },
+                "color": wall_colour(),
+            })
+        })
+        .collect();
+    for c in &s.circles {
+        cylinders.push(cylinder(
+            c.centre.x_m,
+            c.centre.y_m,
+            2.0 * c.radius_m.max(MIN_DRAWN_RADIUS_M),
+            OBSTACLE_HEIGHT_M,
+            wall_colour(),
+        ));
+    }
+    let lines: Vec<Value> = s
+        .polygons
+        .iter()
+        .map(|g| {
+            json!({
+                "type": 1, // LINE_LOOP
+                "pose": planar_pose(0.0, 0.0, 0.0, 0.0),
+                "thickness": 0.03,
+                "scale_invariant": false,
+                "points": g.points.iter().map(|p| json!({ "x": p.x_m, "y": p.y_m, "z": 0.0 })).collect::<Vec<_>>(),
+                "color": wall_colour(),
+                "colors": [],
+                "indices": [],
+            })
+        })
+        .collect();
     let g = &s.goal;
     cylinders.push(cylinder(
         g.x_m,
@@ -305,11 +381,11 @@ pub fn scene_update(now_ns: u64, s: &scenario::Scenario) -> Value {
         "entities": [entity(
             now_ns,
             "world",
-            // The start as a cube, the goal as a sphere.
-            vec![start_marker],
+            // The start as a cube, the goal as a sphere, the walls as boxes.
+            std::iter::once(start_marker).chain(walls).collect(),
             vec![goal_sphere],
             cylinders,
-            Vec::new(),
+            lines,
             texts,
         )],
     })
@@ -347,6 +423,29 @@ mod tests {
         ] {
             assert_eq!(schema["title"], title);
             assert!(schema["properties"].is_object(), "{title}");
+        }
+    }
+
+    #[test]
+    fn a_laser_scan_is_in_the_robot_frame_and_no_return_reads_zero() {
+        let mut scan = shared_types::ScanSample {
+            n_beams: 3,
+            angle_min_rad: -0.5,
+            angle_increment_rad: 0.5,
+            range_max_m: 4.0,
+            ..Default::default()
+        };
+        scan.ranges_m[..3].copy_from_slice(&[1.5, shared_types::SCAN_NO_RETURN, 4.0]);
+        let v = laser_scan(3_000_000_001, &scan);
+        assert_eq!(v["frame_id"], BASE_LINK);
+        assert_eq!(v["timestamp"]["sec"], 3);
+        assert_eq!(v["start_angle"], -0.5);
+        assert_eq!(v["end_angle"], 0.5);
+        assert_eq!(v["ranges"], json!([1.5, 0.0, 4.0]));
+        assert_eq!(v["intensities"], json!([1.0, 0.0, 1.0]));
+        let schema = laser_scan_schema();
+        for key in schema["required"].as_array().expect("required") {
+            assert!(v.get(key.as_str().expect("a name")).is_some(), "{key}");
         }
     }
 
@@ -411,5 +510,31 @@ mod tests {
         assert!(texts.contains(&"start") && texts.contains(&"goal"));
         assert_eq!(e["cylinders"][1]["color"]["a"], 0.15);
         assert_eq!(e["cylinders"][1]["size"]["x"], 2.0 * s.apf.rho0_m);
+    }
+
+    /// Walls are boxes along their segment (length plus the rounded ends), circles cylinders,
+    /// polygons closed lines.
+    #[test]
+    fn scene_shows_walls_circles_and_polygons() {
+        let text = "[start]\nx_m = 0\ny_m = 0\n[goal]\nx_m = 3\ny_m = 0\n\
+             [[walls]]\nfrom = [1, -1]\nto = [1, 1]\nthickness_m = 0.1\n\
+             [[circles]]\ncentre = [2, 1]\nradius_m = 0.2\n\
+             [[polygons]]\npoints = [[2, -1], [2.5, -1], [2.5, -0.5]]\n";
+        let (s, _) = scenario::Scenario::parse(text, "t").expect("valid");
+        let e = &scene_update(1, &s)["entities"][0];
+        let cubes = e["cubes"].as_array().expect("cubes");
+        assert_eq!(cubes.len(), 2, "the start and the wall");
+        assert_eq!(cubes[1]["size"]["x"], 2.1);
+        assert_eq!(cubes[1]["size"]["y"], 0.1);
+        assert_eq!(cubes[1]["pose"]["position"]["x"], 1.0);
+        assert_eq!(
+            e["cylinders"].as_array().map(Vec::len),
+            Some(2),
+            "circle, goal disc"
+        );
+        let lines = e["lines"].as_array().expect("lines");
+        assert_eq!(lines.len(), 1);
+        assert_eq!(lines[0]["type"], 1);
+        assert_eq!(lines[0]["points"].as_array().map(Vec::len), Some(3));
     }
 }
