@@ -126,6 +126,11 @@ impl Bus {
         Ok(self.pubsub::<T>()?.dynamic_config().number_of_subscribers())
     }
 
+    /// How many publishers `T`'s service has (readiness checks).
+    pub fn publisher_count<T: Sample>(&self) -> Result<usize, RuntimeError> {
+        Ok(self.pubsub::<T>()?.dynamic_config().number_of_publishers())
+    }
+
     pub fn waker<T: Sample>(&self) -> Result<Waker<T>, RuntimeError> {
         Waker::open(self)
     }

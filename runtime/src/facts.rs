@@ -113,3 +113,47 @@ impl LoggerCounters {
             .sum()
     }
 }
+
+/// Counts per service of the Zenoh bridge (`null`-free: a service the bridge does not carry
+/// stays 0).
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq, Eq)]
+pub struct ServiceCounts {
+    pub telemetry: u64,
+    pub pose: u64,
+    pub setpoint: u64,
+    pub cycle_report: u64,
+    pub command: u64,
+}
+
+/// Counters of the Zenoh bridge (`processes.zenoh.facts.counters` in summary.json). Out: what
+/// it put on Zenoh and what it could not; in: what it took from Zenoh into the run, and what it
+/// refused or dropped.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq, Eq)]
+pub struct BridgeCounters {
+    /// Samples put on Zenoh, per service.
+    pub published: ServiceCounts,
+    /// Samples the bridge never saw: gaps in the sequence numbers of its iceoryx2 inputs (it
+    /// fell behind by more than the input buffer; the cycle did not wait for it).
+    pub missed: u64,
+    /// Puts Zenoh refused (an error returned; congestion drops inside Zenoh are not reported).
+    pub put_errors: u64,
+    /// Samples taken from Zenoh and published into the run, per service.
+    pub received: ServiceCounts,
+    /// Samples from Zenoh that failed the sample checks (a non-finite value): dropped.
+    pub refused_invalid: u64,
+    /// Samples from Zenoh of the wrong size or schema: dropped.
+    pub refused_format: u64,
+    /// Samples from Zenoh dropped because the bridge's queue into the run was full.
+    pub dropped_queue_full: u64,
+}
+
+impl BridgeCounters {
+    /// Every sample the bridge dropped, whichever way.
+    pub fn dropped(&self) -> u64 {
+        self.missed
+            + self.put_errors
+            + self.refused_invalid
+            + self.refused_format
+            + self.dropped_queue_full
+    }
+}

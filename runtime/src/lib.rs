@@ -40,8 +40,8 @@ pub use bus::{namespace_from_env, Bus, NAMESPACE_ENV};
 pub use clock::{Clock, ManualClock, MonotonicClock};
 pub use error::RuntimeError;
 pub use facts::{
-    read_counters, ChannelCounters, FactsCounters, LinkCounters, LoggerCounters, ProcessFacts,
-    ResourceUsage, StageCounters,
+    read_counters, BridgeCounters, ChannelCounters, FactsCounters, LinkCounters, LoggerCounters,
+    ProcessFacts, ResourceUsage, ServiceCounts, StageCounters,
 };
 pub use fdwait::{run_fd_device, FdDevice, FdSlot, FdWaiter, MAX_WAIT_FDS};
 pub use link::{run_fd_link, FdLink, LinkHandler, LinkSide};

@@ -48,7 +48,7 @@ impl Stamp {
 
 /// Nanosecond CLOCK_MONOTONIC stamps of one cycle; 0 means "not reached".
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(
     feature = "iceoryx2",
     derive(ZeroCopySend),
@@ -76,7 +76,7 @@ impl Stamps {
 
 /// Carried first in every sample.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(
     feature = "iceoryx2",
     derive(ZeroCopySend),

@@ -19,7 +19,7 @@ pub const STATUS_COLLISION: u32 = 1 << 4;
 
 /// Right and left wheel angular speeds.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(
     feature = "iceoryx2",
     derive(ZeroCopySend),
@@ -47,7 +47,7 @@ impl From<WheelPair> for WheelSpeeds {
 
 /// A planar pose.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(
     feature = "iceoryx2",
     derive(ZeroCopySend),
@@ -77,7 +77,7 @@ impl From<PoseSample> for Pose2 {
 
 /// One cycle of the robot, as reported by the link (serial-io or sim-robot): service `telemetry`.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(
     feature = "iceoryx2",
     derive(ZeroCopySend),
@@ -120,7 +120,7 @@ pub struct Telemetry {
 
 /// The odometry estimate after a cycle: service `pose`.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(
     feature = "iceoryx2",
     derive(ZeroCopySend),
@@ -143,7 +143,7 @@ pub struct PoseEstimate {
 
 /// The planner's output: service `setpoint`.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(
     feature = "iceoryx2",
     derive(ZeroCopySend),
@@ -174,7 +174,7 @@ impl SetpointSample {
 /// Sent by the link when it took a setpoint: service `cycle_report`. Its header carries the
 /// complete stamp trail of the cycle.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(
     feature = "iceoryx2",
     derive(ZeroCopySend),
@@ -196,7 +196,7 @@ pub enum CommandKind {
 
 /// From the launcher to every process: service `command`.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(
     feature = "iceoryx2",
     derive(ZeroCopySend),

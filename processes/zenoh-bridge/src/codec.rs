@@ -1,0 +1,461 @@
+//! The wire format of a sample on Zenoh: its `#[repr(C)]` layout, little-endian, padding zero
+//! (docs/zenoh.md). Written field by field through serde rather than by copying the struct's
+//! memory, because reading a struct's padding bytes (`PoseEstimate` and `Command` end with 4)
+//! is undefined behaviour. The samples have no padding between fields, only at the end, so the
+//! fields in declaration order at their natural sizes are exactly the `repr(C)` bytes
+//! (`codec` tests compare both for every sample type).
+//!
+//! Only the types the samples are made of are supported: `u32`, `i32`, `u64`, `f64`, structs
+//! and fixed arrays. Anything else is an error, never a guess.
+
+use serde::de::{self, DeserializeSeed, SeqAccess, Visitor};
+use serde::ser::{self, Serialize};
+use shared_types::Sample;
+
+/// The largest sample (`Telemetry`, 440 bytes) fits.
+pub const MAX_WIRE_BYTES: usize = 512;
+
+/// A sample that cannot be encoded or decoded.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum CodecError {
+    #[error("{0} bytes received, the sample has {1}")]
+    Size(usize, usize),
+    #[error("a field of type {0} is not part of the wire format")]
+    Unsupported(&'static str),
+    #[error("the sample does not fit the buffer")]
+    Overflow,
+    #[error("{0}")]
+    Custom(String),
+}
+
+impl ser::Error for CodecError {
+    fn custom<T: std::fmt::Display>(msg: T) -> Self {
+        Self::Custom(msg.to_string())
+    }
+}
+
+impl de::Error for CodecError {
+    fn custom<T: std::fmt::Display>(msg: T) -> Self {
+        Self::Custom(msg.to_string())
+    }
+}
+
+/// Encodes `sample` into `buf` (no allocation) and returns its wire bytes: exactly
+/// `size_of::<T>()`, the tail padding zero.
+pub fn encode<'b, T: Sample + Serialize>(
+    sample: &T,
+    buf: &'b mut [u8; MAX_WIRE_BYTES],
+) -> Result<&'b [u8], CodecError> {
+    let size = std::mem::size_of::<T>();
+    if size > MAX_WIRE_BYTES {
+        return Err(CodecError::Overflow);
+    }
+    let mut w = Writer {
+        buf: &mut buf[..size],
+        pos: 0,
+    };
+    sample.serialize(&mut w)?;
+    let written = w.pos;
+    buf[written..size].fill(0);
+    Ok(&buf[..size])
+}
+
+/// Decodes a sample of type `T` from exactly `size_of::<T>()` wire bytes.
+pub fn decode<T: Sample + serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, CodecError> {
+    let size = std::mem::size_of::<T>();
+    if bytes.len() != size {
+        return Err(CodecError::Size(bytes.len(), size));
+    }
+    let mut r = Reader { bytes, pos: 0 };
+    T::deserialize(&mut r)
+}
+
+struct Writer<'a> {
+    buf: &'a mut [u8],
+    pos: usize,
+}
+
+impl Writer<'_> {
+    fn put(&mut self, bytes: &[u8]) -> Result<(), CodecError> {
+        let end = self.pos + bytes.len();
+        let dst = self
+            .buf
+            .get_mut(self.pos..end)
+            .ok_or(CodecError::Overflow)?;
+        dst.copy_from_slice(bytes);
+        self.pos = end;
+        Ok(())
+    }
+}
+
+macro_rules! unsupported_ser {
+    ($($f:ident($($t:ty),*)),* $(,)?) => {
+        $(fn $f(self, $(_: $t),*) -> Result<(), CodecError> {
+            Err(CodecError::Unsupported(stringify!($f)))
+        })*
+    };
+}
+
+impl<'w> ser::Serializer for &'w mut Writer<'_> {
+    type Ok = ();
+    type Error = CodecError;
+    type SerializeSeq = ser::Impossible<(), CodecError>;
+    type SerializeTuple = Self;
+    type SerializeTupleStruct = ser::Impossible<(), CodecError>;
+    type SerializeTupleVariant = ser::Impossible<(), CodecError>;
+    type SerializeMap = ser::Impossible<(), CodecError>;
+    type SerializeStruct = Self;
+    type SerializeStructVariant = ser::Impossible<(), CodecError>;
+
+    fn serialize_u32(self, v: u32) -> Result<(), CodecError> {
+        self.put(&v.to_le_bytes())
+    }
+    fn serialize_i32(self, v: i32) -> Result<(), CodecError> {
+        self.put(&v.to_le_bytes())
+    }
+    fn serialize_u64(self, v: u64) -> Result<(), CodecError> {
+        self.put(&v.to_le_bytes())
+    }
+    fn serialize_f64(self, v: f64) -> Result<(), CodecError> {
+        self.put(&v.to_le_bytes())
+    }
+    unsupported_ser!(
+        serialize_bool(bool),
+        serialize_i8(i8),
+        serialize_i16(i16),
+        serialize_i64(i64),
+        serialize_u8(u8),
+        serialize_u16(u16),
+        serialize_f32(f32),
+        serialize_char(char),
+        serialize_str(&str),
+        serialize_bytes(&[u8]),
+        serialize_none(),
+        serialize_unit(),
+        serialize_unit_struct(&'static str),
+    );
+    fn serialize_some<T: ?Sized + Serialize>(self, _: &T) -> Result<(), CodecError> {
+        Err(CodecError::Unsupported("option"))
+    }
+    fn serialize_unit_variant(
+        self,
+        _: &'static str,
+        _: u32,
+        _: &'static str,
+    ) -> Result<(), CodecError> {
+        Err(CodecError::Unsupported("enum"))
+    }
+    fn serialize_newtype_struct<T: ?Sized + Serialize>(
+        self,
+        _: &'static str,
+        _: &T,
+    ) -> Result<(), CodecError> {
+        Err(CodecError::Unsupported("newtype"))
+    }
+    fn serialize_newtype_variant<T: ?Sized + Serialize>(
+        self,
+        _: &'static str,
+        _: u32,
+        _: &'static str,
+        _: &T,
+    ) -> Result<(), CodecError> {
+        Err(CodecError::Unsupported("enum"))
+    }
+    fn serialize_seq(self, _: Option<usize>) -> Result<Self::SerializeSeq, CodecError> {
+        Err(CodecError::Unsupported("sequence"))
+    }
+    fn serialize_tuple(self, _: usize) -> Result<Self, CodecError> {
+        Ok(self)
+    }
+    fn serialize_tuple_struct(
+        self,
+        _: &'static str,
+        _: usize,
+    ) -> Result<Self::SerializeTupleStruct, CodecError> {
+        Err(CodecError::Unsupported("tuple struct"))
+    }
+    fn serialize_tuple_variant(
+        self,
+        _: &'static str,
+        _: u32,
+        _: &'static str,
+        _: usize,
+    ) -> Result<Self::SerializeTupleVariant, CodecError> {
+        Err(CodecError::Unsupported("enum"))
+    }
+    fn serialize_map(self, _: Option<usize>) -> Result<Self::SerializeMap, CodecError> {
+        Err(CodecError::Unsupported("map"))
+    }
+    fn serialize_struct(self, _: &'static str, _: usize) -> Result<Self, CodecError> {
+        Ok(self)
+    }
+    fn serialize_struct_variant(
+        self,
+        _: &'static str,
+        _: u32,
+        _: &'static str,
+        _: usize,
+    ) -> Result<Self::SerializeStructVariant, CodecError> {
+        Err(CodecError::Unsupported("enum"))
+    }
+}
+
+impl ser::SerializeTuple for &mut Writer<'_> {
+    type Ok = ();
+    type Error = CodecError;
+    fn serialize_element<T: ?Sized + Serialize>(&mut self, v: &T) -> Result<(), CodecError> {
+        v.serialize(&mut **self)
+    }
+    fn end(self) -> Result<(), CodecError> {
+        Ok(())
+    }
+}
+
+impl ser::SerializeStruct for &mut Writer<'_> {
+    type Ok = ();
+    type Error = CodecError;
+    fn serialize_field<T: ?Sized + Serialize>(
+        &mut self,
+        _: &'static str,
+        v: &T,
+    ) -> Result<(), CodecError> {
+        v.serialize(&mut **self)
+    }
+    fn end(self) -> Result<(), CodecError> {
+        Ok(())
+    }
+}
+
+struct Reader<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+}
+
+impl Reader<'_> {
+    fn take<const N: usize>(&mut self) -> Result<[u8; N], CodecError> {
+        let end = self.pos + N;
+        let src = self.bytes.get(self.pos..end).ok_or(CodecError::Overflow)?;
+        self.pos = end;
+        let mut out = [0u8; N];
+        out.copy_from_slice(src);
+        Ok(out)
+    }
+}
+
+impl<'de> de::Deserializer<'de> for &mut Reader<'_> {
+    type Error = CodecError;
+
+    fn deserialize_any<V: Visitor<'de>>(self, _: V) -> Result<V::Value, CodecError> {
+        Err(CodecError::Unsupported("self-describing value"))
+    }
+    fn deserialize_u32<V: Visitor<'de>>(self, v: V) -> Result<V::Value, CodecError> {
+        v.visit_u32(u32::from_le_bytes(self.take()?))
+    }
+    fn deserialize_i32<V: Visitor<'de>>(self, v: V) -> Result<V::Value, CodecError> {
+        v.visit_i32(i32::from_le_bytes(self.take()?))
+    }
+    fn deserialize_u64<V: Visitor<'de>>(self, v: V) -> Result<V::Value, CodecError> {
+        v.visit_u64(u64::from_le_bytes(self.take()?))
+    }
+    fn deserialize_f64<V: Visitor<'de>>(self, v: V) -> Result<V::Value, CodecError> {
+        v.visit_f64(f64::from_le_bytes(self.take()?))
+    }
+    fn deserialize_tuple<V: Visitor<'de>>(self, len: usize, v: V) -> Result<V::Value, CodecError> {
+        v.visit_seq(Fields { r: self, left: len })
+    }
+    fn deserialize_struct<V: Visitor<'de>>(
+        self,
+        _: &'static str,
+        fields: &'static [&'static str],
+        v: V,
+    ) -> Result<V::Value, CodecError> {
+        v.visit_seq(Fields {
+            r: self,
+            left: fields.len(),
+        })
+    }
+
+    serde::forward_to_deserialize_any! {
+        bool i8 i16 i64 i128 u8 u16 u128 f32 char str string bytes byte_buf option unit
+        unit_struct newtype_struct seq tuple_struct map enum identifier ignored_any
+    }
+}
+
+struct Fields<'r, 'a> {
+    r: &'r mut Reader<'a>,
+    left: usize,
+}
+
+impl<'de> SeqAccess<'de> for Fields<'_, '_> {
+    type Error = CodecError;
+    fn next_element_seed<S: DeserializeSeed<'de>>(
+        &mut self,
+        seed: S,
+    ) -> Result<Option<S::Value>, CodecError> {
+        if self.left == 0 {
+            return Ok(None);
+        }
+        self.left -= 1;
+        seed.deserialize(&mut *self.r).map(Some)
+    }
+    fn size_hint(&self) -> Option<usize> {
+        Some(self.left)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shared_types::{
+        Command, CycleReport, PoseEstimate, PoseSample, SetpointSample, Telemetry, WheelPair,
+    };
+
+    /// Every field distinct and non-zero, so a misplaced field shows.
+    fn header(k: u64) -> shared_types::Header {
+        let mut h = shared_types::Header {
+            cycle: k,
+            seq: k + 1,
+            ..Default::default()
+        };
+        for (i, s) in h.stamps.ns.iter_mut().enumerate() {
+            *s = k * 100 + i as u64;
+        }
+        h
+    }
+
+    fn telemetry() -> Telemetry {
+        let mut t = Telemetry {
+            header: header(7),
+            n_periods: 13,
+            status: 9,
+            pi_period_s: 0.036,
+            lag_s: 0.012,
+            setpoint_in_force: WheelPair {
+                right_rad_s: 1.5,
+                left_rad_s: -2.5,
+            },
+            setpoint_next: WheelPair {
+                right_rad_s: 3.5,
+                left_rad_s: 4.5,
+            },
+            last_setpoint_seq: 77,
+            count_right: -12345,
+            count_left: 54321,
+            mcu_cycle: u32::MAX - 3,
+            counts_per_wheel_rev: 576,
+            true_pose: PoseSample {
+                x_m: 0.1,
+                y_m: -0.2,
+                theta_rad: 3.0,
+            },
+            ..Default::default()
+        };
+        for (i, m) in t.measured.iter_mut().enumerate() {
+            *m = WheelPair {
+                right_rad_s: i as f64 + 0.25,
+                left_rad_s: -(i as f64) - 0.75,
+            };
+        }
+        t
+    }
+
+    /// The sample's own memory, for the bytes of fields (not padding) only.
+    fn memory<T>(v: &T, len: usize) -> Vec<u8> {
+        // SAFETY: `len` covers only initialized field bytes (checked by the callers against
+        // the pinned offsets): no padding is read.
+        unsafe { std::slice::from_raw_parts((v as *const T).cast::<u8>(), len) }.to_vec()
+    }
+
+    fn roundtrip<T: Sample + Serialize + serde::de::DeserializeOwned + PartialEq>(
+        v: &T,
+        fields_len: usize,
+    ) {
+        let mut buf = [0xAAu8; MAX_WIRE_BYTES];
+        let bytes = encode(v, &mut buf).expect("encodes").to_vec();
+        assert_eq!(bytes.len(), std::mem::size_of::<T>(), "{}", T::SERVICE);
+        assert_eq!(
+            bytes[..fields_len],
+            memory(v, fields_len)[..],
+            "{}",
+            T::SERVICE
+        );
+        assert!(bytes[fields_len..].iter().all(|b| *b == 0), "padding zero");
+        assert!(
+            decode::<T>(&bytes).expect("decodes") == *v,
+            "{}",
+            T::SERVICE
+        );
+        assert_eq!(
+            decode::<T>(&bytes[1..]).map(|_| ()),
+            Err(CodecError::Size(bytes.len() - 1, bytes.len()))
+        );
+    }
+
+    #[test]
+    fn every_sample_is_its_repr_c_bytes_little_endian_with_zero_padding() {
+        assert!(
+            cfg!(target_endian = "little"),
+            "the memory comparison needs LE"
+        );
+        roundtrip(&telemetry(), 440);
+        let pose = PoseEstimate {
+            header: header(3),
+            pose: PoseSample {
+                x_m: 1.0,
+                y_m: 2.0,
+                theta_rad: 3.0,
+            },
+            predicted: PoseSample {
+                x_m: 4.0,
+                y_m: 5.0,
+                theta_rad: 6.0,
+            },
+            use_predicted: 1,
+            link_status: 8,
+            bridged_cycles: 2,
+        };
+        // 140 bytes of fields, 4 of tail padding.
+        assert_eq!(std::mem::offset_of!(PoseEstimate, bridged_cycles), 136);
+        roundtrip(&pose, 140);
+        let setpoint = SetpointSample {
+            header: header(4),
+            wheels: WheelPair {
+                right_rad_s: 0.5,
+                left_rad_s: 0.25,
+            },
+            force_x: 1.25,
+            force_y: -1.25,
+            input_pose: pose.predicted,
+            distance_to_goal_m: 0.75,
+            state: 2,
+            vortex_active: 1,
+        };
+        roundtrip(&setpoint, 152);
+        roundtrip(
+            &CycleReport {
+                header: header(5),
+                setpoint_seq: 11,
+                wire_time_ns: 12,
+            },
+            96,
+        );
+        roundtrip(
+            &Command {
+                header: header(6),
+                kind: 1,
+            },
+            84,
+        );
+    }
+
+    #[test]
+    fn a_nan_crosses_as_its_bits_for_the_receiver_to_refuse() {
+        let mut s = SetpointSample::default();
+        s.wheels.left_rad_s = f64::NAN;
+        let mut buf = [0u8; MAX_WIRE_BYTES];
+        let bytes = encode(&s, &mut buf).expect("encodes").to_vec();
+        let back: SetpointSample = decode(&bytes).expect("decodes");
+        assert!(back.wheels.left_rad_s.is_nan());
+        assert!(back.check().is_err());
+    }
+}

@@ -1,0 +1,3 @@
+fn main() {
+    std::process::exit(zenoh_bridge::node::main_entry(std::env::args_os()));
+}
