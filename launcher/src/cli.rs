@@ -303,7 +303,7 @@ fn status_command(run: Option<PathBuf>) -> i32 {
 
 fn run_process(args: &[OsString]) -> i32 {
     let Some(name) = args.first().and_then(|a| a.to_str()) else {
-        eprintln!("apf-nav __process: which process? (sim-robot, serial-io, virtual-mcu, replay, odometry, planner, logger)");
+        eprintln!("apf-nav __process: which process? (sim-robot, serial-io, virtual-mcu, replay, odometry, planner, logger, zenoh)");
         return 2;
     };
     let args = args.to_vec();
@@ -315,6 +315,7 @@ fn run_process(args: &[OsString]) -> i32 {
         "serial-io" => serial_io::node::main_entry(args),
         "virtual-mcu" => virtual_mcu::node::main_entry(args),
         "replay" => replay::node::main_entry(args),
+        "zenoh" => zenoh_bridge::node::main_entry(args),
         "bare-hop-pub" => crate::barehop::publisher_entry(args),
         "bare-hop-sub" => crate::barehop::subscriber_entry(args),
         "bare-chain" => crate::barehop::chain_entry(args),

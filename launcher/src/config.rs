@@ -17,6 +17,7 @@ use serial_io::SerialSettings;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 use wheel_odometry::OdometrySettings;
+use zenoh_bridge::ZenohSettings;
 
 pub use runtime::{Implementation, RestartPolicy, WaitKind};
 
@@ -29,6 +30,16 @@ pub type OdometrySlot = Slot<OdometrySettings>;
 pub type PlannerSlot = Slot<PlannerSettings>;
 /// `[logger]`: the slot keys and [`LoggerSettings`].
 pub type LoggerSlot = Slot<LoggerSettings>;
+/// `[zenoh]`: the slot keys and [`ZenohSettings`] (the bridge; off unless asked for).
+pub type ZenohSlot = Slot<ZenohSettings>;
+
+fn default_zenoh() -> ZenohSlot {
+    Slot::with_impl(Implementation::Off)
+}
+
+fn zenoh_slot<'de, D: serde::Deserializer<'de>>(d: D) -> Result<ZenohSlot, D::Error> {
+    Slot::deserialize_with_impl(d, Implementation::Off)
+}
 
 fn default_link() -> LinkSlot {
     Slot::with_impl(Implementation::Sim)
@@ -80,6 +91,29 @@ pub struct LaunchConfig {
     pub planner: PlannerSlot,
     #[serde(default)]
     pub logger: LoggerSlot,
+    /// The Zenoh bridge: the run's samples on Zenoh, and the samples of slots with
+    /// `impl = "remote"` from the other host.
+    #[serde(default = "default_zenoh", deserialize_with = "zenoh_slot")]
+    pub zenoh: ZenohSlot,
+}
+
+impl LaunchConfig {
+    /// The slots whose process runs on the other host, as the bridge's `--remote` names them.
+    pub fn remote_slots(&self) -> Vec<&'static str> {
+        [
+            ("link", self.link.implementation),
+            ("odometry", self.odometry.implementation),
+            ("planner", self.planner.implementation),
+        ]
+        .into_iter()
+        .filter(|(_, imp)| *imp == Implementation::Remote)
+        .map(|(slot, _)| slot)
+        .collect()
+    }
+
+    pub fn zenoh_on(&self) -> bool {
+        self.zenoh.implementation != Implementation::Off
+    }
 }
 
 /// The shortest control cycle a launch file may ask for.
@@ -143,9 +177,9 @@ impl Launch {
             let (slot, imp) = s.split_once('=').ok_or_else(|| {
                 ConfigError(format!("--swap {s:?}: expected SLOT=IMPL, e.g. link=sim"))
             })?;
-            if !matches!(slot, "link" | "odometry" | "planner" | "logger") {
+            if !matches!(slot, "link" | "odometry" | "planner" | "logger" | "zenoh") {
                 return Err(ConfigError(format!(
-                    "--swap {s:?}: unknown slot {slot:?} (link, odometry, planner, logger)"
+                    "--swap {s:?}: unknown slot {slot:?} (link, odometry, planner, logger, zenoh)"
                 )));
             }
             apply_set(&mut table, &format!("{slot}.impl=\"{imp}\""), "--swap")?;
@@ -248,12 +282,24 @@ impl Launch {
         if let Some((key, why)) = c.sim.problem() {
             return err(&format!("sim.{key}"), why);
         }
+        if c.zenoh_on() {
+            if let Some((key, why)) = c.zenoh.problem() {
+                return err(&format!("zenoh.{key}"), why);
+            }
+        }
+        if c.remote_slots().len() == 3 {
+            return err(
+                "planner.impl",
+                "is \"remote\" like link and odometry: nothing would run here".into(),
+            );
+        }
         match c.link.implementation {
             Implementation::Sim
             | Implementation::External
             | Implementation::Serial
             | Implementation::VirtualSerial
-            | Implementation::FirmwareEmulated => {}
+            | Implementation::FirmwareEmulated
+            | Implementation::Remote => {}
             Implementation::Replay => {
                 if let Some((key, why)) = c.replay.problem() {
                     return err(&format!("replay.{key}"), why);
@@ -262,7 +308,7 @@ impl Launch {
             other => {
                 return err(
                     "link.impl",
-                    format!("is {:?}: the link slot takes \"sim\", \"serial\", \"virtual-serial\", \"firmware-emulated\", \"replay\" or \"external\"", other.name()),
+                    format!("is {:?}: the link slot takes \"sim\", \"serial\", \"virtual-serial\", \"firmware-emulated\", \"replay\", \"remote\" or \"external\"", other.name()),
                 )
             }
         }
@@ -291,16 +337,42 @@ impl Launch {
                 &c.logger.command,
                 c.logger.priority,
             ),
+            (
+                "zenoh",
+                c.zenoh.implementation,
+                &c.zenoh.command,
+                c.zenoh.priority,
+            ),
         ] {
-            if slot != "link"
-                && !matches!(imp, Implementation::Builtin | Implementation::External)
-                && !(slot == "logger" && imp == Implementation::Off)
-            {
+            let allowed = match slot {
+                "link" => true,
+                "odometry" | "planner" => matches!(
+                    imp,
+                    Implementation::Builtin | Implementation::External | Implementation::Remote
+                ),
+                _ => matches!(
+                    imp,
+                    Implementation::Builtin | Implementation::External | Implementation::Off
+                ),
+            };
+            if !allowed {
+                let takes = match slot {
+                    "odometry" | "planner" => "\"builtin\", \"external\" or \"remote\"",
+                    _ => "\"builtin\", \"external\" or \"off\"",
+                };
+                return err(
+                    &format!("{slot}.impl"),
+                    format!("is {:?}: this slot takes {takes}", imp.name()),
+                );
+            }
+            // A remote slot's samples come only through our own bridge, which knows which
+            // services it may let in.
+            if imp == Implementation::Remote && c.zenoh.implementation != Implementation::Builtin {
                 return err(
                     &format!("{slot}.impl"),
                     format!(
-                        "is {:?}: this slot takes \"builtin\" or \"external\"",
-                        imp.name()
+                        "is \"remote\" but zenoh.impl is {:?}: a remote slot needs the builtin Zenoh bridge (zenoh.impl = \"builtin\")",
+                        c.zenoh.implementation.name()
                     ),
                 );
             }

@@ -59,7 +59,8 @@ fn slot_spec(
     ctx: &SpecContext,
 ) -> Option<ProcessSpec> {
     match implementation {
-        Implementation::Off => None,
+        // A remote slot's process runs on the other host; the bridge stands in for it here.
+        Implementation::Off | Implementation::Remote => None,
         Implementation::External => Some(ProcessSpec {
             slot,
             program: PathBuf::from(&command[0]),
@@ -183,6 +184,26 @@ pub fn plan(
         o.restart,
         o.max_restarts,
         Vec::new(),
+        &ctx,
+    ));
+    // The bridge starts before the link, so that it sees the first cycle and, with a remote
+    // slot, the other host is there before the robot moves.
+    let z = &c.zenoh;
+    let remote: Vec<String> = c
+        .remote_slots()
+        .into_iter()
+        .flat_map(|slot| ["--remote".to_string(), slot.to_string()])
+        .collect();
+    specs.extend(slot_spec(
+        "zenoh",
+        z.implementation,
+        &z.command,
+        z.core,
+        z.priority,
+        z.wait,
+        z.restart,
+        z.max_restarts,
+        remote,
         &ctx,
     ));
     let k = &c.link;

@@ -74,8 +74,11 @@ pub enum Implementation {
     Replay,
     /// A user's own program (`command`), speaking the same services.
     External,
-    /// Not started at all (logger only).
+    /// Not started at all (logger, zenoh).
     Off,
+    /// Runs on another host, its samples carried by the Zenoh bridge (`[zenoh]`): link,
+    /// odometry or planner.
+    Remote,
 }
 
 impl Implementation {
@@ -89,6 +92,7 @@ impl Implementation {
             Self::FirmwareEmulated => "firmware-emulated",
             Self::External => "external",
             Self::Off => "off",
+            Self::Remote => "remote",
         }
     }
 }

@@ -10,7 +10,7 @@ use crate::plan::{plan, MCU_PTY};
 use crate::supervisor::Managed;
 use runtime::{Bus, Termination};
 use scenario::Scenario;
-use shared_types::{PoseEstimate, Telemetry};
+use shared_types::{PoseEstimate, SetpointSample, Telemetry};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -90,7 +90,10 @@ pub fn start(
     }
     let cycle_s = c.cycle.as_secs_f64();
     let time_scale = match c.link.implementation {
-        Implementation::Sim | Implementation::VirtualSerial => c.sim.time_scale,
+        // A remote link is the other host's simulated robot, run with the same [sim].
+        Implementation::Sim | Implementation::VirtualSerial | Implementation::Remote => {
+            c.sim.time_scale
+        }
         Implementation::Replay if !c.replay.lockstep => c.replay.time_scale,
         _ => 1.0,
     };
@@ -98,12 +101,14 @@ pub fn start(
     let monitor = Monitor::open(&bus, scenario, cycle_s, budget_ns)?;
 
     let logger_on = c.logger.implementation != Implementation::Off;
-    // Telemetry readers: the launcher, odometry, and the logger.
-    let telemetry_subscribers = 2 + logger_on as usize;
+    // Telemetry readers: the launcher, odometry, the logger, and the Zenoh bridge.
+    let telemetry_subscribers = 2 + logger_on as usize + c.zenoh_on() as usize;
     let planned = plan(launch, &namespace, run_dir, telemetry_subscribers).map_err(RunError::Plan);
     let started = Instant::now();
     let mut procs: Vec<Managed> = Vec::new();
-    let launched = planned.and_then(|plan| start_processes(&plan.specs, &bus, run_dir, &mut procs));
+    let bridge_ready = BridgeReady::of(launch);
+    let launched = planned
+        .and_then(|plan| start_processes(&plan.specs, &bus, run_dir, &bridge_ready, &mut procs));
     if let Err(e) = launched {
         for p in procs.iter_mut().rev() {
             p.stop(Duration::from_secs(2));
@@ -134,11 +139,40 @@ pub fn start(
     })
 }
 
+/// When the Zenoh bridge is ready: with a remote slot, once it publishes that slot's first
+/// service here (it opens it when the other host's bridge is up, within `peer_timeout`);
+/// otherwise once it subscribed to the telemetry.
+struct BridgeReady {
+    inbound: Option<&'static str>,
+    timeout: Duration,
+}
+
+impl BridgeReady {
+    fn of(launch: &Launch) -> Self {
+        let c = &launch.config;
+        Self {
+            inbound: c.remote_slots().first().copied(),
+            timeout: c.zenoh.peer_timeout + Duration::from_secs(20),
+        }
+    }
+
+    fn count(&self, bus: &Bus) -> usize {
+        let n = match self.inbound {
+            None => bus.subscriber_count::<Telemetry>(),
+            Some("link") => bus.publisher_count::<Telemetry>(),
+            Some("odometry") => bus.publisher_count::<PoseEstimate>(),
+            Some(_) => bus.publisher_count::<SetpointSample>(),
+        };
+        n.unwrap_or(0)
+    }
+}
+
 /// Starts each process in order, waiting for each to be ready before the next.
 fn start_processes(
     specs: &[crate::supervisor::ProcessSpec],
     bus: &Bus,
     run_dir: &Path,
+    bridge: &BridgeReady,
     procs: &mut Vec<Managed>,
 ) -> Result<(), RunError> {
     let log_dir = run_dir.join("logs");
@@ -146,6 +180,7 @@ fn start_processes(
         let slot = spec.slot;
         let before_t = bus.subscriber_count::<Telemetry>()?;
         let before_p = bus.subscriber_count::<PoseEstimate>()?;
+        let before_z = bridge.count(bus);
         procs.push(Managed::start(spec, &log_dir)?);
         let Some(m) = procs.last_mut() else { break };
         let timeout = Duration::from_secs(20);
@@ -163,6 +198,7 @@ fn start_processes(
                 timeout,
             )?,
             "mcu" => wait_ready(m, 0, || run_dir.join(MCU_PTY).exists() as usize, timeout)?,
+            "zenoh" => wait_ready(m, before_z, || bridge.count(bus), bridge.timeout)?,
             _ => {}
         }
     }

@@ -29,7 +29,7 @@ pub fn stop(s: &mut Started) -> Stopped {
     // Stopped as the link reported it, or never driven at all (a refused handshake, a failed start).
     let robot_stopped = s.monitor.tracker.robot_stopped(s.monitor.link_stopped);
     let grace = Duration::from_secs(3);
-    for slot in ["link", "mcu", "odometry", "planner"] {
+    for slot in ["link", "mcu", "odometry", "planner", "zenoh"] {
         if let Some(p) = s.procs.iter_mut().find(|p| p.spec.slot == slot) {
             p.stop(grace);
         }

@@ -36,6 +36,11 @@ struct Watch {
     /// The logger's progress: its telemetry log's size, and the telemetry cycle and time at
     /// which that size last changed.
     logger_log: (u64, Option<u64>, Instant),
+    /// Slots on the other host (`impl = "remote"`): nothing here to kill or restart.
+    remote_slots: Vec<&'static str>,
+    /// With a remote link: how long its first telemetry may take beyond the silence limit (the
+    /// other host's launcher may still be starting its processes).
+    first_telemetry_grace: Duration,
 }
 
 /// Runs until the mission ends, the link finishes, a fault, a limit or an interruption.
@@ -62,6 +67,12 @@ pub fn supervise(
             || c.link.implementation == Implementation::Replay,
         until_link_exits: options.until_link_exits,
         logger_log: (0, None, Instant::now()),
+        remote_slots: c.remote_slots(),
+        first_telemetry_grace: if c.link.implementation == Implementation::Remote {
+            c.zenoh.peer_timeout
+        } else {
+            Duration::ZERO
+        },
     };
     let mut progress = crate::console::Progress::new(options.quiet);
     let mut last_status_file = Instant::now() - Duration::from_secs(1);
@@ -101,6 +112,21 @@ fn kill_hung_stage(s: &mut Started, w: &mut Watch) {
     let Some((slot, lag)) = s.monitor.hung_stage(w.hang_cycles, w.hang_silence) else {
         return;
     };
+    if w.remote_slots.contains(&slot) {
+        // Nothing to kill here: the other host, its stage or the network is gone. The link's
+        // watchdog has stopped the robot; the run ends as a fault. After the mission's verdict
+        // the other host may end first: that is its normal end, not a fault.
+        if w.final_at.is_none() && w.end.is_none() {
+            let msg = format!(
+                "{slot} (remote) silent: no output for {lag} cycles while telemetry went on; \
+                 the other host or the network is gone"
+            );
+            eprintln!("\n{msg}");
+            w.events.push(msg);
+            w.end = Some(EndReason::Fault);
+        }
+        return;
+    }
     if let Some(p) = s
         .procs
         .iter_mut()
@@ -225,9 +251,14 @@ fn check_end(s: &Started, w: &mut Watch) {
             .push(format!("max duration {:?} reached", w.max_duration));
         w.end = Some(EndReason::Timeout);
     }
+    let grace = if s.monitor.last_telemetry_cycle.is_none() {
+        w.first_telemetry_grace
+    } else {
+        Duration::ZERO
+    };
     if s.started.elapsed() > Duration::from_secs(5)
         && w.last_cycle_seen.elapsed()
-            > Duration::from_secs_f64((10.0 * s.budget_ns as f64 / 1e9).max(5.0))
+            > Duration::from_secs_f64((10.0 * s.budget_ns as f64 / 1e9).max(5.0)) + grace
     {
         w.events
             .push("no telemetry for 10 cycles: the link is silent".into());
