@@ -135,7 +135,10 @@ pub struct BridgeCounters {
     /// Samples the bridge never saw: gaps in the sequence numbers of its iceoryx2 inputs (it
     /// fell behind by more than the input buffer; the cycle did not wait for it).
     pub missed: u64,
-    /// Puts Zenoh refused (an error returned; congestion drops inside Zenoh are not reported).
+    /// Samples dropped because the queue to Zenoh was full (the network or the other host
+    /// slower than the cycle).
+    pub out_queue_full: u64,
+    /// Puts Zenoh refused (an error returned).
     pub put_errors: u64,
     /// Samples taken from Zenoh and published into the run, per service.
     pub received: ServiceCounts,
@@ -144,16 +147,17 @@ pub struct BridgeCounters {
     /// Samples from Zenoh of the wrong size or schema: dropped.
     pub refused_format: u64,
     /// Samples from Zenoh dropped because the bridge's queue into the run was full.
-    pub dropped_queue_full: u64,
+    pub in_queue_full: u64,
 }
 
 impl BridgeCounters {
     /// Every sample the bridge dropped, whichever way.
     pub fn dropped(&self) -> u64 {
         self.missed
+            + self.out_queue_full
             + self.put_errors
             + self.refused_invalid
             + self.refused_format
-            + self.dropped_queue_full
+            + self.in_queue_full
     }
 }

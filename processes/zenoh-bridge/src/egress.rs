@@ -1,7 +1,11 @@
-//! Out: the run's samples onto Zenoh, from the runtime's sink runner. A put never waits: the
-//! publishers drop under congestion (`CongestionControl::Drop`) and are express (not batched),
-//! and the bridge is only one more iceoryx2 subscriber, so a slow network or a slow bridge
-//! loses the bridge samples (counted), never a cycle.
+//! Out: the run's samples onto Zenoh. The sink runner hands each sample to [`Egress`], which
+//! encodes it into a fixed buffer and queues it (bounded, preallocated: no allocation, never a
+//! wait); one sender thread puts the queue on Zenoh. A full queue (the network or the other
+//! host is slower than the cycle) drops the sample and counts it (`out_queue_full`), so the
+//! iceoryx2 side never waits. The sender's publishers block rather than drop
+//! (`CongestionControl::Block`): Zenoh's own drops under `Drop` are not reported to the
+//! caller, and every drop must be counted; only the sender thread ever waits. They are express
+//! (not batched) at `InteractiveHigh` priority, for the hop's latency.
 
 use crate::codec::{encode, MAX_WIRE_BYTES};
 use crate::services::{RemoteSlot, Service};
@@ -9,18 +13,23 @@ use crate::BridgeError;
 use runtime::{BridgeCounters, SampleSink, ServiceCounts};
 use shared_types::Sample;
 use std::error::Error;
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::thread::JoinHandle;
 use zenoh::pubsub::Publisher;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::Wait;
 
-/// One publisher per outbound service; `None` where the service comes from Zenoh.
-pub struct Egress {
-    publishers: [Option<Publisher<'static>>; 5],
-    last_seq: [u64; 5],
-    buf: [u8; MAX_WIRE_BYTES],
-    pub published: ServiceCounts,
-    pub missed: u64,
-    pub put_errors: u64,
+/// Samples waiting for the sender thread (as many as an iceoryx2 input buffers).
+const QUEUE: usize = 256;
+
+/// One encoded sample: its service, length and bytes.
+type Item = (Service, usize, [u8; MAX_WIRE_BYTES]);
+
+/// What the sender thread counted.
+#[derive(Debug, Default, Clone, Copy)]
+struct SendCounts {
+    published: ServiceCounts,
+    put_errors: u64,
 }
 
 pub fn count(c: &mut ServiceCounts, s: Service) -> &mut u64 {
@@ -33,20 +42,48 @@ pub fn count(c: &mut ServiceCounts, s: Service) -> &mut u64 {
     }
 }
 
+/// The sink side: encodes and queues.
+pub struct Egress {
+    tx: Option<SyncSender<Item>>,
+    sender: Option<JoinHandle<SendCounts>>,
+    outbound: [bool; 5],
+    last_seq: [u64; 5],
+    buf: [u8; MAX_WIRE_BYTES],
+    missed: u64,
+    out_queue_full: u64,
+}
+
+fn send(publishers: [Option<Publisher<'static>>; 5], rx: Receiver<Item>) -> SendCounts {
+    let mut c = SendCounts::default();
+    // Ends when the sink side is dropped and the queue is empty.
+    while let Ok((service, len, bytes)) = rx.recv() {
+        let Some(p) = &publishers[service.index()] else {
+            continue;
+        };
+        match p.put(&bytes[..len]).wait() {
+            Ok(()) => *count(&mut c.published, service) += 1,
+            Err(_) => c.put_errors += 1,
+        }
+    }
+    c
+}
+
 impl Egress {
-    /// Declares `<prefix>/<service>` for every service whose producer runs on this host.
+    /// Declares `<prefix>/<service>` for every service whose producer runs on this host and
+    /// starts the sender thread.
     pub fn declare(
         session: &zenoh::Session,
         prefix: &str,
         remote: &[RemoteSlot],
     ) -> Result<Self, BridgeError> {
         let mut publishers: [Option<Publisher<'static>>; 5] = Default::default();
+        let mut outbound = [false; 5];
         for s in Service::ALL.into_iter().filter(|s| !s.is_inbound(remote)) {
             let key = s.key(prefix);
             let p = session
                 .declare_publisher(key.clone())
                 .encoding(s.encoding())
-                .congestion_control(CongestionControl::Drop)
+                .congestion_control(CongestionControl::Block)
                 .priority(Priority::InteractiveHigh)
                 .express(true)
                 .wait()
@@ -55,21 +92,38 @@ impl Egress {
                     cause: e.to_string(),
                 })?;
             publishers[s.index()] = Some(p);
+            outbound[s.index()] = true;
         }
+        let (tx, rx) = sync_channel(QUEUE);
+        let sender = std::thread::Builder::new()
+            .name("zenoh-out".into())
+            .spawn(move || send(publishers, rx))
+            .map_err(|e| BridgeError::Sink(format!("cannot start the sender thread: {e}")))?;
         Ok(Self {
-            publishers,
+            tx: Some(tx),
+            sender: Some(sender),
+            outbound,
             last_seq: [0; 5],
             buf: [0; MAX_WIRE_BYTES],
-            published: ServiceCounts::default(),
             missed: 0,
-            put_errors: 0,
+            out_queue_full: 0,
         })
     }
 
-    pub fn counters(&self, into: &mut BridgeCounters) {
-        into.published = self.published;
+    /// Lets the sender thread put what is queued, waits for it, and fills the counters.
+    pub fn finish(mut self, into: &mut BridgeCounters) -> Result<(), BridgeError> {
+        drop(self.tx.take());
+        let sent = self
+            .sender
+            .take()
+            .map(|t| t.join().map_err(|_| BridgeError::Panicked))
+            .transpose()?
+            .unwrap_or_default();
+        into.published = sent.published;
+        into.put_errors = sent.put_errors;
         into.missed = self.missed;
-        into.put_errors = self.put_errors;
+        into.out_queue_full = self.out_queue_full;
+        Ok(())
     }
 }
 
@@ -83,20 +137,24 @@ impl SampleSink for Egress {
             return Ok(());
         };
         let i = service.index();
-        let Some(publisher) = &self.publishers[i] else {
+        if !self.outbound[i] {
             // Fed from Zenoh by this bridge: not sent back.
             return Ok(());
-        };
+        }
         let seq = sample.header().seq;
         // A restarted publisher starts again at 1: not a gap.
         if self.last_seq[i] != 0 && seq > self.last_seq[i] + 1 {
             self.missed += seq - self.last_seq[i] - 1;
         }
         self.last_seq[i] = seq;
-        let bytes = encode(sample, &mut self.buf)?;
-        match publisher.put(bytes).wait() {
-            Ok(()) => *count(&mut self.published, service) += 1,
-            Err(_) => self.put_errors += 1,
+        let len = encode(sample, &mut self.buf)?.len();
+        let Some(tx) = &self.tx else { return Ok(()) };
+        match tx.try_send((service, len, self.buf)) {
+            Ok(()) => {}
+            Err(TrySendError::Full(_)) => self.out_queue_full += 1,
+            Err(TrySendError::Disconnected(_)) => {
+                return Err("the Zenoh sender thread ended".into());
+            }
         }
         Ok(())
     }

@@ -27,7 +27,7 @@ const LOGGED_REFUSALS: u64 = 5;
 #[derive(Default)]
 struct CallbackCounts {
     refused_format: AtomicU64,
-    dropped_queue_full: AtomicU64,
+    in_queue_full: AtomicU64,
 }
 
 /// What the publishing thread counted.
@@ -36,7 +36,7 @@ pub struct InCounts {
     pub received: ServiceCounts,
     pub refused_invalid: u64,
     pub refused_format: u64,
-    pub dropped_queue_full: u64,
+    pub in_queue_full: u64,
 }
 
 /// The subscribers (declared at once) and the queue they fill.
@@ -69,7 +69,7 @@ impl Ingress {
                     }
                     let bytes = sample.payload().to_bytes().into_owned();
                     if let Err(TrySendError::Full(_)) = tx.try_send((s, bytes)) {
-                        counts.dropped_queue_full.fetch_add(1, Ordering::Relaxed);
+                        counts.in_queue_full.fetch_add(1, Ordering::Relaxed);
                     }
                 })
                 .wait()
@@ -137,7 +137,7 @@ impl Ingress {
             }
         }
         c.refused_format += self.counts.refused_format.load(Ordering::Relaxed);
-        c.dropped_queue_full = self.counts.dropped_queue_full.load(Ordering::Relaxed);
+        c.in_queue_full = self.counts.in_queue_full.load(Ordering::Relaxed);
         Ok(c)
     }
 }

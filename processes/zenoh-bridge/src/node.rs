@@ -137,14 +137,14 @@ pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters
         Duration::from_millis(100),
     );
     let mut counters = BridgeCounters::default();
-    egress.counters(&mut counters);
+    egress.finish(&mut counters)?;
     let inbound = thread.map(|t| t.join().map_err(|_| BridgeError::Panicked));
     if let Some(result) = inbound {
         let c = result??;
         counters.received = c.received;
         counters.refused_invalid = c.refused_invalid;
         counters.refused_format = c.refused_format;
-        counters.dropped_queue_full = c.dropped_queue_full;
+        counters.in_queue_full = c.in_queue_full;
     }
     args.common.finish("zenoh-bridge", scheduling, &counters);
     sunk.map_err(|e| BridgeError::Sink(e.to_string()))?;

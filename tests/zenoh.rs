@@ -1,0 +1,365 @@
+//! The Zenoh bridge on loopback: two launchers on one machine in different namespaces with the
+//! planner on the second (experiment 2), an independent Zenoh client (the zenoh crate itself,
+//! in this test process, not the bridge's code) reading the telemetry, and the robot stopped
+//! when the planner's host dies. Each test has its own free port and key prefixes.
+
+mod common;
+
+use common::{read_json, repo, temp_dir, wait_running, EXE};
+use serde_json::Value;
+use std::path::Path;
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+/// A port nothing listens on now (the OS picks it; the tests' ports differ).
+fn free_port() -> u16 {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").expect("bind a free port");
+    l.local_addr().expect("local addr").port()
+}
+
+/// Key prefixes of their own per test, so two tests' bridges never hear each other.
+fn prefixes() -> (String, String) {
+    static N: AtomicU32 = AtomicU32::new(0);
+    let tag = format!(
+        "t{}_{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    );
+    (
+        format!("apfnav/{tag}/robot"),
+        format!("apfnav/{tag}/remote"),
+    )
+}
+
+fn toml_list(endpoint: &str) -> String {
+    format!("[\"{endpoint}\"]")
+}
+
+/// The robot's host: link, odometry, logger here, the planner remote, the bridge listening on
+/// `port`.
+fn robot_host(out: &Path, port: u16, keys: &(String, String), sets: &[&str]) -> Command {
+    let mut c = Command::new(EXE);
+    c.arg("--config")
+        .arg(repo().join("launch.toml"))
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet")
+        .arg("--max-duration")
+        .arg("120s")
+        .args(["--swap", "zenoh=builtin", "--swap", "planner=remote"])
+        .args(["--set", &format!("zenoh.key_prefix=\"{}\"", keys.0)])
+        .args(["--set", &format!("zenoh.peer_prefix=\"{}\"", keys.1)])
+        .args([
+            "--set",
+            &format!(
+                "zenoh.listen={}",
+                toml_list(&format!("tcp/127.0.0.1:{port}"))
+            ),
+        ]);
+    for s in sets {
+        c.arg("--set").arg(s);
+    }
+    c
+}
+
+/// The planner's host: launch-remote-planner.toml, connecting to `port`.
+fn planner_host(out: &Path, port: u16, keys: &(String, String), sets: &[&str]) -> Command {
+    let mut c = Command::new(EXE);
+    c.arg("--config")
+        .arg(repo().join("launch-remote-planner.toml"))
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet")
+        .arg("--max-duration")
+        .arg("120s")
+        .args(["--set", &format!("zenoh.key_prefix=\"{}\"", keys.1)])
+        .args(["--set", &format!("zenoh.peer_prefix=\"{}\"", keys.0)])
+        .args([
+            "--set",
+            &format!(
+                "zenoh.connect={}",
+                toml_list(&format!("tcp/127.0.0.1:{port}"))
+            ),
+        ]);
+    for s in sets {
+        c.arg("--set").arg(s);
+    }
+    c
+}
+
+fn summary(out: &Path) -> Value {
+    read_json(&out.join("summary.json")).expect("summary.json written")
+}
+
+fn describe(o: &Output) -> String {
+    format!(
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn counters<'a>(s: &'a Value, slot: &str) -> &'a Value {
+    &s["processes"][slot]["facts"]["counters"]
+}
+
+fn n(v: &Value) -> u64 {
+    v.as_u64().unwrap_or_else(|| panic!("a count, not {v}"))
+}
+
+const FAST: &[&str] = &["sim.lockstep=true"];
+
+#[test]
+fn a_remote_planner_over_zenoh_reaches_the_goal_and_both_launchers_exit_0() {
+    let (port, keys) = (free_port(), prefixes());
+    let (robot_out, planner_out) = (temp_dir("zenoh-robot"), temp_dir("zenoh-planner"));
+    // The planner's host first: it waits for the robot's bridge (peer_timeout).
+    let planner = planner_host(&planner_out, port, &keys, FAST)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("planner host starts");
+    let robot = robot_host(&robot_out, port, &keys, FAST)
+        .output()
+        .expect("robot host runs");
+    let planner = planner.wait_with_output().expect("planner host ends");
+    let (r, p) = (summary(&robot_out), summary(&planner_out));
+    assert_eq!(r["end_reason"], "goal_reached", "{}", describe(&robot));
+    assert_eq!(robot.status.code(), Some(0), "{}", describe(&robot));
+    assert_eq!(p["end_reason"], "goal_reached", "{}", describe(&planner));
+    assert_eq!(planner.status.code(), Some(0), "{}", describe(&planner));
+    assert_ne!(r["namespace"], p["namespace"]);
+    assert_eq!(r["robot_stopped"], true);
+    // The same mission as in one process: the setpoints crossed bit for bit.
+    let o = mission::simulate(
+        &scenario::Scenario::paper(),
+        &mission::MissionOptions::EXPERIMENT_2,
+    )
+    .0;
+    let x = r["final_pose"]["x_m"].as_f64().expect("x");
+    let y = r["final_pose"]["y_m"].as_f64().expect("y");
+    assert!((x - o.final_pose.x_m).abs() < 1e-3, "{r}\n{o:?}");
+    assert!((y - o.final_pose.y_m).abs() < 1e-3, "{r}\n{o:?}");
+    // Every setpoint the remote planner computed entered the robot's run, and nothing else did.
+    let (rz, pz) = (counters(&r, "zenoh"), counters(&p, "zenoh"));
+    let planned = n(&counters(&p, "planner")["processed"]);
+    assert!(planned >= 60, "{p}");
+    assert_eq!(n(&rz["received"]["setpoint"]), planned, "{rz}");
+    for service in ["telemetry", "pose", "cycle_report", "command"] {
+        assert_eq!(n(&rz["received"][service]), 0, "{service}: {rz}");
+    }
+    assert_eq!(n(&pz["published"]["setpoint"]), planned, "{pz}");
+    // Every pose was planned until the mission's end; the last ones may cross after a host
+    // began to stop (each ends on the verdict, on its own).
+    let crossed = n(&pz["received"]["pose"]);
+    assert!(
+        planned <= crossed && crossed <= n(&rz["published"]["pose"]),
+        "{pz}\n{rz}"
+    );
+    for c in [rz, pz] {
+        for key in [
+            "missed",
+            "out_queue_full",
+            "put_errors",
+            "refused_invalid",
+            "refused_format",
+            "in_queue_full",
+        ] {
+            assert_eq!(n(&c[key]), 0, "{key}: {c}");
+        }
+    }
+    for s in [&r, &p] {
+        for (slot, proc) in s["processes"].as_object().expect("processes") {
+            assert_eq!(proc["exit"], "exit status: 0", "{slot}: {proc}");
+        }
+        assert_eq!(s["leftover_resources"], serde_json::json!([]), "{s}");
+        assert_eq!(s["deadline_misses"], 0, "{s}");
+    }
+    assert!(p["processes"].get("link").is_none() && p["processes"].get("odometry").is_none());
+    assert!(r["processes"].get("planner").is_none());
+}
+
+/// What the independent client received: (key, encoding, bytes) per sample.
+type Received = std::sync::Arc<std::sync::Mutex<Vec<(String, String, Vec<u8>)>>>;
+
+#[test]
+fn telemetry_reaches_an_independent_zenoh_client_during_a_run() {
+    let (port, keys) = (free_port(), prefixes());
+    // The client listens; the run's bridge connects to it (so it is there from the first cycle).
+    let mut config = zenoh::Config::default();
+    for (k, v) in [
+        ("mode", "\"peer\"".to_string()),
+        (
+            "listen/endpoints",
+            toml_list(&format!("tcp/127.0.0.1:{port}")),
+        ),
+        ("connect/endpoints", "[]".into()),
+        ("scouting/multicast/enabled", "false".into()),
+    ] {
+        config.insert_json5(k, &v).expect("client config");
+    }
+    let session = zenoh::open(config).wait().expect("client session");
+    let received: Received = Default::default();
+    let sink = std::sync::Arc::clone(&received);
+    let _sub = session
+        .declare_subscriber(format!("{}/telemetry", keys.0))
+        .callback(move |s| {
+            let item = (
+                s.key_expr().as_str().to_string(),
+                s.encoding().to_string(),
+                s.payload().to_bytes().into_owned(),
+            );
+            sink.lock().expect("lock").push(item);
+        })
+        .wait()
+        .expect("subscriber");
+    let out = temp_dir("zenoh-client");
+    let o = Command::new(EXE)
+        .arg("--config")
+        .arg(repo().join("launch.toml"))
+        .arg("--out")
+        .arg(&out)
+        .args([
+            "--quiet",
+            "--max-duration",
+            "120s",
+            "--swap",
+            "zenoh=builtin",
+        ])
+        .args(["--set", "sim.lockstep=true"])
+        .args(["--set", &format!("zenoh.key_prefix=\"{}\"", keys.0)])
+        .args(["--set", &format!("zenoh.peer_prefix=\"{}\"", keys.1)])
+        .args(["--set", "zenoh.listen=[]"])
+        .args([
+            "--set",
+            &format!(
+                "zenoh.connect={}",
+                toml_list(&format!("tcp/127.0.0.1:{port}"))
+            ),
+        ])
+        .output()
+        .expect("launcher runs");
+    let s = summary(&out);
+    assert_eq!(o.status.code(), Some(0), "{}", describe(&o));
+    assert_eq!(s["end_reason"], "goal_reached");
+    let published = n(&counters(&s, "zenoh")["published"]["telemetry"]);
+    let cycles = n(&counters(&s, "link")["cycles"]);
+    // Every telemetry sample of the run was put: none missed, none dropped.
+    assert_eq!(published, cycles + 1, "{s}");
+    assert_eq!(counters(&s, "zenoh")["missed"], 0, "{s}");
+    assert_eq!(counters(&s, "zenoh")["out_queue_full"], 0, "{s}");
+    // The bridge's put is done when the run ends; the last samples may still be in flight.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while (received.lock().expect("lock").len() as u64) < published && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let got = received.lock().expect("lock").clone();
+    // Decoded here from the documented layout (docs/zenoh.md), not by the bridge's codec:
+    // 440 bytes, the header's cycle a u64 LE at offset 0, n_periods a u32 at offset 80.
+    let mut cycles_seen = Vec::new();
+    for (key, encoding, bytes) in &got {
+        assert_eq!(key, &format!("{}/telemetry", keys.0));
+        assert_eq!(encoding, "application/octet-stream;apfnav.Telemetry.v2");
+        assert_eq!(bytes.len(), 440);
+        let cycle = u64::from_le_bytes(bytes[0..8].try_into().expect("8 bytes"));
+        let n_periods = u32::from_le_bytes(bytes[80..84].try_into().expect("4 bytes"));
+        assert_eq!(n_periods, 13, "the paper's 13 PI periods per cycle");
+        cycles_seen.push(cycle);
+    }
+    // Reliable and in order: every sample put, each cycle once.
+    assert_eq!(got.len() as u64, published, "{cycles_seen:?}");
+    assert!(
+        cycles_seen.windows(2).all(|w| w[1] == w[0] + 1),
+        "{cycles_seen:?}"
+    );
+}
+
+fn kill(child: &mut Child) {
+    // SAFETY: kill(2) on the pid of our own child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGKILL) };
+    let _ = child.wait();
+}
+
+#[test]
+fn killing_the_remote_planners_launcher_stops_the_robot_and_ends_the_run_as_a_fault() {
+    let (port, keys) = (free_port(), prefixes());
+    let (robot_out, planner_out) = (temp_dir("zenoh-kill-robot"), temp_dir("zenoh-kill-planner"));
+    // Clocked (not lockstep), ten times real time: the link's cycle goes on without setpoints.
+    let sets = ["sim.time_scale=10"];
+    let mut planner = planner_host(&planner_out, port, &keys, &sets)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("planner host starts");
+    let robot = robot_host(&robot_out, port, &keys, &sets)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("robot host starts");
+    wait_running(&robot_out, 10);
+    // The planner's host dies with its children (PR_SET_PDEATHSIG): no goodbye on Zenoh.
+    kill(&mut planner);
+    let robot = robot.wait_with_output().expect("robot host ends");
+    let s = summary(&robot_out);
+    assert_eq!(s["end_reason"], "fault", "{}", describe(&robot));
+    assert_eq!(robot.status.code(), Some(3), "{}", describe(&robot));
+    let events = s["events"].to_string();
+    assert!(events.contains("planner (remote) silent"), "{events}");
+    // The link's watchdog stopped the wheels before the launcher's stop command.
+    assert!(n(&s["watchdog_cycles_seen"]) > 0, "{s}");
+    assert!(n(&counters(&s, "link")["watchdog_trips"]) > 0, "{s}");
+    assert_eq!(s["robot_stopped"], true, "{s}");
+    assert_eq!(s["leftover_resources"], serde_json::json!([]), "{s}");
+    // What the killed launcher left (its namespace) is removed by `apf-nav clean`.
+    let clean = Command::new(EXE).arg("clean").output().expect("clean runs");
+    assert!(clean.status.success(), "{}", describe(&clean));
+}
+
+#[test]
+fn a_non_loopback_endpoint_or_a_remote_slot_without_the_bridge_is_refused() {
+    let validate = |file: &str, flags: &[&str]| {
+        let o = Command::new(EXE)
+            .arg("validate")
+            .arg(repo().join(file))
+            .args(flags)
+            .output()
+            .expect("validate runs");
+        (o.status.code(), describe(&o))
+    };
+    let (code, text) = validate(
+        "launch.toml",
+        &[
+            "--swap",
+            "zenoh=builtin",
+            "--set",
+            "zenoh.listen=[\"tcp/0.0.0.0:7447\"]",
+        ],
+    );
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("zenoh.listen") && text.contains("allow_remote"),
+        "{text}"
+    );
+    let (code, text) = validate(
+        "launch.toml",
+        &[
+            "--swap",
+            "zenoh=builtin",
+            "--set",
+            "zenoh.listen=[\"tcp/0.0.0.0:7447\"]",
+            "--set",
+            "zenoh.allow_remote=true",
+        ],
+    );
+    assert_eq!(code, Some(0), "{text}");
+    let (code, text) = validate("launch.toml", &["--swap", "planner=remote"]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("planner.impl") && text.contains("zenoh.impl"),
+        "{text}"
+    );
+    let (code, text) = validate("launch-remote-planner.toml", &[]);
+    assert_eq!(code, Some(0), "{text}");
+}
