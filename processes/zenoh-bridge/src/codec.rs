@@ -448,6 +448,34 @@ mod tests {
         );
     }
 
+    /// The offsets docs/zenoh.md gives a client.
+    #[test]
+    fn the_documented_offsets_hold() {
+        use std::mem::{offset_of, size_of};
+        assert_eq!(offset_of!(Telemetry, n_periods), 80);
+        assert_eq!(offset_of!(Telemetry, measured), 104);
+        assert_eq!(offset_of!(Telemetry, setpoint_in_force), 360);
+        assert_eq!(offset_of!(Telemetry, last_setpoint_seq), 392);
+        assert_eq!(offset_of!(Telemetry, mcu_cycle), 408);
+        assert_eq!(offset_of!(Telemetry, true_pose), 416);
+        assert_eq!(offset_of!(PoseEstimate, predicted), 104);
+        assert_eq!(offset_of!(PoseEstimate, use_predicted), 128);
+        assert_eq!(offset_of!(SetpointSample, wheels), 80);
+        assert_eq!(offset_of!(SetpointSample, input_pose), 112);
+        assert_eq!(offset_of!(SetpointSample, distance_to_goal_m), 136);
+        assert_eq!(offset_of!(SetpointSample, vortex_active), 148);
+        assert_eq!(offset_of!(CycleReport, wire_time_ns), 88);
+        assert_eq!(offset_of!(Command, kind), 80);
+        let sizes = [
+            size_of::<Telemetry>(),
+            size_of::<PoseEstimate>(),
+            size_of::<SetpointSample>(),
+            size_of::<CycleReport>(),
+            size_of::<Command>(),
+        ];
+        assert_eq!(sizes, [440, 144, 152, 96, 88]);
+    }
+
     #[test]
     fn a_nan_crosses_as_its_bits_for_the_receiver_to_refuse() {
         let mut s = SetpointSample::default();
