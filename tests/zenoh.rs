@@ -363,3 +363,93 @@ fn a_non_loopback_endpoint_or_a_remote_slot_without_the_bridge_is_refused() {
     let (code, text) = validate("launch-remote-planner.toml", &[]);
     assert_eq!(code, Some(0), "{text}");
 }
+
+/// A rogue "planner host": announces itself as the robot's peer and answers each pose with
+/// setpoints the robot's bridge must refuse (a NaN speed, a wrong schema, a wrong size), and
+/// tries a Stop command and a pose, which it must never even subscribe to.
+#[test]
+fn setpoints_from_zenoh_that_fail_the_checks_never_reach_the_link() {
+    let (port, keys) = (free_port(), prefixes());
+    let mut config = zenoh::Config::default();
+    for (k, v) in [
+        ("mode", "\"peer\"".to_string()),
+        ("listen/endpoints", "[]".into()),
+        (
+            "connect/endpoints",
+            toml_list(&format!("tcp/127.0.0.1:{port}")),
+        ),
+        ("scouting/multicast/enabled", "false".into()),
+    ] {
+        config.insert_json5(k, &v).expect("rogue config");
+    }
+    let out = temp_dir("zenoh-rogue");
+    let robot = robot_host(&out, port, &keys, &["sim.time_scale=10"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("robot host starts");
+    let session = zenoh::open(config).wait().expect("rogue session");
+    let _token = session
+        .liveliness()
+        .declare_token(format!("{}/bridge_alive", keys.1))
+        .wait()
+        .expect("token");
+    let poses = session
+        .declare_subscriber(format!("{}/pose", keys.0))
+        .wait()
+        .expect("pose subscriber");
+    let setpoint_key = format!("{}/setpoint", keys.1);
+    let schema = zenoh::bytes::Encoding::APPLICATION_OCTET_STREAM;
+    let good_schema = schema.clone().with_schema("apfnav.SetpointSample.v1");
+    let mut nan = vec![0u8; 152];
+    nan[80..88].copy_from_slice(&f64::NAN.to_le_bytes()); // wheels.right_rad_s
+    let mut sent = 0;
+    while let Ok(Some(_pose)) = poses.recv_timeout(Duration::from_secs(10)) {
+        let put = |bytes: &[u8], encoding: &zenoh::bytes::Encoding| {
+            session
+                .put(&setpoint_key, bytes)
+                .encoding(encoding.clone())
+                .wait()
+                .expect("put");
+        };
+        put(&nan, &good_schema);
+        put(
+            &[0u8; 152],
+            &schema.clone().with_schema("apfnav.SetpointSample.v0"),
+        );
+        put(&[0u8; 100], &good_schema);
+        for key in ["command", "pose"] {
+            session
+                .put(format!("{}/{key}", keys.1), vec![0u8; 88])
+                .wait()
+                .expect("put");
+        }
+        sent += 1;
+    }
+    let robot = robot.wait_with_output().expect("robot host ends");
+    let s = summary(&out);
+    assert!(
+        sent > 0,
+        "no pose reached the rogue peer: {}",
+        describe(&robot)
+    );
+    assert_eq!(s["end_reason"], "fault", "{}", describe(&robot));
+    assert_eq!(robot.status.code(), Some(3));
+    let z = counters(&s, "zenoh");
+    assert_eq!(n(&z["received"]["setpoint"]), 0, "{z}");
+    assert_eq!(n(&z["received"]["command"]), 0, "{z}");
+    assert_eq!(n(&z["received"]["pose"]), 0, "{z}");
+    // Each answer was one NaN, one wrong schema, one wrong size, all refused and counted (the
+    // answers to the last poses may come after the robot's bridge stopped).
+    let (invalid, format) = (n(&z["refused_invalid"]), n(&z["refused_format"]));
+    assert!(invalid >= 1 && format >= 2, "{z}");
+    assert!(invalid <= sent && invalid + format <= 3 * sent, "{z}");
+    // Nothing reached the link: it drove on no setpoint, and its watchdog held the robot.
+    assert_eq!(n(&counters(&s, "link")["rejected_setpoints"]), 0, "{s}");
+    assert!(n(&s["watchdog_cycles_seen"]) > 0, "{s}");
+    assert_eq!(s["robot_stopped"], true, "{s}");
+    assert!(
+        s["events"].to_string().contains("planner (remote) silent"),
+        "{s}"
+    );
+}
