@@ -96,7 +96,7 @@ macro_rules! unsupported_ser {
     };
 }
 
-impl<'w> ser::Serializer for &'w mut Writer<'_> {
+impl ser::Serializer for &mut Writer<'_> {
     type Ok = ();
     type Error = CodecError;
     type SerializeSeq = ser::Impossible<(), CodecError>;
@@ -393,10 +393,12 @@ mod tests {
 
     #[test]
     fn every_sample_is_its_repr_c_bytes_little_endian_with_zero_padding() {
-        assert!(
-            cfg!(target_endian = "little"),
-            "the memory comparison needs LE"
-        );
+        const {
+            assert!(
+                cfg!(target_endian = "little"),
+                "the memory comparison needs LE"
+            )
+        };
         roundtrip(&telemetry(), 440);
         let pose = PoseEstimate {
             header: header(3),
