@@ -194,6 +194,34 @@ fn a_hung_planner_is_detected_and_the_robot_stopped() {
     assert_nothing_left(&s);
 }
 
+/// Issue 14 #3: a launcher stuck waiting for a process that does not exit (here a frozen
+/// planner, which cannot act on its SIGTERM) used to ignore further signals. A second SIGTERM
+/// during the stop now kills what is left at once, the summary says so, and the launcher
+/// exits 130 with nothing left behind.
+#[test]
+fn a_second_sigterm_cuts_the_stop_short() {
+    let out = temp_dir("second-term");
+    // Real time: the planner's hang would be declared only after about 2 s, long after both
+    // signals have come.
+    let child = launch(&out, &["--set", "sim.time_scale=1"]);
+    let status = wait_running(&out, 2);
+    let planner = pid_of(&status, "planner");
+    signal(planner, libc::SIGSTOP);
+    signal(child.id() as i32, libc::SIGTERM);
+    // The frozen planner holds the stop for its whole grace (3 s) unless cut short.
+    std::thread::sleep(Duration::from_millis(300));
+    signal(child.id() as i32, libc::SIGTERM);
+    let s = finish(child, &out);
+    assert_eq!(s["end_reason"], "interrupted", "{s}");
+    assert!(
+        s["events"].to_string().contains("cut the stop short"),
+        "{s}"
+    );
+    let exit = s["processes"]["planner"]["exit"].as_str().unwrap_or("");
+    assert!(exit.contains("signal: 9"), "the planner was killed: {exit}");
+    assert_nothing_left(&s);
+}
+
 #[test]
 fn killing_the_launcher_takes_every_child_with_it() {
     let out = temp_dir("kill-launcher");
@@ -346,7 +374,11 @@ fn a_restarted_odometry_resumes_from_its_last_pose() {
     signal(pid_of(&status, "odometry"), libc::SIGKILL);
     let s = finish(child, &out);
     assert_eq!(s["processes"]["odometry"]["restarts"], 1, "{s}");
-    assert!(s["processes"]["odometry"]["command"].is_string(), "{s}");
+    // It resumed with the counts behind its last pose, so the travel while it was down is
+    // bridged (from the pose alone the robot's belief lost that travel, and this test failed
+    // under load, when the restart took longer).
+    let command = s["processes"]["odometry"]["command"].as_str().unwrap_or("");
+    assert!(command.contains("--resume="), "{command}");
     // Resumed, not restarted from (0, 0): the robot really ends near the goal (a restart from
     // the start pose would shift its whole belief by the distance already driven, ~1 m).
     assert_eq!(s["reached"], true, "{s}");
@@ -380,5 +412,73 @@ fn a_frozen_logger_is_declared_hung_restarted_and_the_gap_counted() {
         s["log_dropped"].as_u64().unwrap_or(0) > 0,
         "the frozen stretch is counted: {s}"
     );
+    assert_nothing_left(&s);
+}
+
+/// Unmounts the test's small filesystem however the test ends.
+struct Mounted(std::path::PathBuf);
+
+impl Drop for Mounted {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg("-l").arg(&self.0).status();
+    }
+}
+
+/// Issue 14 #6: on a full disk the only output used to be "cannot write summary.json", with an
+/// empty summary, no outcome line, and a logger that crashed saying nothing. Now the logger
+/// exits with EX_IOERR (74) at its first failed write, the launcher says so in its events and
+/// runs on (the robot does not depend on the log), the samples the log misses are counted in
+/// `log_dropped`, and the space reserved at start takes the summary. Needs root for the mount
+/// (CI runs as root); elsewhere it says it did not run.
+#[test]
+fn a_full_disk_loses_the_log_but_not_the_run_nor_its_summary() {
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } != 0 {
+        eprintln!("a_full_disk_...: NOT RUN: mounting a small tmpfs needs root");
+        return;
+    }
+    let out = temp_dir("full-disk");
+    let mounted = Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=256k", "tmpfs"])
+        .arg(&out)
+        .status()
+        .expect("mount runs");
+    assert!(
+        mounted.success(),
+        "mount a 256 KiB tmpfs on {}",
+        out.display()
+    );
+    let _unmount = Mounted(out.clone());
+    let o = Command::new(EXE)
+        .arg("--config")
+        .arg(repo().join("launch.toml"))
+        .arg("--out")
+        .arg(&out)
+        .args(["--quiet", "--max-duration", "60s"])
+        .args(["--set", "sim.time_scale=10"])
+        .output()
+        .expect("launcher runs");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stdout.contains("end: goal_reached"), "{stdout}\n{stderr}");
+    let s = read_json(&out.join("summary.json")).expect("a complete summary.json");
+    assert_eq!(o.status.code(), Some(0), "{s}");
+    assert_eq!(s["end_reason"], "goal_reached", "{s}");
+    assert_eq!(s["robot_stopped"], true, "{s}");
+    assert_eq!(s["processes"]["logger"]["exit"], "exit status: 74", "{s}");
+    assert!(
+        s["events"].to_string().contains("logger cannot write"),
+        "{s}"
+    );
+    assert!(s["log_dropped"].as_u64().unwrap_or(0) > 0, "{s}");
+    assert!(!out.join(".reserve").exists(), "the reserve was given back");
+    // A picture is there whole or not at all (the disk is full when they are drawn).
+    let parts: Vec<String> = std::fs::read_dir(&out)
+        .expect("run dir")
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".part."))
+        .collect();
+    assert!(parts.is_empty(), "half-drawn pictures left: {parts:?}");
     assert_nothing_left(&s);
 }

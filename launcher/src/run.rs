@@ -110,6 +110,12 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, RunError>
     let mut started = start::start(launch, options, &scenario, &run_dir)?;
     let mut supervised = supervise::supervise(&mut started, launch, options)?;
     let stopped = stop::stop(&mut started);
+    if stopped.escalated {
+        supervised.events.push(
+            "a second SIGINT/SIGTERM cut the stop short: the processes still running were killed"
+                .into(),
+        );
+    }
     if supervised.end == mission::EndReason::Fault {
         supervised.events.extend(refusal_causes(&started.procs));
     }
@@ -126,6 +132,7 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, RunError>
     if options.report {
         print!("{}", report(&summary));
     }
+    claimed.release_reserve();
     status_file::write_final(&run_dir, &summary, &procs, &namespace);
     write_summary(&run_dir, &summary)?;
     // Pictures come last: they read the log and the summary just written.

@@ -18,6 +18,10 @@
 //! - [`Settings`] / [`load_section`] / [`Slot`]: a node's typed settings from its section of the
 //!   run's launch file (`--launch`, `$APFNAV_LAUNCH`), with `--set` on top.
 
+// A node's stderr is its log file in the run directory: `eprintln!` would panic when that
+// cannot be written (a full disk), so the runtime writes through `say!`.
+#![deny(clippy::print_stderr)]
+
 mod args;
 mod bus;
 mod clock;
@@ -28,6 +32,7 @@ mod link;
 mod port;
 mod process;
 mod runner;
+mod say;
 mod sched;
 mod settings;
 mod sink;
@@ -38,7 +43,7 @@ mod wait;
 pub use args::CommonArgs;
 pub use bus::{namespace_from_env, Bus, NAMESPACE_ENV};
 pub use clock::{Clock, ManualClock, MonotonicClock};
-pub use error::RuntimeError;
+pub use error::{CannotWrite, RuntimeError, EXIT_CANNOT_WRITE};
 pub use facts::{
     read_counters, BridgeCounters, ChannelCounters, FactsCounters, LinkCounters, LoggerCounters,
     ProcessFacts, ResourceUsage, ServiceCounts, StageCounters,

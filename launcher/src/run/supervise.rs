@@ -16,6 +16,9 @@ pub struct Supervised {
     pub end: EndReason,
     pub events: Vec<String>,
     pub resources: ResourceWatch,
+    /// The launcher's sample count when the logger stopped for a write failure: every sample
+    /// after it is missing from the log.
+    pub log_lost_since: Option<u64>,
 }
 
 /// The loop's own state between rounds.
@@ -41,6 +44,10 @@ struct Watch {
     /// With a remote link: how long its first telemetry may take beyond the silence limit (the
     /// other host's launcher may still be starting its processes).
     first_telemetry_grace: Duration,
+    /// The launcher's sample count when the logger stopped for a write failure.
+    log_lost_since: Option<u64>,
+    /// Odometry's lag update on or off: a restarted odometry's resume point depends on it.
+    odometry_lag_compensation: bool,
 }
 
 /// Runs until the mission ends, the link finishes, a fault, a limit or an interruption.
@@ -73,6 +80,8 @@ pub fn supervise(
         } else {
             Duration::ZERO
         },
+        odometry_lag_compensation: c.odometry.lag_compensation,
+        log_lost_since: None,
     };
     let mut progress = crate::console::Progress::new(options.quiet);
     let mut last_status_file = Instant::now() - Duration::from_secs(1);
@@ -85,6 +94,7 @@ pub fn supervise(
         }
         if s.termination.requested() {
             w.end = Some(EndReason::Interrupted);
+            eprintln!("stopping (a second SIGINT/SIGTERM kills the processes at once)");
             break;
         }
         kill_hung_stage(s, &mut w);
@@ -103,6 +113,7 @@ pub fn supervise(
         end: w.end.unwrap_or(EndReason::Interrupted),
         events: w.events,
         resources,
+        log_lost_since: w.log_lost_since,
     })
 }
 
@@ -182,6 +193,18 @@ fn kill_hung_logger(s: &mut Started, w: &mut Watch) {
     w.logger_log = (size, Some(cycle), Instant::now());
 }
 
+/// The logger's own reason, when its log file could still take it (a full disk may have
+/// refused even that line).
+fn last_error_line(tail: &str) -> String {
+    tail.lines()
+        .rev()
+        .find(|l| l.contains("error"))
+        .map_or_else(
+            || "its log holds no reason".into(),
+            |l| l.trim().to_string(),
+        )
+}
+
 /// Children that ended on their own: the link's normal end, or a failure (restart by policy).
 fn handle_exits(s: &mut Started, w: &mut Watch) {
     for p in s.procs.iter_mut() {
@@ -195,6 +218,21 @@ fn handle_exits(s: &mut Started, w: &mut Watch) {
             );
             continue;
         }
+        if p.spec.slot == "logger" && status.code() == Some(runtime::EXIT_CANNOT_WRITE) {
+            // The robot does not depend on the log: the run goes on, and what the logger
+            // would have written from here is counted as lost.
+            let msg = format!(
+                "logger cannot write the run's log (exit {}; {}): the run goes on without a \
+                 log, which is incomplete from cycle {}",
+                runtime::EXIT_CANNOT_WRITE,
+                last_error_line(&p.log_tail(5)),
+                s.monitor.last_telemetry_cycle.unwrap_or(0)
+            );
+            eprintln!("\n{msg}");
+            w.events.push(msg);
+            w.log_lost_since = Some(s.monitor.samples_seen);
+            continue;
+        }
         let msg = format!("{} exited unexpectedly ({status})", p.spec.slot);
         eprintln!(
             "\n{msg}; last lines of {}:\n{}",
@@ -202,11 +240,17 @@ fn handle_exits(s: &mut Started, w: &mut Watch) {
             p.log_tail(10)
         );
         w.events.push(msg);
-        // A restarted odometry resumes from the last pose it published, not from the start.
+        // A restarted odometry resumes from the last pose it published, not from the start,
+        // and with the counts behind it, so the travel while it was down is bridged.
         let resume: Vec<String> =
             if p.spec.slot == "odometry" && p.spec.args.first().is_some_and(|a| a == "__process") {
-                let q = s.monitor.tracker.odometry_pose();
-                vec![format!("--start-pose={},{},{}", q.x_m, q.y_m, q.theta_rad)]
+                match s.monitor.resume_point(w.odometry_lag_compensation) {
+                    Some(at) => vec![format!("--resume={at}")],
+                    None => {
+                        let q = s.monitor.tracker.odometry_pose();
+                        vec![format!("--start-pose={},{},{}", q.x_m, q.y_m, q.theta_rad)]
+                    }
+                }
             } else {
                 Vec::new()
             };

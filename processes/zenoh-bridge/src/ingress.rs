@@ -128,7 +128,7 @@ impl Ingress {
                     }
                     if logged < LOGGED_REFUSALS {
                         logged += 1;
-                        eprintln!(
+                        runtime::say!(
                             "zenoh-bridge: {} from Zenoh dropped: {refusal}",
                             s.key_suffix()
                         );

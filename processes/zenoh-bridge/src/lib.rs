@@ -9,6 +9,10 @@
 //! - [`ingress`]: in, a thread with its own iceoryx2 node.
 //! - [`session`]: the Zenoh configuration (loopback by default, no scouting).
 
+// A node's stderr is its log file in the run directory: `eprintln!` would panic when that
+// cannot be written (a full disk), so nodes write through `runtime::say!`.
+#![deny(clippy::print_stderr)]
+
 pub mod codec;
 pub mod egress;
 pub mod ingress;

@@ -118,7 +118,7 @@ pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters
         Some(ingress) => {
             let peer = alive_key(&settings.peer_prefix);
             wait_for_peer(&session, &peer, settings.peer_timeout, termination)?;
-            eprintln!(
+            runtime::say!(
                 "zenoh-bridge: {peer} is up; taking {:?} from it",
                 args.remote
             );
