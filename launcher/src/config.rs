@@ -18,6 +18,7 @@ use serial_io::SerialSettings;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 use wheel_odometry::OdometrySettings;
+use zenoh_bridge::ZenohSettings;
 
 pub use runtime::{Implementation, RestartPolicy, WaitKind};
 
@@ -42,6 +43,17 @@ fn default_foxglove() -> FoxgloveSlot {
 }
 
 fn foxglove_slot<'de, D: serde::Deserializer<'de>>(d: D) -> Result<FoxgloveSlot, D::Error> {
+    Slot::deserialize_with_impl(d, Implementation::Off)
+}
+
+/// `[zenoh]`: the slot keys and [`ZenohSettings`] (the bridge; off unless asked for).
+pub type ZenohSlot = Slot<ZenohSettings>;
+
+fn default_zenoh() -> ZenohSlot {
+    Slot::with_impl(Implementation::Off)
+}
+
+fn zenoh_slot<'de, D: serde::Deserializer<'de>>(d: D) -> Result<ZenohSlot, D::Error> {
     Slot::deserialize_with_impl(d, Implementation::Off)
 }
 
@@ -103,6 +115,29 @@ pub struct LaunchConfig {
     /// otherwise.
     #[serde(default)]
     pub sensor: SensorSlot,
+    /// The Zenoh bridge: the run's samples on Zenoh, and the samples of slots with
+    /// `impl = "remote"` from the other host.
+    #[serde(default = "default_zenoh", deserialize_with = "zenoh_slot")]
+    pub zenoh: ZenohSlot,
+}
+
+impl LaunchConfig {
+    /// The slots whose process runs on the other host, as the bridge's `--remote` names them.
+    pub fn remote_slots(&self) -> Vec<&'static str> {
+        [
+            ("link", self.link.implementation),
+            ("odometry", self.odometry.implementation),
+            ("planner", self.planner.implementation),
+        ]
+        .into_iter()
+        .filter(|(_, imp)| *imp == Implementation::Remote)
+        .map(|(slot, _)| slot)
+        .collect()
+    }
+
+    pub fn zenoh_on(&self) -> bool {
+        self.zenoh.implementation != Implementation::Off
+    }
 }
 
 /// The shortest control cycle a launch file may ask for.
@@ -171,10 +206,10 @@ impl Launch {
             })?;
             if !matches!(
                 slot,
-                "link" | "odometry" | "planner" | "logger" | "sensor" | "foxglove"
+                "link" | "odometry" | "planner" | "logger" | "sensor" | "foxglove" | "zenoh"
             ) {
                 return Err(ConfigError(format!(
-                    "--swap {s:?}: unknown slot {slot:?} (link, odometry, planner, logger, sensor, foxglove)"
+                    "--swap {s:?}: unknown slot {slot:?} (link, odometry, planner, logger, sensor, foxglove, zenoh)"
                 )));
             }
             apply_set(&mut table, &format!("{slot}.impl=\"{imp}\""), "--swap")?;
@@ -315,6 +350,17 @@ impl Launch {
         if let Some((key, why)) = c.sim.problem() {
             return err(&format!("sim.{key}"), why);
         }
+        if c.zenoh_on() {
+            if let Some((key, why)) = c.zenoh.problem() {
+                return err(&format!("zenoh.{key}"), why);
+            }
+        }
+        if c.remote_slots().len() == 3 {
+            return err(
+                "planner.impl",
+                "is \"remote\" like link and odometry: nothing would run here".into(),
+            );
+        }
         // On a serial line one cycle must carry a Telemetry and a Setpoint frame; a shorter
         // (wall-time) cycle cannot work whatever the hosts do.
         let wire_ns = link_protocol::MAX_CYCLE_WIRE_NS;
@@ -361,7 +407,8 @@ impl Launch {
             | Implementation::External
             | Implementation::Serial
             | Implementation::VirtualSerial
-            | Implementation::FirmwareEmulated => {}
+            | Implementation::FirmwareEmulated
+            | Implementation::Remote => {}
             Implementation::Replay => {
                 if let Some((key, why)) = c.replay.problem() {
                     return err(&format!("replay.{key}"), why);
@@ -370,7 +417,7 @@ impl Launch {
             other => {
                 return err(
                     "link.impl",
-                    format!("is {:?}: the link slot takes \"sim\", \"serial\", \"virtual-serial\", \"firmware-emulated\", \"replay\" or \"external\"", other.name()),
+                    format!("is {:?}: the link slot takes \"sim\", \"serial\", \"virtual-serial\", \"firmware-emulated\", \"replay\", \"remote\" or \"external\"", other.name()),
                 )
             }
         }
@@ -411,19 +458,43 @@ impl Launch {
                 &c.foxglove.command,
                 c.foxglove.priority,
             ),
+            (
+                "zenoh",
+                c.zenoh.implementation,
+                &c.zenoh.command,
+                c.zenoh.priority,
+            ),
         ] {
-            if slot != "link"
-                && !matches!(imp, Implementation::Builtin | Implementation::External)
-                && !(matches!(slot, "logger" | "sensor" | "foxglove") && imp == Implementation::Off)
-            {
-                let takes = if matches!(slot, "logger" | "sensor") {
-                    "\"builtin\", \"external\" or \"off\""
-                } else {
-                    "\"builtin\" or \"external\""
+            let allowed = match slot {
+                "link" => true,
+                "odometry" | "planner" => matches!(
+                    imp,
+                    Implementation::Builtin | Implementation::External | Implementation::Remote
+                ),
+                _ => matches!(
+                    imp,
+                    Implementation::Builtin | Implementation::External | Implementation::Off
+                ),
+            };
+            if !allowed {
+                let takes = match slot {
+                    "odometry" | "planner" => "\"builtin\", \"external\" or \"remote\"",
+                    _ => "\"builtin\", \"external\" or \"off\"",
                 };
                 return err(
                     &format!("{slot}.impl"),
                     format!("is {:?}: this slot takes {takes}", imp.name()),
+                );
+            }
+            // A remote slot's samples come only through our own bridge, which knows which
+            // services it may let in.
+            if imp == Implementation::Remote && c.zenoh.implementation != Implementation::Builtin {
+                return err(
+                    &format!("{slot}.impl"),
+                    format!(
+                        "is \"remote\" but zenoh.impl is {:?}: a remote slot needs the builtin Zenoh bridge (zenoh.impl = \"builtin\")",
+                        c.zenoh.implementation.name()
+                    ),
                 );
             }
             if imp == Implementation::External && command.is_empty() {
