@@ -7,7 +7,8 @@ use crate::services::{alive_key, RemoteSlot};
 use crate::{session, BridgeError, ZenohSection, ZenohSettings};
 use clap::Parser;
 use runtime::{
-    run_sink, AllInputs, BridgeCounters, CommonArgs, MonotonicClock, Settings, Termination,
+    run_sink, run_sink_after_cycle, AfterCycleInputs, AllInputs, BridgeCounters, CommonArgs,
+    MonotonicClock, Settings, Termination,
 };
 use std::error::Error;
 use std::ffi::OsString;
@@ -83,6 +84,12 @@ fn wait_for_peer(
     Ok(())
 }
 
+/// How the bridge reads the run: woken by every sample, or once per cycle.
+enum Inputs {
+    Each(AllInputs),
+    AfterCycle(AfterCycleInputs),
+}
+
 /// Bridges until `termination` is requested and returns the counters (also written to the
 /// facts file).
 pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters, BridgeError> {
@@ -92,7 +99,15 @@ pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters
     }
     let session = session::open(settings)?;
     let (bus, scheduling) = args.common.start("zenoh-bridge")?;
-    let inputs = AllInputs::open(&bus, 256)?;
+    // With no remote slot only observers read what the bridge puts: it takes each cycle's
+    // samples once the cycle is over, so no publisher on the cycle's path notifies it (a
+    // notified reader measurably slowed the link -> odometry hop, README "Live view in
+    // Foxglove"). A remote stage waits on what the bridge forwards: then every sample wakes it.
+    let inputs = if args.remote.is_empty() {
+        Inputs::AfterCycle(AfterCycleInputs::open(&bus, 256)?)
+    } else {
+        Inputs::Each(AllInputs::open(&bus, 256)?)
+    };
     let mut egress = Egress::declare(&session, &settings.key_prefix, &args.remote)?;
     let ingress = if args.remote.is_empty() {
         None
@@ -129,13 +144,13 @@ pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters
             ))
         }
     };
-    let sunk = run_sink(
-        &inputs,
-        &mut egress,
-        &MonotonicClock,
-        termination,
-        Duration::from_millis(100),
-    );
+    let tick = Duration::from_millis(100);
+    let sunk = match &inputs {
+        Inputs::Each(i) => run_sink(i, &mut egress, &MonotonicClock, termination, tick),
+        Inputs::AfterCycle(i) => {
+            run_sink_after_cycle(i, &mut egress, &MonotonicClock, termination, tick)
+        }
+    };
     let mut counters = BridgeCounters::default();
     egress.finish(&mut counters)?;
     let inbound = thread.map(|t| t.join().map_err(|_| BridgeError::Panicked));
