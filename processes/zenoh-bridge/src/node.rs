@@ -86,8 +86,8 @@ fn wait_for_peer(
 
 /// How the bridge reads the run: woken by every sample, or once per cycle.
 enum Inputs {
-    Each(AllInputs),
-    AfterCycle(AfterCycleInputs),
+    Each(Box<AllInputs>),
+    AfterCycle(Box<AfterCycleInputs>),
 }
 
 /// Bridges until `termination` is requested and returns the counters (also written to the
@@ -104,9 +104,9 @@ pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters
     // notified reader measurably slowed the link -> odometry hop, README "Live view in
     // Foxglove"). A remote stage waits on what the bridge forwards: then every sample wakes it.
     let inputs = if args.remote.is_empty() {
-        Inputs::AfterCycle(AfterCycleInputs::open(&bus, 256)?)
+        Inputs::AfterCycle(Box::new(AfterCycleInputs::open(&bus, 256)?))
     } else {
-        Inputs::Each(AllInputs::open(&bus, 256)?)
+        Inputs::Each(Box::new(AllInputs::open(&bus, 256)?))
     };
     let mut egress = Egress::declare(&session, &settings.key_prefix, &args.remote)?;
     let ingress = if args.remote.is_empty() {
