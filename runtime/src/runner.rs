@@ -1,5 +1,5 @@
 use crate::{Clock, Input, Output, RuntimeError, Termination, WaitStrategy};
-use shared_types::{Sample, SampleError};
+use shared_types::{Header, Sample, SampleError};
 use stages::{SideStage, Stage, StepOutcome};
 use std::time::Duration;
 
@@ -20,6 +20,61 @@ pub struct StageCounters {
     pub input_gaps: u64,
 }
 
+/// What every stage loop keeps across cycles.
+#[derive(Debug, Default)]
+struct Books {
+    counters: StageCounters,
+    last_seq: Option<u64>,
+}
+
+impl Books {
+    /// Everything after a step: counts a jump in the input's sequence numbers, stamps the
+    /// receive time, counts the outcome, and publishes the output (or a refusal's fallback)
+    /// with the input's cycle and stamp trail and its own publish stamp.
+    fn conclude<S: Stage>(
+        &mut self,
+        mut header: Header,
+        outcome: StepOutcome<S::Output>,
+        received_ns: u64,
+        output: &mut Output<S::Output>,
+        clock: &impl Clock,
+        on_refused: &mut impl FnMut(&SampleError),
+    ) -> Result<(), RuntimeError> {
+        if let Some(prev) = self.last_seq {
+            if header.seq != prev + 1 {
+                self.counters.input_gaps += 1;
+            }
+        }
+        self.last_seq = Some(header.seq);
+        if let Some(stamp) = S::RECEIVED {
+            header.stamps.set(stamp, received_ns);
+        }
+        let out = match outcome {
+            StepOutcome::Publish(o) => {
+                self.counters.processed += 1;
+                Some(o)
+            }
+            StepOutcome::Refused { error, fallback } => {
+                self.counters.refused += 1;
+                on_refused(&error);
+                fallback
+            }
+        };
+        if let Some(mut o) = out {
+            let h = o.header_mut();
+            h.cycle = header.cycle;
+            h.stamps = header.stamps;
+            let published_ns = clock.now_ns();
+            if let Some(stamp) = S::PUBLISHED {
+                h.stamps.set(stamp, published_ns);
+            }
+            S::stamp_output(&mut o, received_ns, published_ns);
+            output.publish(o)?;
+        }
+        Ok(())
+    }
+}
+
 /// The loop of every transform stage. Per cycle it allocates nothing: the sample is read in
 /// place, the step is a pure function, and the output is written into a loaned slot.
 #[allow(clippy::too_many_arguments)]
@@ -33,16 +88,15 @@ pub fn run_stage<S: Stage>(
     max_cycles: Option<u64>,
     mut on_refused: impl FnMut(&SampleError),
 ) -> Result<(StageExit, StageCountersView), RuntimeError> {
-    let mut counters = StageCounters::default();
-    let mut last_seq: Option<u64> = None;
+    let mut books = Books::default();
     // Wake up now and then even without data, to notice a termination request.
     const IDLE_WAKE: Duration = Duration::from_millis(100);
     loop {
         if termination.requested() {
-            return Ok((StageExit::Terminated, StageCountersView(counters)));
+            return Ok((StageExit::Terminated, StageCountersView(books.counters)));
         }
-        if max_cycles.is_some_and(|m| counters.processed + counters.refused >= m) {
-            return Ok((StageExit::CycleLimit, StageCountersView(counters)));
+        if max_cycles.is_some_and(|m| books.counters.processed + books.counters.refused >= m) {
+            return Ok((StageExit::CycleLimit, StageCountersView(books.counters)));
         }
         input.wait(strategy, IDLE_WAKE, clock)?;
         loop {
@@ -52,40 +106,10 @@ pub fn run_stage<S: Stage>(
                 let outcome = stage.step(sample);
                 (header, outcome)
             })?;
-            let Some((mut header, outcome)) = handled else {
+            let Some((header, outcome)) = handled else {
                 break;
             };
-            if let Some(prev) = last_seq {
-                if header.seq != prev + 1 {
-                    counters.input_gaps += 1;
-                }
-            }
-            last_seq = Some(header.seq);
-            if let Some(stamp) = S::RECEIVED {
-                header.stamps.set(stamp, received_ns);
-            }
-            let out = match outcome {
-                StepOutcome::Publish(o) => {
-                    counters.processed += 1;
-                    Some(o)
-                }
-                StepOutcome::Refused { error, fallback } => {
-                    counters.refused += 1;
-                    on_refused(&error);
-                    fallback
-                }
-            };
-            if let Some(mut o) = out {
-                let h = o.header_mut();
-                h.cycle = header.cycle;
-                h.stamps = header.stamps;
-                let published_ns = clock.now_ns();
-                if let Some(stamp) = S::PUBLISHED {
-                    h.stamps.set(stamp, published_ns);
-                }
-                S::stamp_output(&mut o, received_ns, published_ns);
-                output.publish(o)?;
-            }
+            books.conclude::<S>(header, outcome, received_ns, output, clock, &mut on_refused)?;
         }
     }
 }
@@ -133,18 +157,25 @@ pub fn run_side_stage<S: SideStage>(
     max_cycles: Option<u64>,
     mut on_refused: impl FnMut(&SampleError),
 ) -> Result<(StageExit, StageCountersView, SideCounters), RuntimeError> {
-    let mut counters = StageCounters::default();
+    let mut books = Books::default();
     let mut pairing = SideCounters::default();
-    let mut last_seq: Option<u64> = None;
     let mut latest: Option<S::Side> = None;
     const IDLE_WAKE: Duration = Duration::from_millis(100);
     let side_timeout_ns = side_timeout.as_nanos().min(u64::MAX as u128) as u64;
     loop {
         if termination.requested() {
-            return Ok((StageExit::Terminated, StageCountersView(counters), pairing));
+            return Ok((
+                StageExit::Terminated,
+                StageCountersView(books.counters),
+                pairing,
+            ));
         }
-        if max_cycles.is_some_and(|m| counters.processed + counters.refused >= m) {
-            return Ok((StageExit::CycleLimit, StageCountersView(counters), pairing));
+        if max_cycles.is_some_and(|m| books.counters.processed + books.counters.refused >= m) {
+            return Ok((
+                StageExit::CycleLimit,
+                StageCountersView(books.counters),
+                pairing,
+            ));
         }
         input.wait(strategy, IDLE_WAKE, clock)?;
         loop {
@@ -152,7 +183,7 @@ pub fn run_side_stage<S: SideStage>(
             let Some(sample) = input.try_take()? else {
                 break;
             };
-            let mut header = *sample.header();
+            let header = *sample.header();
             let cycle = header.cycle;
             // The newest side sample up to this cycle; wait while it is older.
             let waited_from = clock.now_ns();
@@ -184,37 +215,7 @@ pub fn run_side_stage<S: SideStage>(
                     Stage::step(stage, &sample)
                 }
             };
-            if let Some(prev) = last_seq {
-                if header.seq != prev + 1 {
-                    counters.input_gaps += 1;
-                }
-            }
-            last_seq = Some(header.seq);
-            if let Some(stamp) = S::RECEIVED {
-                header.stamps.set(stamp, received_ns);
-            }
-            let out = match outcome {
-                StepOutcome::Publish(o) => {
-                    counters.processed += 1;
-                    Some(o)
-                }
-                StepOutcome::Refused { error, fallback } => {
-                    counters.refused += 1;
-                    on_refused(&error);
-                    fallback
-                }
-            };
-            if let Some(mut o) = out {
-                let h = o.header_mut();
-                h.cycle = header.cycle;
-                h.stamps = header.stamps;
-                let published_ns = clock.now_ns();
-                if let Some(stamp) = S::PUBLISHED {
-                    h.stamps.set(stamp, published_ns);
-                }
-                S::stamp_output(&mut o, received_ns, published_ns);
-                output.publish(o)?;
-            }
+            books.conclude::<S>(header, outcome, received_ns, output, clock, &mut on_refused)?;
         }
     }
 }
