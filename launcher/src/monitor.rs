@@ -95,8 +95,7 @@ impl Monitor {
             self.last_pose_cycle = self.last_pose_cycle.max(Some(p.header.cycle));
             self.last_pose_at = Instant::now();
             self.samples_seen += 1;
-            self.tracker.on_pose(&p);
-            if p.check().is_ok() {
+            if self.tracker.on_pose(&p) {
                 self.last_pose = Some(p);
             }
         }

@@ -112,9 +112,9 @@ pub fn run_sink_after_cycle(
         drain_with(|| inputs.telemetry.try_take(), sink, clock)?;
         drain_with(|| inputs.pose.try_take(), sink, clock)?;
         drain_with(|| inputs.setpoint.try_take(), sink, clock)?;
-        drain_with(|| inputs.scan.try_take(), sink, clock)?;
         drain(&inputs.report, sink, clock)?;
         drain(&inputs.command, sink, clock)?;
+        drain_with(|| inputs.scan.try_take(), sink, clock)?;
         sink.after_wake(clock.now_ns())?;
         if termination.requested() {
             return Ok(());

@@ -23,7 +23,7 @@ pub struct Stopped {
 /// Commands the stop, waits (two cycles and half a second at most) for the link to report
 /// the wheels stopped, then stops the processes, each given [`GRACE`] after its SIGTERM.
 /// The whole stop is bounded: at most 2 cycles + 0.5 s + one grace per process (with the
-/// cycle at most 10 s, under 40 s). A second SIGTERM/SIGINT cuts every wait short: the
+/// cycle at most 10 s and eight processes, 44.5 s). A second SIGTERM/SIGINT cuts every wait short: the
 /// processes left are killed at once (the link's own watchdog still stops the wheels).
 pub fn stop(s: &mut Started) -> Stopped {
     let stop_started = Instant::now();

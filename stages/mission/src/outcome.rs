@@ -194,13 +194,16 @@ impl OutcomeTracker {
         }
     }
 
-    pub fn on_pose(&mut self, e: &PoseEstimate) {
-        if e.check().is_ok() {
-            self.odometry_pose = e.pose.into();
-            if self.true_pose.is_none() {
-                self.observe_position(self.odometry_pose);
-            }
+    /// Follows odometry's estimate; returns whether it was valid (an invalid one is ignored).
+    pub fn on_pose(&mut self, e: &PoseEstimate) -> bool {
+        if e.check().is_err() {
+            return false;
         }
+        self.odometry_pose = e.pose.into();
+        if self.true_pose.is_none() {
+            self.observe_position(self.odometry_pose);
+        }
+        true
     }
 
     pub fn on_setpoint(&mut self, s: &SetpointSample) {
