@@ -363,10 +363,10 @@ impl Launch {
         }
         // On a serial line one cycle must carry a Telemetry and a Setpoint frame; a shorter
         // (wall-time) cycle cannot work whatever the hosts do.
-        let wire_ns = link_protocol::MAX_CYCLE_WIRE_NS;
+        let wire_ns = link_protocol::max_cycle_wire_us() * 1e3;
         let wall_cycle_ns = |time_scale: f64| c.cycle.as_secs_f64() / time_scale * 1e9;
         match c.link.implementation {
-            Implementation::VirtualSerial if wall_cycle_ns(c.sim.time_scale) <= wire_ns as f64 => {
+            Implementation::VirtualSerial if wall_cycle_ns(c.sim.time_scale) <= wire_ns => {
                 return err(
                     "sim.time_scale",
                     format!(
@@ -375,14 +375,14 @@ impl Launch {
                         c.sim.time_scale,
                         humantime::format_duration(c.cycle),
                         wall_cycle_ns(c.sim.time_scale) / 1e6,
-                        wire_ns as f64 / 1e6,
+                        wire_ns / 1e6,
                         link_protocol::BAUD_RATE,
-                        (wall_cycle_ns(1.0) / wire_ns as f64).ceil() - 1.0
+                        (wall_cycle_ns(1.0) / wire_ns).ceil() - 1.0
                     ),
                 );
             }
             Implementation::Serial | Implementation::FirmwareEmulated
-                if wall_cycle_ns(1.0) <= wire_ns as f64 =>
+                if wall_cycle_ns(1.0) <= wire_ns =>
             {
                 return err(
                     "cycle",
@@ -390,7 +390,7 @@ impl Launch {
                         "is {}: on a serial link it must exceed the {:.2} ms one cycle's frames \
                          take at {} baud",
                         humantime::format_duration(c.cycle),
-                        wire_ns as f64 / 1e6,
+                        wire_ns / 1e6,
                         link_protocol::BAUD_RATE
                     ),
                 );

@@ -110,12 +110,13 @@ pub const BITS_PER_BYTE: u32 = 10;
 pub const MAX_SETPOINT_FRAME_LEN: usize =
     cobs::max_encoded_len(HEADER_LEN + message::SETPOINT_PAYLOAD_LEN) + TRAILER_LEN + 1;
 
-/// The longest one cycle's traffic takes on the wire: the longest Telemetry frame one way and
-/// a Setpoint frame the other, at [`BAUD_RATE`]. A cycle (of wall time) shorter than this
-/// cannot carry the protocol, which is why the launcher refuses it on a serial link.
-pub const MAX_CYCLE_WIRE_NS: u64 =
-    (MAX_FRAME_LEN + MAX_SETPOINT_FRAME_LEN) as u64 * BITS_PER_BYTE as u64 * 1_000_000_000
-        / BAUD_RATE as u64;
+/// How long one cycle's traffic takes on the wire at [`BAUD_RATE`], in microseconds: the
+/// longest Telemetry frame one way and a Setpoint frame the other. A cycle (of wall time)
+/// shorter than this cannot carry the protocol, which is why the launcher refuses it on a
+/// serial link.
+pub fn max_cycle_wire_us() -> f64 {
+    wire_time_us(MAX_FRAME_LEN + MAX_SETPOINT_FRAME_LEN, BAUD_RATE)
+}
 
 /// Time in microseconds to transmit `bytes` bytes at `baud` with 8N1
 /// framing (10 bits per byte). `baud == 0` yields infinity.
