@@ -7,6 +7,7 @@
 
 mod check;
 mod header;
+pub mod run_files;
 mod samples;
 pub mod services;
 
