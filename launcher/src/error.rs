@@ -93,6 +93,12 @@ pub enum RunError {
     RunDirInUse { path: PathBuf },
     #[error("run directory {} already holds a run ({found}): choose another --out, or pass --force to replace it", .path.display())]
     RunDirHoldsARun { path: PathBuf, found: String },
+    #[error("run directory {} holds what is not a run's ({found}): apf-nav writes only into a new or empty directory, or one holding its own run; choose another --out", .path.display())]
+    RunDirNotARun { path: PathBuf, found: String },
+    #[error("run directory {} {why}: choose a directory of your own for --out", .path.display())]
+    RunDirNotOurs { path: PathBuf, why: String },
+    #[error("--force would empty {}, which is {what}: refused; choose another --out", .path.display())]
+    RunDirProtected { path: PathBuf, what: &'static str },
     #[error("cannot create {}: {source}", .path.display())]
     CreateDir {
         path: PathBuf,
