@@ -325,7 +325,8 @@ impl Launch {
     /// Writes [`resolved_text`](Self::resolved_text) to `path` (the run directory's
     /// `launch.toml`).
     pub fn write_resolved(&self, path: &Path) -> std::io::Result<()> {
-        std::fs::write(path, self.resolved_text())
+        // A new file: a link planted under the name is replaced, not written through.
+        shared_types::run_files::write_new(path, self.resolved_text().as_bytes())
     }
 
     /// Contradictions and bounds serde cannot see.

@@ -4,7 +4,6 @@
 use crate::config::RestartPolicy;
 use crate::error::SupervisorError;
 use runtime::Termination;
-use std::fs::File;
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -43,7 +42,7 @@ pub struct Managed {
 }
 
 fn spawn(spec: &ProcessSpec, log_path: &Path) -> std::io::Result<Child> {
-    let log = File::options().create(true).append(true).open(log_path)?;
+    let log = shared_types::run_files::open_append(log_path)?;
     let mut cmd = Command::new(&spec.program);
     cmd.args(&spec.args)
         .envs(spec.env.iter().map(|(k, v)| (k, v)))

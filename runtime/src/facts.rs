@@ -42,9 +42,8 @@ pub struct ProcessFacts<C = serde_json::Value> {
 impl<C: Serialize> ProcessFacts<C> {
     /// Writes the facts to `path` (atomically: a half-written file is never read).
     pub fn write(&self, path: &std::path::Path) -> std::io::Result<()> {
-        let tmp = path.with_extension("json.tmp");
-        std::fs::write(&tmp, serde_json::to_vec_pretty(self)?)?;
-        std::fs::rename(tmp, path)
+        // A new NAME.tmp renamed over: never through a link planted in the run directory.
+        shared_types::run_files::write_replacing(path, &serde_json::to_vec_pretty(self)?)
     }
 }
 

@@ -114,10 +114,9 @@ fn unix_minus_monotonic_ns(monotonic_now_ns: u64) -> i128 {
 
 fn write_address(dir: &Path, address: SocketAddr) -> Result<(), BridgeError> {
     let path = dir.join(ADDRESS_FILE);
-    let tmp = dir.join(format!("{ADDRESS_FILE}.tmp"));
-    // Written whole, then renamed: a reader never sees half an address.
-    std::fs::write(&tmp, format!("{address}\n"))
-        .and_then(|()| std::fs::rename(&tmp, &path))
+    // Written whole to a new foxglove.addr.tmp, then renamed: a reader never sees half an
+    // address, and a link planted in the run directory is replaced, not followed.
+    shared_types::run_files::write_replacing(&path, format!("{address}\n").as_bytes())
         .map_err(|source| BridgeError::AddressFile { path, source })
 }
 

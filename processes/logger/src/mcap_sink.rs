@@ -55,8 +55,8 @@ fn err(path: &Path, what: &str, e: mcap::McapError) -> String {
 
 impl McapSink {
     pub fn create(path: &Path, chunk_interval_ns: u64, now_ns: u64) -> Result<Self, String> {
-        let file =
-            File::create(path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+        let file = shared_types::run_files::create_new(path)
+            .map_err(|e| format!("cannot create {}: {e}", path.display()))?;
         Self::start(file, path, chunk_interval_ns, now_ns)
     }
 
@@ -67,6 +67,7 @@ impl McapSink {
         chunk_interval_ns: u64,
         now_ns: u64,
     ) -> Result<Option<Self>, String> {
+        // create_new also refuses a link planted under the name (O_EXCL): it is never followed.
         let file = match std::fs::OpenOptions::new()
             .write(true)
             .create_new(true)

@@ -1,6 +1,7 @@
 use serde::Serialize;
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
+use std::os::unix::fs::OpenOptionsExt;
 use std::path::Path;
 
 /// One JSON Lines file: `{"log_ns": .., "sample": {..}}` per line.
@@ -18,7 +19,7 @@ struct Line<'a, T: Serialize> {
 impl JsonLinesSink {
     pub fn create(path: &Path) -> std::io::Result<Self> {
         Ok(Self {
-            out: BufWriter::new(File::create(path)?),
+            out: BufWriter::new(shared_types::run_files::create_new(path)?),
             path: path.display().to_string(),
         })
     }
@@ -27,11 +28,13 @@ impl JsonLinesSink {
     /// the previous instance wrote. A cut last line (an instance killed while writing it) is
     /// removed first, so every line of the file stays one complete sample.
     pub fn open_append(path: &Path) -> std::io::Result<(Self, Resumed)> {
+        // Never through a link planted in the run directory: O_NOFOLLOW refuses it.
         let mut file = OpenOptions::new()
             .read(true)
             .write(true)
             .create(true)
             .truncate(false)
+            .custom_flags(shared_types::run_files::NOFOLLOW)
             .open(path)?;
         let len = file.metadata()?.len();
         let (keep, last_line) = complete_part(&mut file, len)?;
@@ -39,7 +42,7 @@ impl JsonLinesSink {
             file.set_len(keep)?;
         }
         drop(file);
-        let file = OpenOptions::new().append(true).open(path)?;
+        let file = shared_types::run_files::open_append(path)?;
         let resumed = Resumed {
             kept_bytes: keep,
             dropped_bytes: len - keep,

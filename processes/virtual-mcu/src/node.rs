@@ -133,9 +133,10 @@ pub fn run(args: &Args, termination: &Termination) -> Result<RunReport, Box<dyn 
     let fw = Firmware::new(args.sim.config(&scenario, cycle_s), args.announce_version);
     let faults = FaultInjector::new(faults_config);
     let truth = match &args.truth {
-        Some(p) => Some(BufWriter::new(std::fs::File::create(p).map_err(|e| {
-            format!("virtual-mcu: creating truth file {}: {e}", p.display())
-        })?)),
+        Some(p) => Some(BufWriter::new(
+            shared_types::run_files::create_new(p)
+                .map_err(|e| format!("virtual-mcu: creating truth file {}: {e}", p.display()))?,
+        )),
         None => None,
     };
     let link = PtyLink::open(&args.pty_link)?;

@@ -105,7 +105,8 @@ pub fn write_csv<T: Sample + Serialize>(
     t0_ns: u64,
     path: &Path,
 ) -> Result<(), ExportError> {
-    let file = std::fs::File::create(path).map_err(|e| ExportError::io(path, e))?;
+    // A new file: a link planted under the name is replaced, not written through.
+    let file = shared_types::run_files::create_new(path).map_err(|e| ExportError::io(path, e))?;
     let mut out = std::io::BufWriter::new(file);
     let mut line = csv_columns::<T>().join(",");
     line.push('\n');

@@ -136,22 +136,31 @@ pub fn plot_run(run_dir: &Path, scenario: &Scenario) -> Result<Vec<PathBuf>, Plo
     Ok(files)
 }
 
-/// Draws into `path` whole or not at all: into a `NAME.part.EXT` file first, renamed when complete,
-/// removed when drawing failed (a full disk left half a picture).
-fn whole(path: &Path, draw: impl FnOnce(&Path) -> Result<(), PlotError>) -> Result<(), PlotError> {
+/// Draws into `path` whole or not at all: into `NAME.part.EXT` first, renamed when complete,
+/// removed when drawing failed (a full disk left half a picture). The backends open their file by
+/// name, so the part file lives in a new private directory beside `path`: nothing planted in the
+/// run directory is opened, and the rename replaces a link at `path` rather than following it.
+pub(crate) fn whole(
+    path: &Path,
+    draw: impl FnOnce(&Path) -> Result<(), PlotError>,
+) -> Result<(), PlotError> {
     // The extension stays last: the bitmap backend picks the image format from it.
     let stem = path.file_stem().unwrap_or_default().to_string_lossy();
     let ext = path.extension().unwrap_or_default().to_string_lossy();
-    let part = path.with_file_name(format!("{stem}.part.{ext}"));
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let private = shared_types::run_files::private_dir(parent, "plot")
+        .map_err(|e| PlotError::io(parent, e))?;
+    let part = private.join(format!("{stem}.part.{ext}"));
     let drawn = draw(&part).and_then(|()| {
         std::fs::rename(&part, path).map_err(|e| PlotError::Io {
             path: path.display().to_string(),
             message: e.to_string(),
         })
     });
-    if drawn.is_err() {
-        let _ = std::fs::remove_file(&part);
-    }
+    let _ = std::fs::remove_dir_all(&private);
     drawn
 }
 

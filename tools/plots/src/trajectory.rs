@@ -436,7 +436,7 @@ pub fn trajectory_svg(
 ) -> Result<(), PlotError> {
     let logs = read_runs(runs)?;
     let refs: Vec<(&str, &RunLog)> = logs.iter().map(|(l, g)| (l.as_str(), g)).collect();
-    trajectory_svg_logs(&refs, scenario, out)
+    crate::whole(out, |f| trajectory_svg_logs(&refs, scenario, f))
 }
 
 /// The same picture as [`trajectory_svg`], as PNG (text in the vendored DejaVu Sans).
@@ -447,5 +447,5 @@ pub fn trajectory_png(
 ) -> Result<(), PlotError> {
     let logs = read_runs(runs)?;
     let refs: Vec<(&str, &RunLog)> = logs.iter().map(|(l, g)| (l.as_str(), g)).collect();
-    trajectory_png_logs(&refs, scenario, out)
+    crate::whole(out, |f| trajectory_png_logs(&refs, scenario, f))
 }
