@@ -72,23 +72,26 @@ fn clean_if_dead(namespace: &str, lock_path: &Path) -> Option<Removed> {
     if rc != 0 || in_use_by_a_process(namespace) {
         return None;
     }
+    // Listed before iceoryx2 cleans: what it removes counts as removed too (it removes most).
+    let before = crate::run::leftover_resources(namespace);
     // Holding the lock: no launch can start on this namespace while we clean it.
     if let Ok(bus) = Bus::open(namespace, "cleaner") {
         bus.cleanup_dead_nodes();
     }
     let _ = Bus::remove_namespace_segment(namespace);
-    let mut paths = Vec::new();
     for p in crate::run::leftover_resources(namespace) {
         let path = PathBuf::from(&p);
-        let gone = if path.is_dir() {
-            std::fs::remove_dir_all(&path)
+        // lstat: a link is removed itself, never what it points to.
+        if std::fs::symlink_metadata(&path).is_ok_and(|m| m.is_dir()) {
+            let _ = std::fs::remove_dir_all(&path);
         } else {
-            std::fs::remove_file(&path)
-        };
-        if gone.is_ok() {
-            paths.push(p);
+            let _ = std::fs::remove_file(&path);
         }
     }
+    let mut paths: Vec<String> = before
+        .into_iter()
+        .filter(|p| std::fs::symlink_metadata(p).is_err())
+        .collect();
     if std::fs::remove_file(lock_path).is_ok() {
         paths.push(lock_path.display().to_string());
     }
@@ -98,17 +101,26 @@ fn clean_if_dead(namespace: &str, lock_path: &Path) -> Option<Removed> {
     })
 }
 
+/// "1 file", "175 files".
+pub fn files(n: usize) -> String {
+    if n == 1 {
+        "1 file".into()
+    } else {
+        format!("{n} files")
+    }
+}
+
 /// `apf-nav clean`: prints what it removed, one line per namespace.
 pub fn clean_command() -> i32 {
     let removed = clean_dead_namespaces();
     if removed.is_empty() {
-        println!("nothing to clean: no namespace of a dead launch found");
+        outln!("nothing to clean: no namespace of a dead launch found");
     }
     for r in removed {
-        println!(
-            "removed namespace {} ({} files)",
+        outln!(
+            "removed namespace {} ({})",
             r.namespace,
-            r.paths.len()
+            files(r.paths.len())
         );
     }
     0

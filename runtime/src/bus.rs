@@ -19,8 +19,23 @@ pub fn namespace_from_env() -> Option<String> {
     std::env::var(NAMESPACE_ENV).ok().filter(|s| !s.is_empty())
 }
 
+/// The start of the name of every file iceoryx2 makes for a namespace: `apfnav_<namespace>.`.
+/// The dot is a character no namespace may hold, so one namespace's prefix never starts another's
+/// (`apfnav_a.` is not the start of `apfnav_a_b.`), and a name is matched by `starts_with` alone.
+pub fn resource_prefix(namespace: &str) -> String {
+    format!("apfnav_{namespace}.")
+}
+
+/// Whether a file named `file_name` is one of namespace `namespace`'s (see [`resource_prefix`]).
+pub fn is_resource_of(file_name: &str, namespace: &str) -> bool {
+    file_name
+        .strip_prefix("apfnav_")
+        .and_then(|rest| rest.strip_prefix(namespace))
+        .is_some_and(|rest| rest.starts_with('.'))
+}
+
 /// One process's iceoryx2 node in a run's namespace. Two runs with different namespaces share
-/// nothing: every resource lives under the prefix `apfnav_<namespace>_`.
+/// nothing: every resource lives under the prefix [`resource_prefix`].
 pub struct Bus {
     node: Node<ipc::Service>,
     config: Config,
@@ -41,7 +56,7 @@ impl Bus {
             ));
         }
         let mut config = Config::default();
-        let prefix = format!("apfnav_{namespace}_");
+        let prefix = resource_prefix(namespace);
         config.global.prefix = FileName::new(prefix.as_bytes())
             .map_err(|e| RuntimeError::new(format!("iceoryx2 prefix {prefix:?}"), e))?;
         Ok(config)

@@ -41,7 +41,7 @@ mod termination;
 mod wait;
 
 pub use args::CommonArgs;
-pub use bus::{namespace_from_env, Bus, NAMESPACE_ENV};
+pub use bus::{is_resource_of, namespace_from_env, resource_prefix, Bus, NAMESPACE_ENV};
 pub use clock::{Clock, ManualClock, MonotonicClock};
 pub use error::{CannotWrite, RuntimeError, EXIT_CANNOT_WRITE};
 pub use facts::{

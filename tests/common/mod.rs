@@ -48,12 +48,11 @@ pub fn processes_of(namespace: &str) -> Vec<u32> {
 
 /// Shared-memory files of the namespace in /dev/shm.
 pub fn shm_files_of(namespace: &str) -> Vec<String> {
-    let prefix = format!("apfnav_{namespace}_");
     std::fs::read_dir("/dev/shm")
         .expect("/dev/shm")
         .flatten()
         .map(|e| e.file_name().to_string_lossy().into_owned())
-        .filter(|n| n.starts_with(&prefix))
+        .filter(|n| runtime::is_resource_of(n, namespace))
         .collect()
 }
 

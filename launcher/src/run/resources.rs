@@ -52,11 +52,10 @@ impl ResourceWatch {
             w.rss_kib_max = w.rss_kib_max.max(rss);
             w.fds_last = fds;
         }
-        let prefix = format!("apfnav_{namespace}_");
         let (mut bytes, mut files) = (0u64, 0u64);
         if let Ok(entries) = std::fs::read_dir("/dev/shm") {
             for e in entries.flatten() {
-                if e.file_name().to_string_lossy().starts_with(&prefix) {
+                if runtime::is_resource_of(&e.file_name().to_string_lossy(), namespace) {
                     files += 1;
                     bytes += e.metadata().map(|m| m.len()).unwrap_or(0);
                 }

@@ -35,12 +35,11 @@ fn unique() -> (String, PathBuf) {
 /// left in /dev/shm.
 fn remove_namespace(ns: &str) {
     runtime::Bus::remove_namespace_segment(ns).unwrap();
-    let marker = format!("apfnav_{ns}_");
     let left: Vec<String> = std::fs::read_dir("/dev/shm")
         .unwrap()
         .filter_map(Result::ok)
         .map(|e| e.file_name().to_string_lossy().into_owned())
-        .filter(|name| name.contains(&marker))
+        .filter(|name| runtime::is_resource_of(name, ns))
         .collect();
     assert!(left.is_empty(), "left behind in /dev/shm: {left:?}");
 }
