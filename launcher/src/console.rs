@@ -74,7 +74,7 @@ impl Progress {
             Progress::Plain { last } => {
                 if last.is_none_or(|t| now - t >= PLAIN_EVERY) {
                     *last = Some(now);
-                    eprintln!("{}", line());
+                    runtime::say!("{}", line());
                 }
             }
         }
@@ -86,9 +86,9 @@ impl Progress {
             Progress::Quiet => {}
             Progress::Live { .. } => {
                 live(&line);
-                eprintln!();
+                runtime::say!();
             }
-            Progress::Plain { .. } => eprintln!("{line}"),
+            Progress::Plain { .. } => runtime::say!("{line}"),
         }
     }
 }

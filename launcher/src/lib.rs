@@ -5,6 +5,28 @@
 //! loop; `apf-nav __process NAME ...` is how the launcher starts its children from this same
 //! binary, so `cargo run` needs nothing built separately.
 
+// The launcher's output never decides a run: a stdout or stderr that is closed, full, or whose
+// reader went away (`| head -c0`, `>/dev/full`) loses lines, never the summary or the exit code.
+// So nothing here prints with the panicking `print!` family; `outln!`/`out!` and `runtime::say!`
+// ignore write errors.
+#![deny(clippy::print_stdout, clippy::print_stderr)]
+
+/// `println!` that ignores write errors (see above).
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use ::std::io::Write as _;
+        let _ = ::std::writeln!(::std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// `print!` that ignores write errors (see above).
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use ::std::io::Write as _;
+        let _ = ::std::write!(::std::io::stdout(), $($arg)*);
+    }};
+}
+
 pub mod barehop;
 pub mod clean;
 pub mod cli;
@@ -14,6 +36,8 @@ pub mod error;
 pub mod exit;
 pub mod latency;
 pub mod lock;
+// Still prints with `eprintln!` (a stderr whose reader went away can panic it).
+#[allow(clippy::print_stdout, clippy::print_stderr)]
 pub mod monitor;
 pub mod plan;
 pub mod profile;

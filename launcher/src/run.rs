@@ -11,6 +11,8 @@ pub mod start;
 mod status_file;
 pub mod stop;
 pub mod summary;
+// Still prints with `eprintln!` (a stderr whose reader went away can panic it).
+#[allow(clippy::print_stdout, clippy::print_stderr)]
 pub mod supervise;
 
 use crate::config::Launch;
@@ -63,13 +65,17 @@ fn prepare_run_dir(launch: &Launch, options: &RunOptions) -> Result<run_dir::Run
         .unwrap_or_else(|| default_run_dir(launch));
     let dir = run_dir::claim(&path, options.force)?;
     let _ = launch.write_resolved(&dir.path.join("launch.toml"));
-    let _ = std::fs::copy(launch.scenario_path(), dir.path.join("scenario.toml"));
+    // Read, then written as a new file: `fs::copy` would open a planted link and write through it.
+    if let Ok(scenario) = std::fs::read(launch.scenario_path()) {
+        let _ = shared_types::run_files::write_new(&dir.path.join("scenario.toml"), &scenario);
+    }
     Ok(dir)
 }
 
-/// Shared-memory files of this namespace still present (should be none after a run).
+/// Shared-memory and iceoryx2 files of this namespace still present (should be none after a
+/// run). Matched exactly ([`runtime::is_resource_of`]): a namespace `a_b` is not `a`'s. The walk
+/// never follows a symbolic link, so a link loop under /tmp/iceoryx2 cannot hang it.
 pub fn leftover_resources(namespace: &str) -> Vec<String> {
-    let prefix = format!("apfnav_{namespace}_");
     let mut found = Vec::new();
     for dir in ["/dev/shm", "/tmp/iceoryx2"] {
         let mut stack = vec![PathBuf::from(dir)];
@@ -79,10 +85,11 @@ pub fn leftover_resources(namespace: &str) -> Vec<String> {
             };
             for e in entries.flatten() {
                 let path = e.path();
-                if path.is_dir() {
+                // The entry's own type (lstat): a link to a directory is not descended into.
+                if e.file_type().is_ok_and(|t| t.is_dir()) {
                     stack.push(path.clone());
                 }
-                if e.file_name().to_string_lossy().contains(&prefix) {
+                if runtime::is_resource_of(&e.file_name().to_string_lossy(), namespace) {
                     found.push(path.display().to_string());
                 }
             }
@@ -95,14 +102,14 @@ pub fn leftover_resources(namespace: &str) -> Vec<String> {
 pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, RunError> {
     let (scenario, warnings) = Scenario::load(&launch.scenario_path())?;
     for w in &warnings {
-        eprintln!("warning: {w}");
+        runtime::say!("warning: {w}");
     }
     // What SIGKILLed launches left behind would otherwise stay until the machine reboots.
     for r in crate::clean::clean_dead_namespaces() {
-        eprintln!(
-            "cleaned namespace {} left by a launch that died ({} files)",
+        runtime::say!(
+            "cleaned namespace {} left by a launch that died ({})",
             r.namespace,
-            r.paths.len()
+            crate::clean::files(r.paths.len())
         );
     }
     let claimed = prepare_run_dir(launch, options)?;
@@ -130,7 +137,7 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, RunError>
     } = started;
     summary.leftover_resources = stop::release(monitor, bus, &procs, &namespace);
     if options.report {
-        print!("{}", report(&summary));
+        out!("{}", report(&summary));
     }
     claimed.release_reserve();
     status_file::write_final(&run_dir, &summary, &procs, &namespace);
@@ -138,7 +145,7 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, RunError>
     // Pictures come last: they read the log and the summary just written.
     if started_logger(launch) {
         if let Err(e) = plots::plot_run(&run_dir, &scenario) {
-            eprintln!("warning: no pictures for this run: {e}");
+            runtime::say!("warning: no pictures for this run: {e}");
         }
     }
     Ok(RunResult { summary, run_dir })
@@ -190,12 +197,9 @@ pub fn report(s: &Summary) -> String {
 /// complete or absent (a full disk leaves no half summary).
 fn write_summary(run_dir: &Path, summary: &Summary) -> Result<(), RunError> {
     let path = run_dir.join("summary.json");
-    let tmp = run_dir.join("summary.json.tmp");
     // Through a `Value` so the keys come out sorted, as they always have.
     let bytes = serde_json::to_vec_pretty(&serde_json::to_value(summary)?)?;
-    let written = std::fs::write(&tmp, bytes).and_then(|()| std::fs::rename(&tmp, &path));
-    written.map_err(|source| {
-        let _ = std::fs::remove_file(&tmp);
-        RunError::Write { path, source }
-    })
+    // A new summary.json.tmp, renamed over (removed if writing fails): never through a link.
+    shared_types::run_files::write_replacing(&path, &bytes)
+        .map_err(|source| RunError::Write { path, source })
 }

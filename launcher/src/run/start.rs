@@ -92,7 +92,7 @@ pub fn start(
     // A reused namespace may hold what a killed run left; clean it before anything starts.
     let cleaned = bus.cleanup_dead_nodes();
     if cleaned > 0 {
-        eprintln!("cleaned {cleaned} dead node(s) left in namespace {namespace}");
+        runtime::say!("cleaned {cleaned} dead node(s) left in namespace {namespace}");
     }
     let cycle_s = c.cycle.as_secs_f64();
     let time_scale = match c.link.implementation {
@@ -145,7 +145,7 @@ pub fn start(
         // files go with it (they used to stay, one set per failed attempt).
         let left = super::stop::release(monitor, bus, &procs, &namespace);
         if !left.is_empty() {
-            eprintln!(
+            runtime::say!(
                 "warning: a failed start left {} files of namespace {namespace}: {left:?}",
                 left.len()
             );
