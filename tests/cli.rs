@@ -249,3 +249,159 @@ fn into_a_pipe_the_status_is_plain_lines_and_quiet_is_silent() {
         }
     }
 }
+
+/// A launch of the lockstep mission into `out` (fast: no waiting between cycles).
+fn lockstep(out: &std::path::Path) -> Command {
+    let mut c = Command::new(EXE);
+    c.arg("--config")
+        .arg(common::repo().join("launch.toml"))
+        .arg("--out")
+        .arg(out)
+        .args(["--set", "sim.lockstep=true", "--max-duration", "120s"]);
+    c
+}
+
+/// `--force` replaces only a run: a directory that holds anything else (a project root with
+/// its own launch.toml and logs/) is refused with or without it, nothing in it is removed, and
+/// the refusal does not suggest `--force`.
+#[test]
+fn force_never_empties_a_directory_that_is_not_a_run() {
+    let dir = common::temp_dir("cli-project");
+    let files = [
+        "launch.toml",
+        "logs/notes.txt",
+        "src/main.rs",
+        "papers/draft.tex",
+        ".git/HEAD",
+    ];
+    for f in files {
+        let p = dir.join(f);
+        std::fs::create_dir_all(p.parent().expect("parent")).expect("dirs");
+        std::fs::write(&p, "mine").expect("a user's file");
+    }
+    for force in [false, true] {
+        let mut c = lockstep(&dir);
+        c.arg("--quiet");
+        if force {
+            c.arg("--force");
+        }
+        let o = c.output().expect("apf-nav runs");
+        assert_eq!(o.status.code(), Some(1), "refused: {o:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains("papers") && err.contains("src"), "{err}");
+        assert!(!err.contains("--force"), "no --force offered: {err}");
+        for f in files {
+            assert_eq!(
+                std::fs::read_to_string(dir.join(f)).expect("still there"),
+                "mine",
+                "{f}"
+            );
+        }
+        assert!(!dir.join("summary.json").exists(), "no run was started");
+    }
+}
+
+/// A symbolic link planted in an existing `--out` is never written through: the run refuses
+/// the directory, naming the link, and the link's target keeps its bytes.
+#[test]
+fn a_link_planted_in_the_run_directory_is_never_written_through() {
+    let base = common::temp_dir("cli-planted");
+    let victim = base.join("victim.txt");
+    std::fs::write(&victim, "precious").expect("victim");
+    let out = base.join("run");
+    std::fs::create_dir_all(&out).expect("out");
+    for name in [".reserve", "summary.json.tmp", "status.json.tmp"] {
+        std::os::unix::fs::symlink(&victim, out.join(name)).expect("plant");
+    }
+    let o = lockstep(&out)
+        .arg("--quiet")
+        .output()
+        .expect("apf-nav runs");
+    assert_eq!(o.status.code(), Some(1), "refused: {o:?}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains(".reserve (a symbolic link)"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(&victim).expect("victim"),
+        "precious"
+    );
+}
+
+/// A stdout whose reader has gone (a pipe closed at the other end) and a full stderr
+/// (`/dev/full`) lose the printed lines and nothing else: summary.json is written and the exit
+/// code is the mission's (0: the goal reached), not a panic's 101.
+#[test]
+fn a_closed_stdout_and_a_full_stderr_do_not_decide_the_outcome() {
+    let out = common::temp_dir("cli-closed-stdout");
+    let (reader, writer) = std::io::pipe().expect("pipe");
+    drop(reader);
+    let full = std::fs::File::options()
+        .write(true)
+        .open("/dev/full")
+        .expect("/dev/full");
+    // Not --quiet: the progress lines go to the full stderr too.
+    let status = lockstep(&out)
+        .stdout(writer)
+        .stderr(full)
+        .status()
+        .expect("apf-nav runs");
+    assert_eq!(
+        status.code(),
+        Some(0),
+        "the mission's exit code: {status:?}"
+    );
+    let s = common::read_json(&out.join("summary.json")).expect("summary.json written");
+    assert_eq!(s["end_reason"], "goal_reached", "{s}");
+}
+
+/// `plot RUN --out FILE` with one run draws its trajectory into FILE (it used to ignore
+/// `--out` and redraw the run's own pictures).
+#[test]
+fn plot_of_one_run_honours_out() {
+    let base = common::temp_dir("cli-plot-out");
+    let run = base.join("run");
+    let o = lockstep(&run)
+        .arg("--quiet")
+        .output()
+        .expect("apf-nav runs");
+    assert_eq!(o.status.code(), Some(0), "{o:?}");
+    let own = std::fs::read(run.join("trajectory.svg")).expect("the run's own picture");
+    std::fs::remove_file(run.join("wheel_speeds.svg")).expect("remove");
+    let picture = base.join("elsewhere.svg");
+    let o = Command::new(EXE)
+        .arg("plot")
+        .arg(&run)
+        .arg("--out")
+        .arg(&picture)
+        .output()
+        .expect("plot runs");
+    assert_eq!(o.status.code(), Some(0), "{o:?}");
+    let drawn = std::fs::read(&picture).expect("drawn where --out says");
+    assert!(drawn.starts_with(b"<svg"), "an SVG");
+    assert!(
+        !run.join("wheel_speeds.svg").exists(),
+        "the run's pictures untouched"
+    );
+    assert_eq!(std::fs::read(run.join("trajectory.svg")).expect("own"), own);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("elsewhere.svg"));
+}
+
+/// `repair` refuses what is not an MCAP file, with a non-zero exit and the reason, and leaves
+/// the file as it was (it used to call it "repaired", exit 0).
+#[test]
+fn repair_refuses_a_file_that_is_not_mcap() {
+    let run = common::temp_dir("cli-repair-text");
+    std::fs::write(run.join("run.mcap"), "not a log at all\n").expect("write");
+    let o = Command::new(EXE)
+        .arg("repair")
+        .arg(&run)
+        .output()
+        .expect("repair runs");
+    assert_eq!(o.status.code(), Some(1), "{o:?}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("not an MCAP file"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(run.join("run.mcap")).expect("kept"),
+        "not a log at all\n"
+    );
+    assert!(!run.join("run.mcap.cut").exists());
+}

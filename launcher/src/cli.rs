@@ -9,6 +9,8 @@ use std::time::Duration;
 
 // Issue 16: `apf-nav sweep` lives in its own file beside this one.
 #[path = "sweep_cmd.rs"]
+// Still prints with `println!`; it restores SIGPIPE's default, so a reader that goes away ends it.
+#[allow(clippy::print_stdout, clippy::print_stderr)]
 mod sweep_cmd;
 
 /// `apf-nav --version`: the crate version, the wire protocol version it speaks, and the git
@@ -59,10 +61,11 @@ enum Cmd {
         /// Scenario of the runs (default: the copy in the first run directory).
         #[arg(long)]
         scenario: Option<PathBuf>,
-        /// Where the overlay picture goes when several runs are given (then only it is written;
-        /// a single run gets its own pictures in its directory).
-        #[arg(long, default_value = "trajectories.svg")]
-        out: PathBuf,
+        /// Where the trajectory picture goes (SVG); then only it is written, and no run's
+        /// pictures are touched. Without it a single run gets its own pictures in its directory,
+        /// and several runs an overlay in trajectories.svg.
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Profile the simulated pipeline at a fast cycle against the bare iceoryx2 hop.
     Profile {
@@ -200,7 +203,7 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
         Some(Cmd::Validate { file, sets, swaps }) => match find_launch_file(file.as_deref()) {
             Ok(file) => validate(&file, &sets, &swaps),
             Err(e) => {
-                eprintln!("error: {e}");
+                runtime::say!("error: {e}");
                 1
             }
         },
@@ -213,7 +216,7 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
             runs,
             scenario,
             out,
-        }) => plot_command(&runs, scenario.as_deref(), &out),
+        }) => plot_command(&runs, scenario.as_deref(), out.as_deref()),
         Some(Cmd::Profile {
             config,
             cycle,
@@ -227,7 +230,7 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
             config: match find_launch_file(config.as_deref()) {
                 Ok(c) => c,
                 Err(e) => {
-                    eprintln!("error: {e}");
+                    runtime::say!("error: {e}");
                     return 1;
                 }
             },
@@ -244,7 +247,7 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
         Some(Cmd::Clean) => crate::clean::clean_command(),
         Some(Cmd::Repair { run }) => match export::repair::repair_run(&run) {
             Ok(r) => {
-                println!(
+                outln!(
                     "repaired {}/run.mcap: {} messages, {} channels, {} attachments recovered \
                      (reading stopped at {}); the original is {}",
                     run.display(),
@@ -257,7 +260,7 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
                 0
             }
             Err(e) => {
-                eprintln!("error: {e}");
+                runtime::say!("error: {e}");
                 1
             }
         },
@@ -267,12 +270,12 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
             match export::export_csv(&run, &out) {
                 Ok(files) => {
                     for f in files {
-                        println!("{}", f.display());
+                        outln!("{}", f.display());
                     }
                     0
                 }
                 Err(e) => {
-                    eprintln!("error: {e}");
+                    runtime::say!("error: {e}");
                     1
                 }
             }
@@ -283,23 +286,23 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
 /// Says so on stderr when a run's run.mcap was cut short (or repaired after it was).
 fn warn_if_cut_short(run: &Path) {
     if let Some(w) = export::repair::mcap_integrity(run).warning(run) {
-        eprintln!("{w}");
+        runtime::say!("{w}");
     }
 }
 
 fn status_command(run: Option<PathBuf>) -> i32 {
     let dir = run.or_else(|| crate::status::newest_run(Path::new("runs")));
     let Some(dir) = dir else {
-        eprintln!("error: no run directory given and none with a status.json under runs/");
+        runtime::say!("error: no run directory given and none with a status.json under runs/");
         return 1;
     };
     match crate::status::render(&dir) {
         Ok(text) => {
-            print!("{text}");
+            out!("{text}");
             0
         }
         Err(e) => {
-            eprintln!("error: {e}");
+            runtime::say!("error: {e}");
             1
         }
     }
@@ -307,7 +310,7 @@ fn status_command(run: Option<PathBuf>) -> i32 {
 
 fn run_process(args: &[OsString]) -> i32 {
     let Some(name) = args.first().and_then(|a| a.to_str()) else {
-        eprintln!("apf-nav __process: which process? (sim-robot, serial-io, virtual-mcu, replay, odometry, planner, range-sensor, logger, foxglove, zenoh)");
+        runtime::say!("apf-nav __process: which process? (sim-robot, serial-io, virtual-mcu, replay, odometry, planner, range-sensor, logger, foxglove, zenoh)");
         return 2;
     };
     let args = args.to_vec();
@@ -326,7 +329,7 @@ fn run_process(args: &[OsString]) -> i32 {
         "bare-hop-sub" => crate::barehop::subscriber_entry(args),
         "bare-chain" => crate::barehop::chain_entry(args),
         other => {
-            eprintln!("apf-nav __process: unknown process {other:?}");
+            runtime::say!("apf-nav __process: unknown process {other:?}");
             2
         }
     }
@@ -336,30 +339,30 @@ fn validate(file: &Path, sets: &[String], swaps: &[String]) -> i32 {
     let launch = match Launch::load(file, sets, swaps) {
         Ok(l) => l,
         Err(e) => {
-            eprintln!("error: {e}");
+            runtime::say!("error: {e}");
             return 1;
         }
     };
     match Scenario::load(&launch.scenario_path()) {
         Ok((scenario, warnings)) => {
             for w in warnings {
-                eprintln!("warning: {w}");
+                runtime::say!("warning: {w}");
             }
             let sensor = match launch.sensor_implementation(&scenario) {
                 Ok(s) => s,
                 Err(e) => {
-                    eprintln!("error: {e}");
+                    runtime::say!("error: {e}");
                     return 1;
                 }
             };
             if sensor == crate::config::Implementation::Off
                 && scenario.perception == scenario::Perception::Sensed
             {
-                eprintln!(
+                runtime::say!(
                     "warning: the scenario's perception is \"sensed\" but sensor.impl is \"off\": the planner sees no obstacle"
                 );
             }
-            println!(
+            outln!(
                 "{}: valid (scenario {}, cycle {:?}, link {}, sensor {})",
                 file.display(),
                 launch.scenario_path().display(),
@@ -370,7 +373,7 @@ fn validate(file: &Path, sets: &[String], swaps: &[String]) -> i32 {
             0
         }
         Err(e) => {
-            eprintln!("error: {e}");
+            runtime::say!("error: {e}");
             1
         }
     }
@@ -415,14 +418,14 @@ fn run_command(r: &RunArgs) -> i32 {
     let config = match find_launch_file(r.config.as_deref()) {
         Ok(c) => c,
         Err(e) => {
-            eprintln!("error: {e}");
+            runtime::say!("error: {e}");
             return 1;
         }
     };
     let launch = match Launch::load(&config, &r.sets, &r.swaps) {
         Ok(l) => l,
         Err(e) => {
-            eprintln!("error: {e}");
+            runtime::say!("error: {e}");
             return 1;
         }
     };
@@ -437,11 +440,11 @@ fn run_command(r: &RunArgs) -> i32 {
     };
     match run(&launch, &options) {
         Ok(result) => {
-            println!("run directory: {}", result.run_dir.display());
+            outln!("run directory: {}", result.run_dir.display());
             crate::exit::of_end_reason(result.summary.outcome.end_reason.name())
         }
         Err(e) => {
-            eprintln!("error: {e}");
+            runtime::say!("error: {e}");
             e.exit_code()
         }
     }
@@ -449,7 +452,7 @@ fn run_command(r: &RunArgs) -> i32 {
 
 /// Prints an error the way every subcommand does, and gives the exit code 1.
 fn fail(e: &dyn std::error::Error) -> i32 {
-    eprintln!("error: {e}");
+    runtime::say!("error: {e}");
     1
 }
 
@@ -466,12 +469,12 @@ fn simulate_command(
     let scenario = match Scenario::load(path) {
         Ok((s, warnings)) => {
             for w in warnings {
-                eprintln!("warning: {w}");
+                runtime::say!("warning: {w}");
             }
             s
         }
         Err(e) => {
-            eprintln!("error: {e}");
+            runtime::say!("error: {e}");
             return 1;
         }
     };
@@ -515,40 +518,42 @@ fn simulate_command(
                 c.x_m, c.y_m, c.cycle
             );
         }
-        println!("{line}");
+        outln!("{line}");
     }
     0
 }
 
-fn plot_command(runs: &[PathBuf], scenario: Option<&Path>, out: &Path) -> i32 {
+fn plot_command(runs: &[PathBuf], scenario: Option<&Path>, out: Option<&Path>) -> i32 {
     let scenario_path = scenario
         .map(Path::to_path_buf)
         .unwrap_or_else(|| runs[0].join("scenario.toml"));
     let scenario = match Scenario::load(&scenario_path) {
         Ok((s, _)) => s,
         Err(e) => {
-            eprintln!("error: {e}");
+            runtime::say!("error: {e}");
             return 1;
         }
     };
     for run in runs {
         warn_if_cut_short(run);
     }
-    // One run: its own pictures. Several: only the overlay asked for, no run's pictures touched.
-    if let [run] = runs {
+    // One run without --out: its own pictures. Otherwise only the trajectory picture asked for
+    // (the overlay of several), and no run's pictures touched.
+    if let ([run], None) = (runs, out) {
         match plots::plot_run(run, &scenario) {
             Ok(files) => {
                 for f in files {
-                    println!("{}", f.display());
+                    outln!("{}", f.display());
                 }
             }
             Err(e) => {
-                eprintln!("error: {}: {e}", run.display());
+                runtime::say!("error: {}: {e}", run.display());
                 return 1;
             }
         }
     }
-    if runs.len() > 1 {
+    if runs.len() > 1 || out.is_some() {
+        let out = out.unwrap_or(Path::new("trajectories.svg"));
         let labelled: Vec<(String, &Path)> = runs
             .iter()
             .map(|r| {
@@ -561,10 +566,10 @@ fn plot_command(runs: &[PathBuf], scenario: Option<&Path>, out: &Path) -> i32 {
             .collect();
         let refs: Vec<(&str, &Path)> = labelled.iter().map(|(l, p)| (l.as_str(), *p)).collect();
         if let Err(e) = plots::trajectory_svg(&refs, &scenario, out) {
-            eprintln!("error: {}: {e}", out.display());
+            runtime::say!("error: {}: {e}", out.display());
             return 1;
         }
-        println!("{}", out.display());
+        outln!("{}", out.display());
     }
     0
 }
@@ -572,14 +577,14 @@ fn plot_command(runs: &[PathBuf], scenario: Option<&Path>, out: &Path) -> i32 {
 fn profile_command(opts: &crate::profile::ProfileOptions) -> i32 {
     match crate::profile::profile(opts) {
         Ok(p) => {
-            println!(
+            outln!(
                 "{}",
                 crate::latency_table(&p.latency_us, p.budget_us, p.deadline_misses)
             );
             let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.1}"));
             let r = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
             let e2e = p.latency_us.get("e2e").and_then(|e| e.p50);
-            println!(
+            outln!(
                 "bare iceoryx2 chain link -> odometry -> planner -> link ({} cycles, wait {}, same cores, empty steps): e2e p50 {} us, p99 {} us, max {} us",
                 p.bare_chain_samples,
                 p.wait_strategy,
@@ -587,13 +592,13 @@ fn profile_command(opts: &crate::profile::ProfileOptions) -> i32 {
                 f(p.bare_chain_e2e_us.p99),
                 f(p.bare_chain_e2e_us.max)
             );
-            println!(
+            outln!(
                 "overhead: pipeline e2e p50 {} us / bare chain e2e p50 {} us = {}",
                 f(e2e),
                 f(p.bare_chain_e2e_us.p50),
                 r(p.overhead_ratio)
             );
-            println!(
+            outln!(
                 "bare iceoryx2 hop ({} samples, wait {}): p50 {} us, p99 {} us, max {} us",
                 p.bare_hop_samples,
                 p.wait_strategy,
@@ -601,18 +606,18 @@ fn profile_command(opts: &crate::profile::ProfileOptions) -> i32 {
                 f(p.bare_hop_us.p99),
                 f(p.bare_hop_us.max)
             );
-            println!(
+            outln!(
                 "pipeline e2e p50 / ({} x bare hop p50) = {}",
                 p.hops,
                 r(p.overhead_ratio_vs_hops)
             );
-            println!(
+            outln!(
                 "cycles {}  deadline misses {}  peak RSS (KiB) {}",
                 p.cycles.map_or("null".to_string(), |c| c.to_string()),
                 p.deadline_misses,
                 serde_json::to_string(&p.max_rss_kib).unwrap_or_default()
             );
-            println!("run directory: {}", p.run_dir);
+            outln!("run directory: {}", p.run_dir);
             0
         }
         Err(e) => fail(&e),

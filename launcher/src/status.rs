@@ -5,13 +5,16 @@ use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 
 pub const STATUS_FILE: &str = "status.json";
+/// The most `status` reads of a status.json (the launcher writes about 10 KiB).
+const STATUS_MAX_BYTES: u64 = 16 * 1024 * 1024;
 
 /// Writes the status atomically (a reader never sees half a file).
 pub fn write(run_dir: &Path, status: &Value) {
-    let tmp = run_dir.join("status.json.tmp");
-    if std::fs::write(&tmp, status.to_string()).is_ok() {
-        let _ = std::fs::rename(tmp, run_dir.join(STATUS_FILE));
-    }
+    // A new status.json.tmp each time, renamed over: never written through a planted link.
+    let _ = shared_types::run_files::write_replacing(
+        &run_dir.join(STATUS_FILE),
+        status.to_string().as_bytes(),
+    );
 }
 
 /// Whether a process runs: it exists and is not a zombie (a killed launcher's children stay
@@ -56,9 +59,10 @@ pub fn newest_run(runs_dir: &Path) -> Option<PathBuf> {
 /// The text `apf-nav status` prints.
 pub fn render(run_dir: &Path) -> Result<String, String> {
     let path = run_dir.join(STATUS_FILE);
-    let text = std::fs::read_to_string(&path)
+    // A regular file of a sane size only: a FIFO planted as status.json must not block `status`.
+    let text = shared_types::run_files::read_regular(&path, STATUS_MAX_BYTES)
         .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let s: Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let s: Value = serde_json::from_slice(&text).map_err(|e| format!("{}: {e}", path.display()))?;
     let pid = s["launcher_pid"].as_u64().unwrap_or(0);
     let running = s["finished"] != json!(true) && alive(pid);
     let mut out = format!(

@@ -5,17 +5,26 @@
 //!
 //! The original is kept beside it as `run.mcap.cut`, and `run.mcap.repair.json` says what was
 //! recovered, so any later reader (`status`, `plot`, `export`) can say the run was cut short.
+//!
+//! A repair refuses what it cannot do right: a run still going (its launcher holds the run
+//! directory's lock, and the file is still growing), a file that is not MCAP, a run.mcap.cut
+//! already there (the first repair's original is never overwritten), and anything that is not a
+//! regular file (a FIFO would block the reader for ever, a device would never end).
 
 use mcap::read::{ChunkFlattener, Options};
 use mcap::records::Record;
 use std::collections::BTreeMap;
-use std::io::BufWriter;
+use std::io::{BufWriter, Read, Seek, SeekFrom};
+use std::os::fd::AsRawFd;
 use std::path::{Path, PathBuf};
 
 /// Beside run.mcap after a repair: what was recovered.
 pub const REPAIR_REPORT: &str = "run.mcap.repair.json";
 /// The original, cut-short file, kept after a repair.
 pub const CUT_FILE: &str = "run.mcap.cut";
+/// The lock a launcher holds on its run directory while the run goes (the launcher's
+/// `run_dir::RUN_LOCK`).
+pub const RUN_LOCK: &str = ".run.lock";
 
 /// The state of a run's run.mcap as a reader finds it.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -28,6 +37,10 @@ pub enum McapIntegrity {
     CutShort,
     /// Repaired after being cut short; `messages` were recovered.
     Repaired { messages: u64 },
+    /// Not an MCAP file at all (it does not start with MCAP's magic).
+    NotMcap,
+    /// Not a file that can be read to its end: a FIFO, a device, a directory (the reason).
+    Unreadable(String),
 }
 
 impl McapIntegrity {
@@ -44,6 +57,14 @@ impl McapIntegrity {
             Self::Repaired { messages } => Some(format!(
                 "warning: {}/run.mcap was cut short and repaired ({messages} messages \
                  recovered): the run's log is incomplete",
+                run_dir.display()
+            )),
+            Self::NotMcap => Some(format!(
+                "warning: {}/run.mcap is not an MCAP file: the run's log is not there",
+                run_dir.display()
+            )),
+            Self::Unreadable(why) => Some(format!(
+                "warning: {}/run.mcap cannot be read: {why}",
                 run_dir.display()
             )),
         }
@@ -72,6 +93,12 @@ pub enum RepairError {
     },
     #[error("{path} is complete (it has a footer): nothing to repair")]
     AlreadyComplete { path: PathBuf },
+    #[error("{path} is not an MCAP file (it does not start with MCAP's magic): nothing to repair")]
+    NotMcap { path: PathBuf },
+    #[error("{} is in use by a running launch (its {RUN_LOCK} is held): the log is still being written; repair it once the run has ended", .run_dir.display())]
+    Live { run_dir: PathBuf },
+    #[error("{path} already holds the original of an earlier repair: it is never overwritten; move it away to repair again")]
+    CutExists { path: PathBuf },
     #[error("cannot write {path}: {source}")]
     Write {
         path: PathBuf,
@@ -88,12 +115,35 @@ fn has_footer(bytes: &[u8]) -> bool {
     bytes.ends_with(mcap::MAGIC) && mcap::read::footer(bytes).is_ok()
 }
 
-/// How a run's run.mcap stands.
+/// The bytes of a file's end that hold the footer and the closing magic (with room to spare).
+const TAIL_BYTES: u64 = 64;
+
+/// The file's first bytes and its last [`TAIL_BYTES`], one after the other: all that
+/// [`has_footer`] and the magic check read, whatever the file's size. Never the whole file.
+fn head_and_tail(path: &Path) -> std::io::Result<Vec<u8>> {
+    let mut file = shared_types::run_files::open_regular(path)?;
+    let len = file.metadata()?.len();
+    let head = (mcap::MAGIC.len() as u64).min(len);
+    let mut bytes = vec![0u8; head as usize];
+    file.read_exact(&mut bytes)?;
+    let tail_from = len.saturating_sub(TAIL_BYTES).max(head);
+    file.seek(SeekFrom::Start(tail_from))?;
+    file.take(TAIL_BYTES).read_to_end(&mut bytes)?;
+    Ok(bytes)
+}
+
+/// How a run's run.mcap stands, from its first and last bytes only (a 3 GiB log costs two small
+/// reads); a FIFO or a device is reported, never read.
 pub fn mcap_integrity(run_dir: &Path) -> McapIntegrity {
     let path = run_dir.join("run.mcap");
-    let Ok(bytes) = std::fs::read(&path) else {
-        return McapIntegrity::Absent;
+    let bytes = match head_and_tail(&path) {
+        Ok(b) => b,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return McapIntegrity::Absent,
+        Err(e) => return McapIntegrity::Unreadable(e.to_string()),
     };
+    if !bytes.starts_with(mcap::MAGIC) {
+        return McapIntegrity::NotMcap;
+    }
     if let Some(report) = std::fs::read_to_string(run_dir.join(REPAIR_REPORT))
         .ok()
         .and_then(|t| serde_json::from_str::<RepairReport>(&t).ok())
@@ -109,23 +159,67 @@ pub fn mcap_integrity(run_dir: &Path) -> McapIntegrity {
     }
 }
 
+/// Takes the run directory's lock, shared, so no launch starts in it while the repair goes; fails
+/// when a launch holds it. A directory without the lock (a logger run alone) has no launch.
+fn hold_if_ended(run_dir: &Path) -> Result<Option<std::fs::File>, RepairError> {
+    let lock_path = run_dir.join(RUN_LOCK);
+    let lock = match shared_types::run_files::open_regular(&lock_path) {
+        Ok(f) => f,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(source) => {
+            return Err(RepairError::Read {
+                path: lock_path,
+                source,
+            })
+        }
+    };
+    // SAFETY: flock on a descriptor we own; released when `lock` is dropped.
+    if unsafe { libc::flock(lock.as_raw_fd(), libc::LOCK_SH | libc::LOCK_NB) } != 0 {
+        return Err(RepairError::Live {
+            run_dir: run_dir.to_path_buf(),
+        });
+    }
+    Ok(Some(lock))
+}
+
 /// Rewrites the run's cut-short run.mcap into a valid file; the original becomes
-/// `run.mcap.cut`. A complete file is left alone (an error says so).
+/// `run.mcap.cut`. A complete file is left alone, and a live run, a file that is not MCAP or an
+/// earlier repair's original are refused (an error says which).
 pub fn repair_run(run_dir: &Path) -> Result<RepairReport, RepairError> {
+    let _held = hold_if_ended(run_dir)?;
     let path = run_dir.join("run.mcap");
-    let bytes = std::fs::read(&path).map_err(|source| RepairError::Read {
+    let read_err = |source| RepairError::Read {
         path: path.clone(),
         source,
-    })?;
+    };
+    let mut bytes = Vec::new();
+    shared_types::run_files::open_regular(&path)
+        .and_then(|mut f| f.read_to_end(&mut bytes))
+        .map_err(read_err)?;
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(RepairError::NotMcap { path });
+    }
     if has_footer(&bytes) {
         return Err(RepairError::AlreadyComplete { path });
     }
+    let cut = run_dir.join(CUT_FILE);
+    if std::fs::symlink_metadata(&cut).is_ok() {
+        return Err(RepairError::CutExists { path: cut });
+    }
     let fixed = run_dir.join("run.mcap.repaired");
     let report = rewrite(&bytes, &fixed)?;
-    let cut = run_dir.join(CUT_FILE);
-    std::fs::rename(&path, &cut).map_err(|source| RepairError::Write {
-        path: cut.clone(),
-        source,
+    // A second name for the original, made only if none exists: an earlier original is never
+    // replaced, even by a repair racing this one.
+    std::fs::hard_link(&path, &cut).map_err(|source| {
+        let _ = std::fs::remove_file(&fixed);
+        if source.kind() == std::io::ErrorKind::AlreadyExists {
+            RepairError::CutExists { path: cut.clone() }
+        } else {
+            RepairError::Write {
+                path: cut.clone(),
+                source,
+            }
+        }
     })?;
     std::fs::rename(&fixed, &path).map_err(|source| RepairError::Write {
         path: path.clone(),
@@ -133,9 +227,11 @@ pub fn repair_run(run_dir: &Path) -> Result<RepairReport, RepairError> {
     })?;
     let report_path = run_dir.join(REPAIR_REPORT);
     let text = serde_json::to_string_pretty(&report).unwrap_or_default();
-    std::fs::write(&report_path, text).map_err(|source| RepairError::Write {
-        path: report_path,
-        source,
+    shared_types::run_files::write_replacing(&report_path, text.as_bytes()).map_err(|source| {
+        RepairError::Write {
+            path: report_path,
+            source,
+        }
     })?;
     Ok(report)
 }
@@ -145,7 +241,7 @@ fn rewrite(bytes: &[u8], out: &Path) -> Result<RepairReport, RepairError> {
         path: out.to_path_buf(),
         source,
     };
-    let file = std::fs::File::create(out).map_err(|source| RepairError::Write {
+    let file = shared_types::run_files::create_new(out).map_err(|source| RepairError::Write {
         path: out.to_path_buf(),
         source,
     })?;
