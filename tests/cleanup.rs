@@ -145,3 +145,93 @@ fn a_failed_start_leaves_nothing_behind() {
         assert!(left.is_empty(), "{tag}: no iceoryx2 files left: {left:?}");
     }
 }
+
+/// Starts a launch on `ns` and SIGKILLs it once it runs: a dead namespace, as a crash leaves it.
+fn dead_namespace(locks: &Path, out: &Path, ns: &str) {
+    let mut launcher = launch_locked(locks, out, ns, "5");
+    wait_running(out, 3);
+    // SAFETY: signalling the launcher this test started.
+    unsafe { libc::kill(launcher.id() as i32, libc::SIGKILL) };
+    let _ = launcher.wait();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    // Its children see the launcher gone and exit; only then is the namespace dead.
+    while launcher_children_alive(ns) {
+        assert!(Instant::now() < deadline, "children outlived the launcher");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(!shm_files_of(ns).is_empty(), "a dead namespace with files");
+}
+
+/// Whether a process names exactly `ns` as an argument (`processes_of` matches substrings, and
+/// `ns` is a prefix of the live namespace beside it).
+fn launcher_children_alive(ns: &str) -> bool {
+    processes_of(ns).into_iter().any(|pid| {
+        std::fs::read(format!("/proc/{pid}/cmdline"))
+            .is_ok_and(|c| c.split(|b| *b == 0).any(|a| a == ns.as_bytes()))
+    })
+}
+
+/// Whether every file of `files` is still among `ns`'s.
+fn all_there(ns: &str, files: &[String]) -> bool {
+    let now = shm_files_of(ns);
+    files.iter().all(|f| now.contains(f))
+}
+
+/// Cleaning a dead namespace `X` never touches a live `X_Y`: neither `apf-nav clean` nor the
+/// clean every launch does at start-up removes its shared memory, so its stop still reaches
+/// its link (`robot_stopped: true`). Files used to be matched by substring.
+#[test]
+fn cleaning_a_dead_namespace_leaves_a_live_one_it_prefixes_alone() {
+    let base = temp_dir("cleanup-prefix");
+    let locks = base.join("locks");
+    let dead = format!("pfx{}", std::process::id());
+    let live = format!("{dead}_live");
+    // Real time: the live mission takes about 30 s, longer than what follows.
+    let mut running = launch_locked(&locks, &base.join("live"), &live, "1");
+    wait_running(&base.join("live"), 2);
+    let live_files = shm_files_of(&live);
+    assert!(!live_files.is_empty());
+
+    dead_namespace(&locks, &base.join("dead1"), &dead);
+    let clean = run_clean(&locks);
+    let said = String::from_utf8_lossy(&clean.stdout);
+    assert!(
+        said.contains(&format!("removed namespace {dead} (")),
+        "{said}"
+    );
+    assert!(
+        said.contains(" files)"),
+        "more than one file, counted: {said}"
+    );
+    assert!(!said.contains(&live), "{said}");
+    assert!(shm_files_of(&dead).is_empty(), "the dead one is gone");
+    assert!(all_there(&live, &live_files), "the live one is whole");
+
+    // Dead again, and this time a launch's start-up clean finds it (that launch fails fast).
+    dead_namespace(&locks, &base.join("dead2"), &dead);
+    let o = Command::new(EXE)
+        .env("APFNAV_LOCK_DIR", &locks)
+        .arg("--config")
+        .arg(repo().join("launch.toml"))
+        .arg("--out")
+        .arg(base.join("third"))
+        .args([
+            "--quiet",
+            "--namespace",
+            &format!("third{}", std::process::id()),
+        ])
+        .args(["--set", "planner.impl=\"external\""])
+        .args(["--set", "planner.command=[\"/bin/false\"]"])
+        .output()
+        .expect("launcher runs");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains(&format!("cleaned namespace {dead} ")), "{err}");
+    assert!(shm_files_of(&dead).is_empty());
+    assert!(all_there(&live, &live_files), "the live one is whole");
+
+    // SAFETY: signalling the launcher this test started.
+    unsafe { libc::kill(running.id() as i32, libc::SIGINT) };
+    assert!(running.wait().expect("ends").code().is_some());
+    let s = common::read_json(&base.join("live/summary.json")).expect("summary");
+    assert_eq!(s["robot_stopped"], true, "its stop reached its link: {s}");
+}

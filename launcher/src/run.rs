@@ -76,9 +76,17 @@ fn prepare_run_dir(launch: &Launch, options: &RunOptions) -> Result<run_dir::Run
 /// run). Matched exactly ([`runtime::is_resource_of`]): a namespace `a_b` is not `a`'s. The walk
 /// never follows a symbolic link, so a link loop under /tmp/iceoryx2 cannot hang it.
 pub fn leftover_resources(namespace: &str) -> Vec<String> {
+    resources_under(
+        &[Path::new("/dev/shm"), Path::new("/tmp/iceoryx2")],
+        namespace,
+    )
+}
+
+/// The files of `namespace` anywhere under `roots` (see [`leftover_resources`]).
+fn resources_under(roots: &[&Path], namespace: &str) -> Vec<String> {
     let mut found = Vec::new();
-    for dir in ["/dev/shm", "/tmp/iceoryx2"] {
-        let mut stack = vec![PathBuf::from(dir)];
+    for dir in roots {
+        let mut stack = vec![dir.to_path_buf()];
         while let Some(d) = stack.pop() {
             let Ok(entries) = std::fs::read_dir(&d) else {
                 continue;
@@ -202,4 +210,33 @@ fn write_summary(run_dir: &Path, summary: &Summary) -> Result<(), RunError> {
     // A new summary.json.tmp, renamed over (removed if writing fails): never through a link.
     shared_types::run_files::write_replacing(&path, &bytes)
         .map_err(|source| RunError::Write { path, source })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_walk_matches_a_namespace_exactly_and_never_follows_a_link() {
+        let root = std::env::temp_dir().join(format!("apfnav-walk-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let services = root.join("services");
+        std::fs::create_dir_all(&services).expect("dirs");
+        for f in [
+            "apfnav_x.a1.service",
+            "apfnav_x_y.b2.service",
+            "apfnav_xy.c3.service",
+        ] {
+            std::fs::write(services.join(f), "").expect("file");
+        }
+        // A loop: followed, the walk would never end.
+        std::os::unix::fs::symlink(&root, services.join("loop")).expect("loop");
+        let found = resources_under(&[root.as_path()], "x");
+        assert_eq!(
+            found,
+            vec![services.join("apfnav_x.a1.service").display().to_string()]
+        );
+        assert_eq!(resources_under(&[root.as_path()], "x_y").len(), 1);
+        let _ = std::fs::remove_dir_all(&root);
+    }
 }

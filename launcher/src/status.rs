@@ -106,6 +106,20 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_fifo_in_place_of_the_status_is_refused_not_waited_on() {
+        let dir = std::env::temp_dir().join(format!("apfnav-status-fifo-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("dir");
+        let fifo = dir.join(STATUS_FILE);
+        let c = std::ffi::CString::new(fifo.as_os_str().as_encoded_bytes()).expect("path");
+        // SAFETY: mkfifo on a NUL-terminated path this test owns.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        let e = render(&dir).expect_err("refused");
+        assert!(e.contains("not a regular file"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
     fn a_dead_launchers_processes_are_gone_whatever_it_last_wrote() {
         let dead_pid = json!(u32::MAX);
         let p = json!({"slot": "planner", "pid": dead_pid, "running": true, "restarts": 0});

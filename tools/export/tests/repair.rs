@@ -124,3 +124,86 @@ fn a_complete_file_is_left_alone() {
         whole
     );
 }
+
+#[test]
+fn a_file_that_is_not_mcap_is_refused_and_left_as_it_was() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("run.mcap");
+    std::fs::write(&path, "plain text, no magic").expect("write");
+    assert_eq!(mcap_integrity(dir.path()), McapIntegrity::NotMcap);
+    let e = repair_run(dir.path()).expect_err("not MCAP");
+    assert!(e.to_string().contains("not an MCAP file"), "{e}");
+    assert_eq!(
+        std::fs::read_to_string(&path).expect("read"),
+        "plain text, no magic"
+    );
+    assert!(!dir.path().join(CUT_FILE).exists());
+}
+
+#[test]
+fn a_live_run_is_refused_while_its_lock_is_held() {
+    use std::os::fd::AsRawFd;
+    let dir = tempfile::tempdir().expect("temp dir");
+    let whole = write_run_mcap(dir.path());
+    let growing = &whole[..whole.len() / 2];
+    std::fs::write(dir.path().join("run.mcap"), growing).expect("cut");
+    // As the launcher holds it for the whole run.
+    let lock = std::fs::File::create(dir.path().join(export::repair::RUN_LOCK)).expect("lock");
+    // SAFETY: flock on a descriptor this test owns.
+    assert_eq!(
+        unsafe { libc::flock(lock.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) },
+        0
+    );
+    let e = repair_run(dir.path()).expect_err("a live run");
+    assert!(e.to_string().contains("running launch"), "{e}");
+    assert_eq!(
+        std::fs::read(dir.path().join("run.mcap")).expect("read"),
+        growing
+    );
+    assert!(!dir.path().join(CUT_FILE).exists());
+    drop(lock);
+    repair_run(dir.path()).expect("once the run has ended");
+}
+
+#[test]
+fn the_first_original_is_never_overwritten() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let whole = write_run_mcap(dir.path());
+    let cut = &whole[..whole.len() / 2];
+    std::fs::write(dir.path().join(CUT_FILE), "the first original").expect("cut");
+    std::fs::write(dir.path().join("run.mcap"), cut).expect("cut");
+    let e = repair_run(dir.path()).expect_err("an original is there");
+    assert!(e.to_string().contains("never overwritten"), "{e}");
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join(CUT_FILE)).expect("kept"),
+        "the first original"
+    );
+    assert_eq!(
+        std::fs::read(dir.path().join("run.mcap")).expect("read"),
+        cut
+    );
+    assert!(!dir.path().join("run.mcap.repaired").exists());
+}
+
+/// A FIFO or a device in run.mcap's place is reported, never read: reading a FIFO blocks until
+/// a writer comes, and /dev/zero never ends.
+#[test]
+fn a_fifo_or_a_device_is_never_read() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("run.mcap");
+    let c = std::ffi::CString::new(path.as_os_str().as_encoded_bytes()).expect("path");
+    // SAFETY: mkfifo on a NUL-terminated path this test owns.
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    assert!(matches!(
+        mcap_integrity(dir.path()),
+        McapIntegrity::Unreadable(_)
+    ));
+    assert!(repair_run(dir.path()).is_err());
+    std::fs::remove_file(&path).expect("remove");
+    std::os::unix::fs::symlink("/dev/zero", &path).expect("link");
+    assert!(matches!(
+        mcap_integrity(dir.path()),
+        McapIntegrity::Unreadable(_)
+    ));
+    assert!(repair_run(dir.path()).is_err());
+}
