@@ -7,6 +7,7 @@ use crate::lock::{check_namespace, lock_dir};
 use runtime::Bus;
 use std::fs::File;
 use std::os::fd::AsRawFd;
+use std::os::unix::fs::OpenOptionsExt;
 use std::path::{Path, PathBuf};
 
 /// What was removed for one dead namespace.
@@ -65,6 +66,7 @@ fn clean_if_dead(namespace: &str, lock_path: &Path) -> Option<Removed> {
     let file = File::options()
         .read(true)
         .write(true)
+        .custom_flags(shared_types::run_files::NOFOLLOW | libc::O_CLOEXEC)
         .open(lock_path)
         .ok()?;
     // SAFETY: flock on a descriptor we own; released when `file` is dropped.

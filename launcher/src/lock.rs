@@ -5,6 +5,7 @@ use crate::error::LockError;
 use std::fs::File;
 use std::io::{Read, Seek, Write};
 use std::os::fd::AsRawFd;
+use std::os::unix::fs::OpenOptionsExt;
 use std::path::PathBuf;
 
 pub struct NamespaceLock {
@@ -43,6 +44,18 @@ pub fn lock_dir() -> PathBuf {
 /// Overrides [`lock_dir`].
 pub const LOCK_DIR_ENV: &str = "APFNAV_LOCK_DIR";
 
+/// Opens (or creates) a lock file, never through a link: the lock directory is in /tmp, where
+/// another user could plant one, and the file is truncated once locked.
+fn open_lock(path: &std::path::Path) -> std::io::Result<File> {
+    File::options()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .custom_flags(shared_types::run_files::NOFOLLOW | libc::O_CLOEXEC)
+        .open(path)
+}
+
 impl NamespaceLock {
     /// Takes the lock of `namespace`, writing our pid and run directory into it; fails naming
     /// the holder when another launch has it.
@@ -55,16 +68,10 @@ impl NamespaceLock {
             source,
         })?;
         let path = dir.join(format!("{namespace}.lock"));
-        let mut file = File::options()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .open(&path)
-            .map_err(|source| LockError::Open {
-                path: path.clone(),
-                source,
-            })?;
+        let mut file = open_lock(&path).map_err(|source| LockError::Open {
+            path: path.clone(),
+            source,
+        })?;
         // SAFETY: flock on a file descriptor we own; the kernel drops the lock when we exit,
         // however we exit.
         let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
@@ -94,6 +101,23 @@ impl Drop for NamespaceLock {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_lock_file_planted_as_a_link_is_refused_and_its_target_untouched() {
+        let dir = std::env::temp_dir().join(format!("apfnav-lock-link-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("dir");
+        let victim = dir.join("victim");
+        std::fs::write(&victim, "precious").expect("victim");
+        let planted = dir.join("ns.lock");
+        std::os::unix::fs::symlink(&victim, &planted).expect("plant");
+        assert!(open_lock(&planted).is_err());
+        assert_eq!(
+            std::fs::read_to_string(&victim).expect("victim"),
+            "precious"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn namespaces_that_could_leave_the_lock_directory_are_refused() {

@@ -383,6 +383,14 @@ mod tests {
         let e = claim(&base, false).err().expect("refused").to_string();
         assert!(e.contains("every user"), "{e}");
         std::fs::set_permissions(&base, std::fs::Permissions::from_mode(0o755)).expect("chmod");
+        // SAFETY: geteuid has no preconditions.
+        if unsafe { libc::geteuid() } == 0 {
+            // Root can hand the directory to another user: then it is not ours to write into.
+            std::os::unix::fs::chown(&base, Some(65534), None).expect("chown");
+            let e = claim(&base, false).err().expect("refused").to_string();
+            assert!(e.contains("belongs to user 65534"), "{e}");
+            std::os::unix::fs::chown(&base, Some(0), None).expect("chown back");
+        }
         let link = scratch("open-link");
         std::os::unix::fs::symlink(&base, &link).expect("link");
         let e = claim(&link, false).err().expect("refused").to_string();
