@@ -439,7 +439,7 @@ fn a_full_disk_loses_the_log_but_not_the_run_nor_its_summary() {
     }
     let out = temp_dir("full-disk");
     let mounted = Command::new("mount")
-        .args(["-t", "tmpfs", "-o", "size=256k", "tmpfs"])
+        .args(["-t", "tmpfs", "-o", "size=256k,mode=0755", "tmpfs"])
         .arg(&out)
         .status()
         .expect("mount runs");
