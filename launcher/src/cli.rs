@@ -144,11 +144,13 @@ struct RunArgs {
     /// Swap a slot's implementation, e.g. link=sim.
     #[arg(long = "swap", value_name = "SLOT=IMPL")]
     swaps: Vec<String>,
-    /// Run directory (default: a new one under runs_dir). One that already holds a run is
-    /// refused unless --force.
+    /// Run directory (default: a new one under runs_dir): a new or empty directory of yours.
+    /// One that holds an earlier run is refused unless --force; one that holds anything else,
+    /// belongs to another user or can be written by every user is always refused.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Replace the run directory whole if it already holds a run.
+    /// Replace an earlier run in --out: only a directory apf-nav made (its .run.lock beside a
+    /// summary.json or status.json, and nothing but a run's files), and only those files go.
     #[arg(long)]
     force: bool,
     /// Wall-clock limit of the run.
