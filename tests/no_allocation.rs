@@ -83,6 +83,41 @@ fn the_steps_allocate_nothing() {
     assert_eq!(allocations() - before, 0);
 }
 
+/// The route variant's cycle (carrot, body-aware field, clearance limit) on a world of walls:
+/// the route is planned when the planner is built; following it allocates nothing.
+#[test]
+fn the_route_steps_allocate_nothing() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/u_trap.toml");
+    let (scenario, _) = Scenario::load(&path).expect("u_trap.toml");
+    let opts = MissionOptions {
+        planner: apf::PlannerSettings {
+            variant: apf::PlannerVariant::Route,
+            ..MissionOptions::EXPERIMENT_2.planner
+        },
+        ..MissionOptions::EXPERIMENT_2
+    };
+    let mut mcu = SimMicrocontroller::new(opts.sim_config(&scenario));
+    let mut odometry = OdometryStage::new(opts.odometry_config(&scenario));
+    let mut planner = PlannerStage::new(opts.planner_config(&scenario), &scenario);
+    assert!(planner.route_waypoints().len() >= 2, "a route was planned");
+    let mut cycle = |count: bool| {
+        counting(count);
+        let t = mcu.run_cycle();
+        let p = odometry.step(&t).expect("finite telemetry");
+        let s = planner.step(&p).expect("finite pose");
+        mcu.receive(&s).expect("finite setpoint");
+        counting(false);
+    };
+    for _ in 0..5 {
+        cycle(false);
+    }
+    let before = allocations();
+    for _ in 0..60 {
+        cycle(true);
+    }
+    assert_eq!(allocations() - before, 0);
+}
+
 /// Publishes per cycle through the real services: telemetry, pose, setpoint.
 const PUBLISHES_PER_CYCLE: u64 = 3;
 

@@ -124,6 +124,10 @@ enum Cmd {
         /// With `perception = "sensed"`: how scan points become obstacles, clusters or sectors.
         #[arg(long, default_value = "clusters", value_parser = parse_aggregation)]
         aggregation: apf::AggregationChoice,
+        /// The planner: paper (the paper's method), escape, or route (following a global route
+        /// planned on the known obstacles).
+        #[arg(long, default_value = "paper", value_parser = apf::PlannerVariant::parse)]
+        variant: apf::PlannerVariant,
     },
     /// Many in-process missions on random fields (or a scenario) over a parameter grid (issue 16).
     Sweep(sweep_cmd::SweepArgs),
@@ -208,7 +212,8 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
             scenario,
             experiment,
             aggregation,
-        }) => simulate_command(&scenario, experiment, aggregation),
+            variant,
+        }) => simulate_command(&scenario, experiment, aggregation, variant),
         Some(Cmd::Plot {
             runs,
             scenario,
@@ -345,6 +350,10 @@ fn validate(file: &Path, sets: &[String], swaps: &[String]) -> i32 {
             for w in warnings {
                 eprintln!("warning: {w}");
             }
+            if let Err(e) = launch.config.planner.settings.check(scenario.perception) {
+                eprintln!("error: {e}");
+                return 1;
+            }
             let sensor = match launch.sensor_implementation(&scenario) {
                 Ok(s) => s,
                 Err(e) => {
@@ -462,6 +471,7 @@ fn simulate_command(
     path: &Path,
     experiment: Option<u8>,
     aggregation: apf::AggregationChoice,
+    variant: apf::PlannerVariant,
 ) -> i32 {
     let scenario = match Scenario::load(path) {
         Ok((s, warnings)) => {
@@ -495,10 +505,15 @@ fn simulate_command(
         let opts = MissionOptions {
             planner: apf::PlannerSettings {
                 aggregation,
+                variant,
                 ..opts.planner
             },
             ..opts
         };
+        if let Err(e) = opts.planner.check(scenario.perception) {
+            eprintln!("error: {e}");
+            return 1;
+        }
         let (o, _) = simulate(&scenario, &opts);
         let mut line = format!(
             "experiment {n} ({what}): {} after {} cycles ({:.1} s robot time); final pose ({:.3}, {:.3}); goal error {:.3} m; closest obstacle centre {:.3} m",

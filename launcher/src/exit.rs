@@ -4,7 +4,7 @@
 //! | --- | --- |
 //! | 0 | the mission succeeded (goal reached); any other command did what it was asked |
 //! | 1 | nothing was run: a configuration or usage error (bad launch file, scenario or flags, a namespace in use) |
-//! | 2 | the mission was not accomplished: stalled, timeout or collision |
+//! | 2 | the mission was not accomplished: stalled, timeout, collision or unreachable (no route to the goal) |
 //! | 3 | fault: a process failed or exited, the link was refused or lost, a stage refused its input |
 //! | 130 | interrupted (SIGINT or SIGTERM), as shells expect of Ctrl-C |
 //!
@@ -15,7 +15,7 @@
 pub const SUCCESS: i32 = 0;
 /// A configuration or usage error: nothing was run.
 pub const CONFIG_OR_USAGE: i32 = 1;
-/// The mission ended without reaching the goal (stalled, timeout, collision).
+/// The mission ended without reaching the goal (stalled, timeout, collision, unreachable).
 pub const NOT_ACCOMPLISHED: i32 = 2;
 /// A process failed, the link was refused or lost.
 pub const FAULT: i32 = 3;
@@ -26,7 +26,7 @@ pub const INTERRUPTED: i32 = 130;
 pub fn of_end_reason(end_reason: &str) -> i32 {
     match end_reason {
         "goal_reached" => SUCCESS,
-        "stalled" | "timeout" | "collision" => NOT_ACCOMPLISHED,
+        "stalled" | "timeout" | "collision" | "unreachable" => NOT_ACCOMPLISHED,
         "interrupted" => INTERRUPTED,
         // "fault", and any reason this binary does not know: never a success.
         _ => FAULT,

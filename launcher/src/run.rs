@@ -97,6 +97,12 @@ pub fn run(launch: &Launch, options: &RunOptions) -> Result<RunResult, RunError>
     for w in &warnings {
         eprintln!("warning: {w}");
     }
+    launch
+        .config
+        .planner
+        .settings
+        .check(scenario.perception)
+        .map_err(RunError::Plan)?;
     // What SIGKILLed launches left behind would otherwise stay until the machine reboots.
     for r in crate::clean::clean_dead_namespaces() {
         eprintln!(

@@ -18,7 +18,7 @@ pub struct SweepArgs {
     /// The first field seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Planner variants: paper, escape.
+    /// Planner variants: paper, escape, route.
     #[arg(long, value_delimiter = ',', default_value = "paper,escape")]
     variants: Vec<String>,
     /// Control cycles in ms (the PI period stays 33 ms).

@@ -35,23 +35,32 @@ use crate::field::{
 use crate::Vec2;
 use scenario::{ApfParams, Obstacle};
 
-/// Which planner runs: the paper's method (the default) or the paper's with the escape.
+/// Which planner runs: the paper's method (the default), the paper's with the escape, or the
+/// paper's following a global route (the `route` crate: attraction towards a carrot on the
+/// route, repulsion measured from the body's surface).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum PlannerVariant {
     #[default]
     Paper,
     Escape,
+    Route,
 }
 
 impl PlannerVariant {
-    pub const ALL: [PlannerVariant; 2] = [PlannerVariant::Paper, PlannerVariant::Escape];
+    pub const ALL: [PlannerVariant; 3] = [
+        PlannerVariant::Paper,
+        PlannerVariant::Escape,
+        PlannerVariant::Route,
+    ];
 
-    /// The name used in launch files, the CLI and the sweep's tables: `paper` or `escape`.
+    /// The name used in launch files, the CLI and the sweep's tables: `paper`, `escape` or
+    /// `route`.
     pub fn name(self) -> &'static str {
         match self {
             PlannerVariant::Paper => "paper",
             PlannerVariant::Escape => "escape",
+            PlannerVariant::Route => "route",
         }
     }
 
@@ -59,8 +68,9 @@ impl PlannerVariant {
         match s {
             "paper" => Ok(PlannerVariant::Paper),
             "escape" => Ok(PlannerVariant::Escape),
+            "route" => Ok(PlannerVariant::Route),
             other => Err(format!(
-                "unknown planner variant {other:?} (paper or escape)"
+                "unknown planner variant {other:?} (paper, escape or route)"
             )),
         }
     }

@@ -66,20 +66,92 @@ pub type Vec2 = nalgebra::Vector2<f64>;
 pub struct PlannerSettings {
     /// The vortex field (Eq. 8-11); experiment 1 switches it off.
     pub vortex: bool,
-    /// `"paper"` (the default: the paper's method) or `"escape"` (with the escape from local
-    /// minima of [`escape`]).
+    /// `"paper"` (the default: the paper's method), `"escape"` (with the escape from local
+    /// minima of [`escape`]) or `"route"` (following a global route: [`RouteParams`]).
     pub variant: PlannerVariant,
     /// With `perception = "sensed"`: how scan points become obstacles, `"clusters"` (the
     /// default) or `"sectors"` ([`sensed::Aggregation`]).
     pub aggregation: AggregationChoice,
+    /// The route variant's settings (`[planner.route]`); unused by the others.
+    pub route: RouteParams,
 }
 
 impl PlannerSettings {
+    /// Refuses settings the planner cannot run with for this scenario: the route variant's
+    /// values out of bounds, or the route variant on a sensed world (it plans on the known
+    /// obstacles).
+    pub fn check(&self, perception: scenario::Perception) -> Result<(), String> {
+        if self.variant != PlannerVariant::Route {
+            return Ok(());
+        }
+        self.route.check()?;
+        if perception == scenario::Perception::Sensed {
+            return Err(
+                "planner.variant = \"route\" plans on the scenario's known obstacles; \
+                 with perception = \"sensed\" the planner is told none (no map from scans yet)"
+                    .to_string(),
+            );
+        }
+        Ok(())
+    }
+
     pub const DEFAULT: Self = Self {
         vortex: true,
         variant: PlannerVariant::Paper,
         aggregation: AggregationChoice::Clusters,
+        route: RouteParams::DEFAULT,
     };
+}
+
+/// How the route variant plans and follows its route (`[planner.route]` in launch.toml).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RouteParams {
+    /// Clearance the route keeps beyond the body's radius where it can: odometry drifts about
+    /// 0.1 m over the paper's path and the field swings the robot around the carrot, so a route
+    /// that only just clears the body would graze. Narrower passages are still used, at a cost.
+    pub margin_m: f64,
+    /// How far along the route the carrot runs ahead of the robot.
+    pub lookahead_m: f64,
+    /// The side of the route grid's cells.
+    pub resolution_m: f64,
+    /// How far from the body's surface an obstacle repels (rho_0 of Eq. 4 for this variant,
+    /// when smaller than the scenario's). The route already keeps the body clear; the field is
+    /// the safety layer for drift and swing, and Table 1's 1 m summed over a cluttered field
+    /// would push the robot off the route it was given.
+    pub repulsion_range_m: f64,
+}
+
+impl RouteParams {
+    pub const DEFAULT: Self = Self {
+        margin_m: 0.10,
+        lookahead_m: 0.40,
+        resolution_m: 0.02,
+        repulsion_range_m: 0.25,
+    };
+
+    /// Refuses values the route cannot work with, naming the key and its bounds.
+    pub fn check(&self) -> Result<(), String> {
+        let within = |key: &str, v: f64, lo: f64, hi: f64| {
+            if v.is_finite() && (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(format!(
+                    "planner.route.{key} = {v}: must be within [{lo}, {hi}]"
+                ))
+            }
+        };
+        within("margin_m", self.margin_m, 0.0, 1.0)?;
+        within("lookahead_m", self.lookahead_m, 0.05, 5.0)?;
+        within("resolution_m", self.resolution_m, 0.005, 0.5)?;
+        within("repulsion_range_m", self.repulsion_range_m, 0.02, 5.0)
+    }
+}
+
+impl Default for RouteParams {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
 }
 
 impl Default for PlannerSettings {

@@ -35,12 +35,26 @@ impl MissionMonitor {
     /// Feeds the pose the planner acts on at robot time `time_s`.
     pub fn update(&mut self, x_m: f64, y_m: f64, time_s: f64) -> MissionVerdict {
         let d = (x_m - self.goal.x_m).hypot(y_m - self.goal.y_m);
+        self.update_with_progress(x_m, y_m, d, time_s)
+    }
+
+    /// [`Self::update`] with progress measured as `remaining_m` (the length of route left, for
+    /// a robot that must first go away from the goal to reach it) instead of the straight
+    /// distance; the precision circle is still the straight distance.
+    pub fn update_with_progress(
+        &mut self,
+        x_m: f64,
+        y_m: f64,
+        remaining_m: f64,
+        time_s: f64,
+    ) -> MissionVerdict {
+        let d = (x_m - self.goal.x_m).hypot(y_m - self.goal.y_m);
         if self.state == MissionState::Driving {
             if d <= self.goal.precision_radius_m {
                 self.state = MissionState::GoalReached;
             } else {
-                if d < self.best_distance_m - self.limits.stall_progress_m {
-                    self.best_distance_m = d;
+                if remaining_m < self.best_distance_m - self.limits.stall_progress_m {
+                    self.best_distance_m = remaining_m;
                     self.best_time_s = time_s;
                 }
                 if time_s - self.best_time_s > self.limits.stall_window_s {
@@ -63,6 +77,13 @@ impl MissionMonitor {
     /// Latches a fault (bad input): the robot is told to stop for the rest of the run.
     pub fn fault(&mut self) {
         self.state = MissionState::Fault;
+    }
+
+    /// Latches that no route leads to the goal: the robot stops, and the run ends at once.
+    pub fn unreachable(&mut self) {
+        if self.state == MissionState::Driving {
+            self.state = MissionState::Unreachable;
+        }
     }
 }
 

@@ -181,11 +181,17 @@ const STEPS: [(i32, i32); 8] = [
     (-1, -1),
 ];
 
-/// Whether the body's centre may stand in `c`: its clearance exceeds the body's radius, and it
-/// is not on the grid's edge (a route keeps one cell inside, so every step from a passable
-/// cell stays on the grid).
+/// Whether the body's centre may stand anywhere in `c`: its centre's clearance exceeds the
+/// body's radius plus half the cell's diagonal (so every point of the cell, and of a segment
+/// through it, clears the body), and it is not on the grid's edge (a route keeps one cell
+/// inside, so every step from a passable cell stays on the grid).
 pub(crate) fn passable(grid: &ClearanceGrid, c: Cell, settings: &RouteSettings) -> bool {
-    !on_edge(grid.spec(), c) && grid.clearance_m(c) > settings.body_radius_m
+    !on_edge(grid.spec(), c) && grid.clearance_m(c) > blocked_below_m(grid.spec(), settings)
+}
+
+/// The clearance at or below which a cell centre is blocked.
+pub(crate) fn blocked_below_m(spec: &GridSpec, settings: &RouteSettings) -> f64 {
+    settings.body_radius_m + spec.resolution_m * std::f64::consts::FRAC_1_SQRT_2
 }
 
 fn on_edge(spec: &GridSpec, c: Cell) -> bool {

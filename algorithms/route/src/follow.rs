@@ -45,6 +45,26 @@ impl RouteFollower {
         Some(self.walk(segment, t, lookahead_m.max(0.0)))
     }
 
+    /// [`Self::carrot`], and the length of route left from the robot's projection on it to its
+    /// end (the progress a route-following robot makes, where the straight distance to the goal
+    /// may grow on the way round).
+    pub fn carrot_and_remaining(
+        &mut self,
+        position: Point2,
+        lookahead_m: f64,
+    ) -> Option<(Point2, f64)> {
+        let (segment, t) = self.project(position)?;
+        self.segment = segment;
+        let carrot = self.walk(segment, t, lookahead_m.max(0.0));
+        let mut from = self.point_on(segment, t);
+        let mut remaining_m = 0.0;
+        for &to in self.waypoints.iter().skip(segment + 1) {
+            remaining_m += from.distance_m(to);
+            from = to;
+        }
+        Some((carrot, remaining_m))
+    }
+
     /// The distance from `position` to the route ahead of the robot (to decide that it has left
     /// the route and a replan is due); `None` without a route.
     pub fn distance_from_route_m(&self, position: Point2) -> Option<f64> {

@@ -14,9 +14,10 @@
 //!   planner attracts towards instead of the goal (no allocation per call).
 //!
 //! Conventions: the body is a circle of `body_radius_m` around the axle's midpoint; a cell is
-//! *blocked* when its centre's clearance is at most the body radius (the body would touch), and
-//! *tight* when it is at most `body_radius_m + margin_m` (passable, at a cost). Cells outside the
-//! grid are blocked.
+//! *blocked* when its centre's clearance is at most the body radius plus half the cell's
+//! diagonal (somewhere in the cell the body would touch), and *tight* when it is at most
+//! `body_radius_m + margin_m` (passable, at a cost). Cells on the grid's edge are blocked. So
+//! every point of a route clears the body: its true clearance exceeds `body_radius_m`.
 
 mod astar;
 mod follow;

@@ -44,7 +44,8 @@ pub struct Route {
     pub waypoints: Vec<Point2>,
     pub length_m: f64,
     /// The smallest cell-centre clearance along the smoothed route (the true clearance of the
-    /// segments is at least this minus half a cell's diagonal).
+    /// segments is at least this minus half a cell's diagonal, and always more than the body's
+    /// radius: a cell is passable only when all of it clears the body).
     pub min_clearance_m: f64,
     /// How many cells A* expanded (the cost of the search).
     pub expanded_cells: usize,
@@ -135,7 +136,7 @@ pub(crate) fn grid_path(
     let s = spec.cell_of(start).ok_or_else(|| outside("start", start))?;
     let g = spec.cell_of(goal).ok_or_else(|| outside("goal", goal))?;
     let goal_clearance_m = grid.clearance_m(g);
-    if goal_clearance_m <= settings.body_radius_m {
+    if goal_clearance_m <= crate::astar::blocked_below_m(&spec, settings) {
         return Err(RouteError::GoalBlocked {
             x_m: goal.x_m,
             y_m: goal.y_m,

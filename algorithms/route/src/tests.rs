@@ -242,6 +242,9 @@ fn the_carrot_runs_ahead_along_the_route_and_stops_at_its_end() {
     let c = follower.carrot(p(0.2, 0.0), 0.1).unwrap();
     assert!((c.x_m - 1.0).abs() < 1e-9, "{c:?}");
     assert!((follower.distance_from_route_m(p(1.3, 0.5)).unwrap() - 0.3).abs() < 1e-9);
+    // From (1.0, 0.5) on the second segment: 0.5 m of route left.
+    let (_, remaining_m) = follower.carrot_and_remaining(p(1.1, 0.5), 0.1).unwrap();
+    assert!((remaining_m - 0.5).abs() < 1e-9, "{remaining_m}");
 }
 
 #[test]

@@ -10,6 +10,8 @@ pub enum MissionState {
     Timeout = 3,
     /// The planner refused its input (e.g. a NaN) and commands a stop.
     Fault = 4,
+    /// No route leads to the goal (the route variant): the robot stops.
+    Unreachable = 5,
 }
 
 impl MissionState {
@@ -20,6 +22,7 @@ impl MissionState {
             2 => Self::Stalled,
             3 => Self::Timeout,
             4 => Self::Fault,
+            5 => Self::Unreachable,
             _ => return None,
         })
     }
@@ -31,6 +34,7 @@ impl MissionState {
             Self::Stalled => "stalled",
             Self::Timeout => "timeout",
             Self::Fault => "fault",
+            Self::Unreachable => "unreachable",
         }
     }
 

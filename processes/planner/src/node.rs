@@ -45,12 +45,22 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
         let (scenario, _) = Scenario::load(&args.common.scenario)?;
         let cycle_s = args.common.cycle.as_secs_f64();
         let base = PlannerConfig::from_scenario(&scenario, args.settings.vortex, cycle_s);
+        args.settings.check(scenario.perception)?;
         let config = PlannerConfig {
             variant: args.settings.variant,
+            route: args.settings.route,
             sensed: base.sensed.map(|_| args.settings.aggregation),
             ..base
         };
         let mut stage = PlannerStage::new(config, &scenario);
+        if let Some(failure) = stage.route_failure() {
+            runtime::say!("planner: no route: {failure}");
+        } else if !stage.route_waypoints().is_empty() {
+            runtime::say!(
+                "planner: route of {} waypoints planned on the known world",
+                stage.route_waypoints().len()
+            );
+        }
         if args.with_scan && stage.is_sensed() {
             runtime::serve_side_stage(&args.common, "planner", &mut stage, args.scan_wait)
         } else {

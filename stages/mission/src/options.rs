@@ -50,6 +50,7 @@ impl MissionOptions {
         let base = PlannerConfig::from_scenario(scenario, self.planner.vortex, self.cycle_s);
         PlannerConfig {
             variant: self.planner.variant,
+            route: self.planner.route,
             sensed: base.sensed.map(|_| self.planner.aggregation),
             ..base
         }

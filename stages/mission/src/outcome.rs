@@ -17,6 +17,8 @@ pub enum EndReason {
     Fault,
     /// The robot touched an obstacle (telemetry `STATUS_COLLISION`); see [`Outcome::collision`].
     Collision,
+    /// The planner found no route to the goal (the route variant) and stopped the robot.
+    Unreachable,
 }
 
 impl EndReason {
@@ -27,6 +29,7 @@ impl EndReason {
             MissionState::Stalled => Some(Self::Stalled),
             MissionState::Timeout => Some(Self::Timeout),
             MissionState::Fault => Some(Self::Fault),
+            MissionState::Unreachable => Some(Self::Unreachable),
         }
     }
 
@@ -38,6 +41,7 @@ impl EndReason {
             Self::Interrupted => "interrupted",
             Self::Fault => "fault",
             Self::Collision => "collision",
+            Self::Unreachable => "unreachable",
         }
     }
 }

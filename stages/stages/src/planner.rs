@@ -9,6 +9,7 @@ use apf::sensed::{sensed_resultant_force, SensedObstacles};
 use apf::AggregationChoice;
 use apf::MissionMonitor;
 use apf::PlannerVariant;
+use apf::RouteParams;
 use apf::Vec2;
 use kinematics::{Pose2, RobotGeometry, WheelSpeeds};
 use scenario::{ApfParams, ControllerParams, Obstacle, Perception, Scenario};
@@ -36,9 +37,13 @@ pub struct PlannerConfig {
     pub vortex: bool,
     /// Robot time of one control cycle, to turn cycle numbers into time.
     pub cycle_s: f64,
-    /// Issue 16: the paper's planner (default) or the one with the escape (`apf::escape`).
-    /// To be wired to the launch file's `planner.variant` after the `PlannerSettings` merge.
+    /// The paper's planner (default), the one with the escape (`apf::escape`), or the one that
+    /// follows a route (`route`).
     pub variant: PlannerVariant,
+    /// How the route variant plans and follows its route.
+    pub route: RouteParams,
+    /// The radius of the circle that holds the robot (the route variant keeps it clear).
+    pub body_radius_m: f64,
     /// With `perception = "sensed"`: how the scan's points are aggregated (None with "known":
     /// the planner then takes no scan).
     pub sensed: Option<AggregationChoice>,
@@ -79,6 +84,8 @@ impl PlannerConfig {
             vortex,
             cycle_s,
             variant: PlannerVariant::Paper,
+            route: RouteParams::DEFAULT,
+            body_radius_m: scenario.robot.body_radius_m,
             sensed: (!known).then_some(AggregationChoice::Clusters),
         }
     }
@@ -150,6 +157,103 @@ impl EscapeMemory {
     }
 }
 
+/// The least force limit near obstacles, as a fraction of `force_max`: close to a surface the
+/// robot crawls rather than stops.
+const ROUTE_FORCE_FLOOR: f64 = 0.2;
+/// The shortest lookahead, however tight the place: about one cycle's travel at the floor force.
+const ROUTE_MIN_LOOKAHEAD_M: f64 = 0.1;
+
+/// Why the route variant refuses a sensed world (its map is the scenario's known shapes).
+pub const ROUTE_NEEDS_KNOWN_WORLD: &str = "the route variant plans on the scenario's known \
+    obstacles; with perception = \"sensed\" the planner is told none and there is no map yet";
+
+/// Why the route variant has no route.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RouteFailure {
+    /// No path clears the body: the mission ends `unreachable`.
+    Unreachable(String),
+    /// The grid could not be made (the world too large for the resolution): a fault.
+    Grid(String),
+}
+
+impl std::fmt::Display for RouteFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RouteFailure::Unreachable(why) | RouteFailure::Grid(why) => f.write_str(why),
+        }
+    }
+}
+
+/// The route variant's memory: the route, planned once on the known world when the planner
+/// is built, and the follower's progress along it (following allocates nothing).
+#[derive(Debug, Clone)]
+struct RouteMemory {
+    follower: route::RouteFollower,
+    failure: Option<RouteFailure>,
+}
+
+impl RouteMemory {
+    fn plan(config: &PlannerConfig, scenario: &Scenario) -> Self {
+        let mut follower = route::RouteFollower::with_capacity(0);
+        let failure = Self::route(config, scenario)
+            .map(|r| follower.set_route(&r.waypoints))
+            .err();
+        Self { follower, failure }
+    }
+
+    fn route(config: &PlannerConfig, scenario: &Scenario) -> Result<route::Route, RouteFailure> {
+        if config.sensed.is_some() {
+            // The planner is told nothing of a sensed world: planning on it would be cheating.
+            return Err(RouteFailure::Grid(ROUTE_NEEDS_KNOWN_WORLD.to_string()));
+        }
+        let world = scenario.world();
+        let start = scenario.start_pose();
+        let (start, goal) = (
+            Point2::new(start.x_m, start.y_m),
+            Point2::new(config.goal.x, config.goal.y),
+        );
+        let settings = route::RouteSettings {
+            body_radius_m: config.body_radius_m,
+            margin_m: config.route.margin_m,
+            ..route::RouteSettings::default()
+        };
+        // Room around the outermost shapes for a route round them, and clearances kept up to
+        // a cell beyond body + margin (more changes nothing the search decides).
+        let border_m = settings.comfortable_m() + 0.3;
+        let interest_m = settings.comfortable_m() + config.route.resolution_m;
+        let spec =
+            route::GridSpec::covering(&world, &[start, goal], border_m, config.route.resolution_m)
+                .map_err(|e| RouteFailure::Grid(e.to_string()))?;
+        let grid = route::ClearanceGrid::from_world(spec, &world, interest_m);
+        route::plan_route(&grid, start, goal, &settings)
+            .map_err(|e| RouteFailure::Unreachable(e.to_string()))
+    }
+
+    /// The point the attraction pulls towards and the length of route left. The attraction
+    /// points at the carrot with the magnitude the paper's would have over the route left
+    /// (Eq. 3 with the goal that far ahead along the carrot's bearing), so the robot keeps the
+    /// paper's speed profile: saturated (Eq. 13) far out, the paper's own final approach near
+    /// the goal, where the carrot is the goal. Without a route: the goal itself.
+    fn target(&mut self, config: &PlannerConfig, position: Vec2, free_m: f64) -> (Vec2, f64) {
+        let p = Point2::new(position.x, position.y);
+        // Pursuit cuts the route's corners by up to the lookahead: in tight places the carrot
+        // runs closer, at most twice the room between the body and the nearest obstacle.
+        let lookahead_m = config
+            .route
+            .lookahead_m
+            .min((2.0 * free_m).max(ROUTE_MIN_LOOKAHEAD_M));
+        let Some((carrot, remaining_m)) = self.follower.carrot_and_remaining(p, lookahead_m) else {
+            return (config.goal, (config.goal - position).norm());
+        };
+        let to_carrot = Vec2::new(carrot.x_m, carrot.y_m) - position;
+        let n = to_carrot.norm();
+        if n < 1e-9 {
+            return (Vec2::new(carrot.x_m, carrot.y_m), remaining_m);
+        }
+        (position + to_carrot * (remaining_m.max(n) / n), remaining_m)
+    }
+}
+
 /// The planner's state: its configuration and the mission monitor.
 #[derive(Debug, Clone)]
 pub struct PlannerStage {
@@ -158,6 +262,10 @@ pub struct PlannerStage {
     cycle_obstacles: Vec<Obstacle>,
     escape: EscapeMemory,
     sensed: Option<SensedMemory>,
+    route: Option<RouteMemory>,
+    /// The force limit of this cycle: Eq. 13's `force_max`, or the route variant's lower one
+    /// near obstacles.
+    route_force_max: f64,
 }
 
 /// The sensed planner's storage, all sized at construction: the scan's points in the world
@@ -213,13 +321,34 @@ impl PlannerStage {
         let mut cycle_obstacles =
             Vec::with_capacity(config.obstacles.len() + config.walls.len() + config.polygons.len());
         cycle_obstacles.extend_from_slice(&config.obstacles);
+        let route =
+            (config.variant == PlannerVariant::Route).then(|| RouteMemory::plan(&config, scenario));
+        let mut monitor = MissionMonitor::new(scenario.goal, scenario.limits);
+        match route.as_ref().map(|r| &r.failure) {
+            Some(Some(RouteFailure::Unreachable(_))) => monitor.unreachable(),
+            Some(Some(RouteFailure::Grid(_))) => monitor.fault(),
+            _ => {}
+        }
         Self {
-            monitor: MissionMonitor::new(scenario.goal, scenario.limits),
+            monitor,
             sensed: config.sensed.map(SensedMemory::new),
             config,
             cycle_obstacles,
             escape: EscapeMemory::default(),
+            route,
+            route_force_max: f64::INFINITY,
         }
+    }
+
+    /// The route the route variant follows (empty for the other variants and when there is
+    /// none).
+    pub fn route_waypoints(&self) -> &[Point2] {
+        self.route.as_ref().map_or(&[], |r| r.follower.waypoints())
+    }
+
+    /// Why the route variant has no route (no path, or a grid it could not make), if so.
+    pub fn route_failure(&self) -> Option<&RouteFailure> {
+        self.route.as_ref().and_then(|r| r.failure.as_ref())
     }
 
     /// Whether this planner senses its obstacles (and so wants a scan each cycle).
@@ -233,7 +362,8 @@ impl PlannerStage {
 /// reserved at construction (`out` keeps its capacity): no allocation.
 fn refresh_cycle_obstacles(c: &PlannerConfig, out: &mut Vec<Obstacle>, position: Vec2) {
     let p = Point2::new(position.x, position.y);
-    out.truncate(c.obstacles.len());
+    out.clear();
+    out.extend_from_slice(&c.obstacles);
     let nearest = c
         .walls
         .iter()
@@ -291,8 +421,27 @@ impl PlannerStage {
             input.pose.into()
         };
         let time_s = input.header.cycle as f64 * self.config.cycle_s;
-        let verdict = self.monitor.update(pose.x_m, pose.y_m, time_s);
         let position = Vec2::new(pose.x_m, pose.y_m);
+        if let Some(route) = self.route.as_mut() {
+            let (x_m, y_m) = (pose.x_m, pose.y_m);
+            refresh_cycle_obstacles(&self.config, &mut self.cycle_obstacles, position);
+            let body_m = self.config.body_radius_m;
+            for o in &mut self.cycle_obstacles {
+                o.radius_m += body_m;
+            }
+            let free_m = self
+                .cycle_obstacles
+                .iter()
+                .map(|o| apf::field::obstacle_distance_m(position, o))
+                .fold(f64::INFINITY, f64::min);
+            let (virtual_goal, remaining_m) = route.target(&self.config, position, free_m);
+            let verdict = self
+                .monitor
+                .update_with_progress(x_m, y_m, remaining_m, time_s);
+            let resultant = self.route_force(position, virtual_goal, free_m);
+            return self.finish(input, pose, verdict, resultant);
+        }
+        let verdict = self.monitor.update(pose.x_m, pose.y_m, time_s);
         let (apf, vortex, goal) = (self.config.apf, self.config.vortex, self.config.goal);
         if let (Some(sensed), Some(scan)) = (self.sensed.as_mut(), scan) {
             sensed.take_scan(scan, input.pose.into());
@@ -324,6 +473,37 @@ impl PlannerStage {
         self.finish(input, pose, verdict, resultant)
     }
 
+    /// The route variant's force: the paper's field (Eq. 3-11) with the attraction towards the
+    /// route's carrot, and every obstacle's repulsion measured from the body's surface (the
+    /// cycle's obstacles carry the body's radius added to theirs) within
+    /// `route.repulsion_range_m` of it, so a route through a gap does not graze its sides and
+    /// far obstacles do not pull it off the route; the force limited so that one cycle's travel
+    /// stays within `free_m`, the room between the body and the nearest obstacle.
+    fn route_force(&mut self, position: Vec2, virtual_goal: Vec2, free_m: f64) -> ResultantForce {
+        let c = &self.config;
+        let apf = ApfParams {
+            rho0_m: c.apf.rho0_m.min(c.route.repulsion_range_m),
+            force_max: apf::force_limit::clearance_force_max(
+                c.apf.force_max,
+                free_m,
+                c.geometry.wheel_radius_m,
+                c.controller.k_right.min(c.controller.k_left),
+                c.cycle_s,
+                ROUTE_FORCE_FLOOR,
+            ),
+            ..c.apf
+        };
+        let resultant = resultant_force(
+            &apf,
+            c.vortex,
+            position,
+            virtual_goal,
+            &self.cycle_obstacles,
+        );
+        self.route_force_max = apf.force_max;
+        resultant
+    }
+
     /// The force from the obstacles the planner was told (the paper's setting).
     fn known_force(&mut self, position: Vec2, distance_m: f64, time_s: f64) -> ResultantForce {
         let (apf, vortex, goal) = (self.config.apf, self.config.vortex, self.config.goal);
@@ -352,7 +532,7 @@ impl PlannerStage {
         resultant: ResultantForce,
     ) -> Result<SetpointSample, SampleError> {
         let c = &self.config;
-        let force = limit_force(resultant.force, c.apf.force_max);
+        let force = limit_force(resultant.force, c.apf.force_max.min(self.route_force_max));
         let wheels = if verdict.state == MissionState::Driving {
             wheel_speeds_from_force(&c.controller, &c.geometry, force, pose.theta_rad)
         } else {

@@ -63,7 +63,7 @@ impl SweepSpec {
             seed: 1,
             fields: 200,
             densities: vec![0.25, 0.5, 0.75, 1.0, 1.25],
-            variants: PlannerVariant::ALL.to_vec(),
+            variants: vec![PlannerVariant::Paper, PlannerVariant::Escape],
             cycles_s: vec![MissionOptions::EXPERIMENT_2.cycle_s],
             noises_rad_s: vec![0.0],
             xis: vec![p.apf.xi],

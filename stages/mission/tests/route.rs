@@ -1,0 +1,86 @@
+//! The route variant: the paper's field following a route planned on the known world.
+
+use apf::{PlannerSettings, PlannerVariant};
+use mission::{simulate, EndReason, MissionOptions};
+use scenario::Scenario;
+use std::path::Path;
+
+fn route_options() -> MissionOptions {
+    MissionOptions {
+        planner: PlannerSettings {
+            variant: PlannerVariant::Route,
+            ..PlannerSettings::DEFAULT
+        },
+        ..MissionOptions::EXPERIMENT_2
+    }
+}
+
+fn load(name: &str) -> Scenario {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenarios")
+        .join(name);
+    Scenario::load(&path).unwrap_or_else(|e| panic!("{e}")).0
+}
+
+/// Where the paper's planner stalls (the U) or collides (the cluttered field), the route variant
+/// reaches the goal, untouched; so it does in every other known world.
+#[test]
+fn every_shipped_known_world_is_reached_along_the_route() {
+    for name in [
+        "paper.toml",
+        "u_trap.toml",
+        "cluttered.toml",
+        "corridor_bend.toml",
+        "room_door.toml",
+    ] {
+        let (o, _) = simulate(&load(name), &route_options());
+        println!(
+            "{name}: {} after {} cycles, goal error {:.3} m, min clearance {:.3} m",
+            o.end_reason.name(),
+            o.cycles,
+            o.goal_error_m,
+            o.min_clearance_m
+        );
+        assert_eq!(o.end_reason, EndReason::GoalReached, "{name}: {o:?}");
+        assert!(o.collision.is_none(), "{name}: {o:?}");
+    }
+}
+
+/// A goal walled in on every side: no route exists, so the run ends `unreachable` at its first
+/// cycle with the robot never moving, where the paper's planner would drive into the walls or
+/// stall.
+#[test]
+fn a_walled_in_goal_is_unreachable_at_once_and_the_robot_never_moves() {
+    let mut scenario = load("paper.toml");
+    let (gx, gy) = (scenario.goal.x_m, scenario.goal.y_m);
+    let corners = [
+        [gx - 0.4, gy - 0.4],
+        [gx + 0.4, gy - 0.4],
+        [gx + 0.4, gy + 0.4],
+        [gx - 0.4, gy + 0.4],
+    ];
+    for i in 0..4 {
+        scenario.walls.push(world::Wall::new(
+            corners[i].into(),
+            corners[(i + 1) % 4].into(),
+            0.05,
+        ));
+    }
+    let (o, _) = simulate(&scenario, &route_options());
+    assert_eq!(o.end_reason, EndReason::Unreachable, "{o:?}");
+    assert!(o.cycles <= 1, "ended after {} cycles", o.cycles);
+    let start = scenario.start_pose();
+    let moved_m = (o.final_pose.x_m - start.x_m).hypot(o.final_pose.y_m - start.y_m);
+    assert!(moved_m < 1e-9, "moved {moved_m} m");
+}
+
+/// The route variant plans on the known obstacles; on a sensed world it is refused up front.
+#[test]
+fn the_route_variant_refuses_a_sensed_world() {
+    let sensed = load("u_trap_sensed.toml");
+    let err = route_options()
+        .planner
+        .check(sensed.perception)
+        .unwrap_err();
+    assert!(err.contains("sensed"), "{err}");
+}
