@@ -11,25 +11,20 @@ pub fn limit_force(force: Vec2, force_max: f64) -> Vec2 {
     }
 }
 
-/// Beyond the paper (the route variant): the largest force whose wheel speeds carry the robot no
-/// further in one cycle than `free_m`, the room between its body and the nearest obstacle.
-/// The controller (Eq. 12) drives at `v = R K / 2 |F|` when the force is along the heading, so a
-/// force of `2 free_m / (R K T)` covers `free_m` in a cycle of `T` seconds; the result is kept
-/// between `floor_fraction * force_max` (so the robot still moves when it is close) and
-/// `force_max` (Eq. 13's own limit).
-pub fn clearance_force_max(
-    force_max: f64,
-    free_m: f64,
-    wheel_radius_m: f64,
-    gain: f64,
-    cycle_s: f64,
-    floor_fraction: f64,
-) -> f64 {
-    let per_force_m = wheel_radius_m * gain / 2.0 * cycle_s;
-    if !(per_force_m > 0.0) {
+/// Beyond the paper (the route variant): the largest force whose wheel speeds carry the robot
+/// no more than half of `free_m` (the room between its body and the nearest obstacle) towards
+/// that obstacle in one cycle, so it may approach a surface but never reach it.
+///
+/// The controller (Eq. 12) drives along the heading at `v = R K / 2 (F . h) <= R K / 2 |F|`;
+/// over a cycle of `T` seconds that is at most `per_force_m = R K T / 2` metres per unit of
+/// force, of which the fraction `approach` (the cosine between the heading and the direction to
+/// the obstacle) goes towards it. Heading away or alongside (`approach <= 0`): no limit beyond
+/// Eq. 13's `force_max`.
+pub fn approach_force_max(force_max: f64, free_m: f64, approach: f64, per_force_m: f64) -> f64 {
+    if approach <= 0.0 || per_force_m <= 0.0 {
         return force_max;
     }
-    (free_m.max(0.0) / per_force_m).clamp(floor_fraction * force_max, force_max)
+    (0.5 * free_m.max(0.0) / (per_force_m * approach)).min(force_max)
 }
 
 #[cfg(test)]
@@ -38,12 +33,20 @@ mod tests {
     use proptest::prelude::*;
 
     #[test]
-    fn the_clearance_limit_keeps_one_cycle_of_travel_within_the_free_room() {
-        // R = 0.034 m, K = 6, T = 0.48 s: 0.048960 m per unit of force.
-        let f = clearance_force_max(2.5, 0.05, 0.034, 6.0, 0.48, 0.2);
-        assert!((f - 0.05 / 0.04896).abs() < 1e-9, "{f}");
-        assert_eq!(clearance_force_max(2.5, 1.0, 0.034, 6.0, 0.48, 0.2), 2.5);
-        assert_eq!(clearance_force_max(2.5, 0.0, 0.034, 6.0, 0.48, 0.2), 0.5);
+    fn the_approach_limit_keeps_half_the_free_room_towards_the_obstacle() {
+        // 0.05 m free, heading straight at it, 0.04896 m per unit of force (R = 0.034 m, K = 6,
+        // T = 0.48 s): at most 0.025 m towards it, a force of 0.025 / 0.04896.
+        let f = approach_force_max(2.5, 0.05, 1.0, 0.04896);
+        assert!((f - 0.025 / 0.04896).abs() < 1e-9, "{f}");
+        // Obliquely, at 60 degrees: twice that.
+        let g = approach_force_max(2.5, 0.05, 0.5, 0.04896);
+        assert!((g - 2.0 * f).abs() < 1e-9, "{g}");
+        // Heading away or alongside, or far: Eq. 13's limit.
+        assert_eq!(approach_force_max(2.5, 0.05, -0.3, 0.04896), 2.5);
+        assert_eq!(approach_force_max(2.5, 0.05, 0.0, 0.04896), 2.5);
+        assert_eq!(approach_force_max(2.5, 1.0, 1.0, 0.04896), 2.5);
+        // Touching and heading in: no force.
+        assert_eq!(approach_force_max(2.5, 0.0, 1.0, 0.04896), 0.0);
     }
 
     #[test]

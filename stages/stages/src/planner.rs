@@ -157,10 +157,7 @@ impl EscapeMemory {
     }
 }
 
-/// The least force limit near obstacles, as a fraction of `force_max`: close to a surface the
-/// robot crawls rather than stops.
-const ROUTE_FORCE_FLOOR: f64 = 0.2;
-/// The shortest lookahead, however tight the place: about one cycle's travel at the floor force.
+/// The shortest lookahead, however tight the place.
 const ROUTE_MIN_LOOKAHEAD_M: f64 = 0.1;
 
 /// Why the route variant refuses a sensed world (its map is the scenario's known shapes).
@@ -357,6 +354,18 @@ impl PlannerStage {
     }
 }
 
+/// The room between the body and the nearest of `obstacles` (which carry the body's radius), and
+/// the unit direction from `position` towards that obstacle; `None` without obstacles.
+fn nearest_surface(obstacles: &[Obstacle], position: Vec2) -> Option<(f64, Vec2)> {
+    let (o, free_m) = obstacles
+        .iter()
+        .map(|o| (o, apf::field::obstacle_distance_m(position, o)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))?;
+    let towards = Vec2::new(o.x_m, o.y_m) - position;
+    let n = towards.norm();
+    Some((free_m, if n > 0.0 { towards / n } else { Vec2::zeros() }))
+}
+
 /// The obstacles of this cycle as the field sees them: the fixed points and circles, then each
 /// wall's and polygon's point nearest to `position` as a point obstacle there. Fills the room
 /// reserved at construction (`out` keeps its capacity): no allocation.
@@ -429,16 +438,13 @@ impl PlannerStage {
             for o in &mut self.cycle_obstacles {
                 o.radius_m += body_m;
             }
-            let free_m = self
-                .cycle_obstacles
-                .iter()
-                .map(|o| apf::field::obstacle_distance_m(position, o))
-                .fold(f64::INFINITY, f64::min);
+            let nearest = nearest_surface(&self.cycle_obstacles, position);
+            let free_m = nearest.map_or(f64::INFINITY, |(d, _)| d);
             let (virtual_goal, remaining_m) = route.target(&self.config, position, free_m);
             let verdict = self
                 .monitor
                 .update_with_progress(x_m, y_m, remaining_m, time_s);
-            let resultant = self.route_force(position, virtual_goal, free_m);
+            let resultant = self.route_force(position, pose.theta_rad, virtual_goal, nearest);
             return self.finish(input, pose, verdict, resultant);
         }
         let verdict = self.monitor.update(pose.x_m, pose.y_m, time_s);
@@ -478,19 +484,26 @@ impl PlannerStage {
     /// cycle's obstacles carry the body's radius added to theirs) within
     /// `route.repulsion_range_m` of it, so a route through a gap does not graze its sides and
     /// far obstacles do not pull it off the route; the force limited so that one cycle's travel
-    /// stays within `free_m`, the room between the body and the nearest obstacle.
-    fn route_force(&mut self, position: Vec2, virtual_goal: Vec2, free_m: f64) -> ResultantForce {
+    /// towards the nearest obstacle stays within half the room left between it and the body
+    /// (`apf::force_limit::approach_force_max`).
+    fn route_force(
+        &mut self,
+        position: Vec2,
+        heading_rad: f64,
+        virtual_goal: Vec2,
+        nearest: Option<(f64, Vec2)>,
+    ) -> ResultantForce {
         let c = &self.config;
+        let per_force_m = c.geometry.wheel_radius_m * c.controller.k_right.max(c.controller.k_left)
+            / 2.0
+            * c.cycle_s;
+        let force_max = nearest.map_or(c.apf.force_max, |(free_m, towards)| {
+            let approach = heading_rad.cos() * towards.x + heading_rad.sin() * towards.y;
+            apf::force_limit::approach_force_max(c.apf.force_max, free_m, approach, per_force_m)
+        });
         let apf = ApfParams {
             rho0_m: c.apf.rho0_m.min(c.route.repulsion_range_m),
-            force_max: apf::force_limit::clearance_force_max(
-                c.apf.force_max,
-                free_m,
-                c.geometry.wheel_radius_m,
-                c.controller.k_right.min(c.controller.k_left),
-                c.cycle_s,
-                ROUTE_FORCE_FLOOR,
-            ),
+            force_max,
             ..c.apf
         };
         let resultant = resultant_force(
