@@ -24,8 +24,14 @@ pub fn approach_force_max(force_max: f64, free_m: f64, approach: f64, per_force_
     if approach <= 0.0 || per_force_m <= 0.0 {
         return force_max;
     }
-    (0.5 * free_m.max(0.0) / (per_force_m * approach)).min(force_max)
+    // Never quite zero: the controller turns towards the force's direction whatever its size
+    // (Eq. 12's heading term), and a zero force has none.
+    (0.5 * free_m.max(0.0) / (per_force_m * approach)).clamp(MIN_FORCE, force_max)
 }
+
+/// The smallest limit [`approach_force_max`] gives: small enough to move no measurable distance,
+/// large enough to keep a direction.
+pub const MIN_FORCE: f64 = 1e-6;
 
 #[cfg(test)]
 mod tests {
@@ -45,8 +51,8 @@ mod tests {
         assert_eq!(approach_force_max(2.5, 0.05, -0.3, 0.04896), 2.5);
         assert_eq!(approach_force_max(2.5, 0.05, 0.0, 0.04896), 2.5);
         assert_eq!(approach_force_max(2.5, 1.0, 1.0, 0.04896), 2.5);
-        // Touching and heading in: no force.
-        assert_eq!(approach_force_max(2.5, 0.0, 1.0, 0.04896), 0.0);
+        // Touching and heading in: no force to speak of, but still a direction to turn to.
+        assert_eq!(approach_force_max(2.5, 0.0, 1.0, 0.04896), MIN_FORCE);
     }
 
     #[test]
