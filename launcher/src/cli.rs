@@ -356,7 +356,7 @@ fn validate(file: &Path, sets: &[String], swaps: &[String]) -> i32 {
                 runtime::say!("warning: {w}");
             }
             if let Err(e) = launch.config.planner.settings.check(scenario.perception) {
-                eprintln!("error: {e}");
+                runtime::say!("error: {e}");
                 return 1;
             }
             let sensor = match launch.sensor_implementation(&scenario) {
@@ -516,7 +516,7 @@ fn simulate_command(
             ..opts
         };
         if let Err(e) = opts.planner.check(scenario.perception) {
-            eprintln!("error: {e}");
+            runtime::say!("error: {e}");
             return 1;
         }
         let (o, _) = simulate(&scenario, &opts);
