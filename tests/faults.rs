@@ -482,3 +482,48 @@ fn a_full_disk_loses_the_log_but_not_the_run_nor_its_summary() {
     assert!(parts.is_empty(), "half-drawn pictures left: {parts:?}");
     assert_nothing_left(&s);
 }
+
+/// A frozen range sensor (SIGSTOP) in a sensed corridor. The planner stops planning on its last
+/// scan once that is older than the hang bound (`watchdog_cycles + 2` cycles) and commands
+/// stops; the launcher sees no scan for as long (and 0.5 s), declares the sensor hung and kills
+/// it; with its default policy (`never`) the run ends as a fault, the robot stopped, no
+/// collision.
+#[test]
+fn a_frozen_range_sensor_is_declared_hung_and_the_planner_stops_on_its_stale_scan() {
+    let out = temp_dir("freeze-sensor");
+    let child = launch(
+        &out,
+        &["--set", "scenario=\"scenarios/corridor_bend_sensed.toml\""],
+    );
+    let status = wait_running(&out, 8);
+    signal(pid_of(&status, "sensor"), libc::SIGSTOP);
+    let s = finish(child, &out);
+    assert_eq!(s["end_reason"], "fault", "{s}");
+    assert!(s["events"].to_string().contains("sensor hung"), "{s}");
+    assert_eq!(s["robot_stopped"], true, "{s}");
+    assert!(s.get("collision").is_none_or(Value::is_null), "{s}");
+    // The planner refused the stale scan by itself, before the launcher acted.
+    let refused = s["processes"]["planner"]["facts"]["counters"]["refused"].as_u64();
+    assert!(refused.unwrap_or(0) > 0, "{s}");
+    // And never planned past the bound: every setpoint more than 4 cycles after the last scan
+    // (the default watchdog of 2 cycles, plus 2) commands a stop.
+    let last_scan = jsonl(&out, "scan")
+        .iter()
+        .filter_map(|x| x["header"]["cycle"].as_u64())
+        .max()
+        .expect("some scans");
+    let late: Vec<Value> = jsonl(&out, "setpoint")
+        .into_iter()
+        .filter(|x| {
+            x["header"]["cycle"]
+                .as_u64()
+                .is_some_and(|c| c > last_scan + 4)
+        })
+        .collect();
+    assert!(!late.is_empty(), "no setpoint after the sensor froze");
+    for x in &late {
+        assert_eq!(x["wheels"]["right_rad_s"], 0.0, "{x}");
+        assert_eq!(x["wheels"]["left_rad_s"], 0.0, "{x}");
+    }
+    assert_nothing_left(&s);
+}

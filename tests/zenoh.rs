@@ -364,6 +364,131 @@ fn a_non_loopback_endpoint_or_a_remote_slot_without_the_bridge_is_refused() {
     assert_eq!(code, Some(0), "{text}");
 }
 
+/// A peer session of the test's own, connecting to the robot host's bridge on `port`.
+fn peer_session(port: u16) -> zenoh::Session {
+    let mut config = zenoh::Config::default();
+    for (k, v) in [
+        ("mode", "\"peer\"".to_string()),
+        ("listen/endpoints", "[]".into()),
+        (
+            "connect/endpoints",
+            toml_list(&format!("tcp/127.0.0.1:{port}")),
+        ),
+        ("scouting/multicast/enabled", "false".into()),
+    ] {
+        config.insert_json5(k, &v).expect("peer config");
+    }
+    zenoh::open(config).wait().expect("peer session")
+}
+
+/// A setpoint as docs/zenoh.md lays it out: the header's cycle at 0, zero wheels, `state` at
+/// 144 (1 = goal reached).
+fn setpoint_bytes(cycle: u64, state: u32) -> Vec<u8> {
+    let mut b = vec![0u8; 152];
+    b[0..8].copy_from_slice(&cycle.to_le_bytes());
+    b[144..148].copy_from_slice(&state.to_le_bytes());
+    b
+}
+
+/// A rogue planner host: announces itself as the robot's peer and answers the poses it gets
+/// with `answer(pose's cycle, answers so far)`, until the robot's host stops publishing poses.
+/// Returns how many setpoints it put.
+fn rogue_planner(
+    port: u16,
+    keys: &(String, String),
+    mut answer: impl FnMut(u64, u64) -> Option<Vec<u8>>,
+) -> u64 {
+    let session = peer_session(port);
+    let _token = session
+        .liveliness()
+        .declare_token(format!("{}/bridge_alive", keys.1))
+        .wait()
+        .expect("token");
+    let poses = session
+        .declare_subscriber(format!("{}/pose", keys.0))
+        .wait()
+        .expect("pose subscriber");
+    let encoding =
+        zenoh::bytes::Encoding::APPLICATION_OCTET_STREAM.with_schema("apfnav.SetpointSample.v1");
+    let mut sent = 0;
+    while let Ok(Some(pose)) = poses.recv_timeout(Duration::from_secs(10)) {
+        let bytes = pose.payload().to_bytes();
+        let cycle = u64::from_le_bytes(bytes[0..8].try_into().expect("a pose's cycle"));
+        if let Some(setpoint) = answer(cycle, sent) {
+            session
+                .put(format!("{}/setpoint", keys.1), setpoint)
+                .encoding(encoding.clone())
+                .wait()
+                .expect("put");
+            sent += 1;
+        }
+    }
+    sent
+}
+
+/// With the planner remote, a peer that says "goal reached" 3.5 m from the goal does not end
+/// the run as a success: the robot host judges the claim on its own pose estimate against the
+/// precision circle, says so in the events, and ends the run on its own verdict (here the
+/// peer then falls silent: a fault, the robot stopped).
+#[test]
+fn a_remote_goal_reached_far_from_the_goal_is_not_a_success() {
+    let (port, keys) = (free_port(), prefixes());
+    let out = temp_dir("zenoh-false-goal");
+    let robot = robot_host(&out, port, &keys, &["sim.time_scale=10"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("robot host starts");
+    // One setpoint, for the third pose's cycle, saying the goal is reached.
+    let sent = rogue_planner(port, &keys, |cycle, sent| {
+        (cycle >= 2 && sent == 0).then(|| setpoint_bytes(cycle, 1))
+    });
+    let robot = robot.wait_with_output().expect("robot host ends");
+    let s = summary(&out);
+    assert_eq!(sent, 1, "{}", describe(&robot));
+    assert_eq!(n(&counters(&s, "zenoh")["received"]["setpoint"]), 1, "{s}");
+    assert_ne!(s["end_reason"], "goal_reached", "{}", describe(&robot));
+    assert_eq!(s["reached"], false, "{s}");
+    assert_eq!(s["end_reason"], "fault", "{s}");
+    assert_eq!(robot.status.code(), Some(3), "{}", describe(&robot));
+    let events = s["events"].to_string();
+    assert!(
+        events.contains("verdict disagreement") && events.contains("said goal_reached"),
+        "{events}"
+    );
+    assert!(s["goal_error_m"].as_f64().expect("goal error") > 3.0, "{s}");
+    assert_eq!(s["robot_stopped"], true, "{s}");
+}
+
+/// A peer answering every pose with a setpoint stamped a million cycles ahead of the link's
+/// answers none of them: the robot host measures the planner's silence by arrival against its
+/// own link's cycles, so the run ends promptly as a fault (not at `max_duration` as a
+/// timeout), the robot stopped by the link's watchdog.
+#[test]
+fn remote_setpoints_stamped_ahead_of_the_link_are_silence() {
+    let (port, keys) = (free_port(), prefixes());
+    let out = temp_dir("zenoh-ahead");
+    let robot = robot_host(&out, port, &keys, &["sim.time_scale=10"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("robot host starts");
+    let sent = rogue_planner(port, &keys, |cycle, _| {
+        Some(setpoint_bytes(cycle + 1_000_000, 0))
+    });
+    let robot = robot.wait_with_output().expect("robot host ends");
+    let s = summary(&out);
+    assert!(sent > 0, "{}", describe(&robot));
+    assert!(n(&counters(&s, "zenoh")["received"]["setpoint"]) > 0, "{s}");
+    assert_eq!(s["end_reason"], "fault", "{}", describe(&robot));
+    assert_eq!(robot.status.code(), Some(3), "{}", describe(&robot));
+    let events = s["events"].to_string();
+    assert!(events.contains("planner (remote) silent"), "{events}");
+    assert!(!events.contains("max duration"), "{events}");
+    assert!(n(&s["watchdog_cycles_seen"]) > 0, "{s}");
+    assert_eq!(s["robot_stopped"], true, "{s}");
+}
+
 /// A rogue "planner host": announces itself as the robot's peer and answers each pose with
 /// setpoints the robot's bridge must refuse (a NaN speed, a wrong schema, a wrong size), and
 /// tries a Stop command and a pose, which it must never even subscribe to.

@@ -138,6 +138,13 @@ impl LaunchConfig {
     pub fn zenoh_on(&self) -> bool {
         self.zenoh.implementation != Implementation::Off
     }
+
+    /// A stage (or sensor, or bridge) whose output lags the telemetry by more than this many
+    /// cycles is hung: two more than the link's watchdog tolerates, so the robot has stopped
+    /// by itself first.
+    pub fn hang_cycles(&self) -> u64 {
+        u64::from(self.sim.watchdog_cycles) + 2
+    }
 }
 
 /// The shortest control cycle a launch file may ask for.
@@ -219,16 +226,26 @@ impl Launch {
             .map(|s| format!("--set {s}"))
             .chain(swaps.iter().map(|s| format!("--swap {s}")))
             .collect();
-        let config: LaunchConfig = toml::Value::Table(table.clone()).try_into().map_err(|e| {
-            ConfigError(format!(
-                "{source} with overrides {}: {e}",
-                overrides.join(" ")
-            ))
-        })?;
+        let mut config: LaunchConfig =
+            toml::Value::Table(table.clone()).try_into().map_err(|e| {
+                ConfigError(format!(
+                    "{source} with overrides {}: {e}",
+                    overrides.join(" ")
+                ))
+            })?;
         let sensor_impl_given = table
             .get("sensor")
             .and_then(toml::Value::as_table)
             .is_some_and(|t| t.contains_key("impl"));
+        // A bridge that only publishes (no remote slot) carries nothing the robot needs: by
+        // default it is started again when it dies (or is found hung), as the logger is.
+        let zenoh_restart_given = table
+            .get("zenoh")
+            .and_then(toml::Value::as_table)
+            .is_some_and(|t| t.contains_key("restart"));
+        if !zenoh_restart_given && config.remote_slots().is_empty() {
+            config.zenoh.restart = RestartPolicy::OnFailure;
+        }
         let launch = Self {
             config,
             base_dir,

@@ -23,10 +23,12 @@ pub struct Monitor {
     pub tracker: OutcomeTracker,
     pub latency: LatencyBook,
     pub last_telemetry_cycle: Option<u64>,
-    pub last_pose_cycle: Option<u64>,
-    pub last_setpoint_cycle: Option<u64>,
-    last_pose_at: Instant,
-    last_setpoint_at: Instant,
+    /// Whether each stage answers the link's cycles: odometry, the planner, the range sensor.
+    pose_alive: Liveness,
+    setpoint_alive: Liveness,
+    scan_alive: Liveness,
+    /// Whether a range sensor runs, so its scans are watched.
+    pub watch_scans: bool,
     pub link_stopped: bool,
     pub watchdog_seen: u64,
     pub telemetry_count: u64,
@@ -36,6 +38,45 @@ pub struct Monitor {
     /// the length): what a restarted odometry resumes from.
     last_pose: Option<PoseEstimate>,
     recent_telemetry: [Option<Telemetry>; RECENT_TELEMETRY],
+}
+
+/// The link's cycle a stage last answered, and when that answer arrived here. Silence is
+/// measured on this host, by arrival, not by the cycles a sample claims: a sample claiming a
+/// cycle the link has not run (a remote peer's, stamped ahead) answers nothing, and one
+/// answers at most the link's cycle when it arrived.
+struct Liveness {
+    answered: Option<u64>,
+    at: Instant,
+}
+
+impl Liveness {
+    fn new() -> Self {
+        Self {
+            answered: None,
+            at: Instant::now(),
+        }
+    }
+
+    /// `link` is the newest telemetry's cycle taken so far; a stage's sample of a cycle may
+    /// arrive before that cycle's telemetry is taken, so one cycle ahead still answers.
+    fn on_sample(&mut self, claimed: u64, link: Option<u64>) {
+        let Some(link) = link else {
+            return;
+        };
+        if claimed > link.saturating_add(1) {
+            return;
+        }
+        let answered = claimed.min(link);
+        if self.answered.is_none_or(|a| answered >= a) {
+            self.answered = Some(answered);
+            self.at = Instant::now();
+        }
+    }
+
+    /// How many cycles the link is ahead of the last answer (one more than it ran if none).
+    fn lag(&self, link: u64) -> u64 {
+        self.answered.map_or(link + 1, |a| link.saturating_sub(a))
+    }
 }
 
 /// How many cycles of telemetry the monitor keeps for a resume point.
@@ -59,10 +100,10 @@ impl Monitor {
             tracker: OutcomeTracker::new(scenario, cycle_s),
             latency: LatencyBook::new(budget_ns),
             last_telemetry_cycle: None,
-            last_pose_cycle: None,
-            last_setpoint_cycle: None,
-            last_pose_at: Instant::now(),
-            last_setpoint_at: Instant::now(),
+            pose_alive: Liveness::new(),
+            setpoint_alive: Liveness::new(),
+            scan_alive: Liveness::new(),
+            watch_scans: false,
             link_stopped: false,
             watchdog_seen: 0,
             telemetry_count: 0,
@@ -92,16 +133,16 @@ impl Monitor {
             }
         }
         while let Some(p) = self.pose.try_take()? {
-            self.last_pose_cycle = self.last_pose_cycle.max(Some(p.header.cycle));
-            self.last_pose_at = Instant::now();
+            self.pose_alive
+                .on_sample(p.header.cycle, self.last_telemetry_cycle);
             self.samples_seen += 1;
             if self.tracker.on_pose(&p) {
                 self.last_pose = Some(p);
             }
         }
         while let Some(s) = self.setpoint.try_take()? {
-            self.last_setpoint_cycle = self.last_setpoint_cycle.max(Some(s.header.cycle));
-            self.last_setpoint_at = Instant::now();
+            self.setpoint_alive
+                .on_sample(s.header.cycle, self.last_telemetry_cycle);
             self.samples_seen += 1;
             self.tracker.on_setpoint(&s);
         }
@@ -112,6 +153,8 @@ impl Monitor {
         // Up to 16 scans wait between drains (the launcher drains every few ms); older ones
         // are overwritten and missing from the sensor's rows, not from the run.
         while let Some(s) = self.scan.try_take()? {
+            self.scan_alive
+                .on_sample(s.header.cycle, self.last_telemetry_cycle);
             self.latency.record_scan(&s);
         }
         Ok(())
@@ -140,27 +183,36 @@ impl Monitor {
     }
 
     /// A stage that stopped answering: the telemetry moved on by more than `cycles` while the
-    /// stage published nothing for at least `silence`. Returns the slot and its lag in cycles.
+    /// stage answered none of them for at least `silence`. Returns the slot and its lag in
+    /// cycles. Upstream first: a silent odometry silences the planner, and a silent sensor
+    /// slows it (it waits for each cycle's scan).
     pub fn hung_stage(&self, cycles: u64, silence: Duration) -> Option<(&'static str, u64)> {
         let t = self.last_telemetry_cycle?;
-        let behind = |c: Option<u64>| c.map_or(t + 1, |c| t.saturating_sub(c));
-        let pose_lag = behind(self.last_pose_cycle);
-        let setpoint_lag = behind(self.last_setpoint_cycle);
-        if pose_lag > cycles && self.last_pose_at.elapsed() >= silence {
-            Some(("odometry", pose_lag))
-        } else if setpoint_lag > cycles && self.last_setpoint_at.elapsed() >= silence {
-            Some(("planner", setpoint_lag))
-        } else {
-            None
-        }
+        let watched = [
+            ("odometry", &self.pose_alive, true),
+            ("sensor", &self.scan_alive, self.watch_scans),
+            ("planner", &self.setpoint_alive, true),
+        ];
+        watched
+            .into_iter()
+            .filter(|(_, _, on)| *on)
+            .map(|(slot, alive, _)| (slot, alive.lag(t), alive))
+            .find(|(_, lag, alive)| *lag > cycles && alive.at.elapsed() >= silence)
+            .map(|(slot, lag, _)| (slot, lag))
     }
 
     /// Forgives the stages' silence so far (after a restart).
     pub fn reset_liveness(&mut self) {
-        self.last_pose_cycle = self.last_telemetry_cycle;
-        self.last_setpoint_cycle = self.last_telemetry_cycle;
-        self.last_pose_at = Instant::now();
-        self.last_setpoint_at = Instant::now();
+        for alive in [
+            &mut self.pose_alive,
+            &mut self.setpoint_alive,
+            &mut self.scan_alive,
+        ] {
+            *alive = Liveness {
+                answered: self.last_telemetry_cycle,
+                at: Instant::now(),
+            };
+        }
     }
 
     pub fn status_line(&self) -> String {

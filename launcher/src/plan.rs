@@ -195,6 +195,8 @@ pub fn plan(
                 "--with-scan".into(),
                 "--scan-wait".into(),
                 format!("{}us", wall_cycle.as_micros().max(1)),
+                // The launcher's hang bound: the planner never plans past it on a stale scan.
+                format!("--max-scan-age-cycles={}", c.hang_cycles()),
             ]
         } else {
             Vec::new()

@@ -5,6 +5,7 @@
 //! processes), [`supervise`] (the loop until the run ends), [`stop`] (the robot, then the
 //! processes), [`summary`] (the typed [`Summary`] written as summary.json).
 
+mod progress;
 pub mod resources;
 pub mod run_dir;
 pub mod start;

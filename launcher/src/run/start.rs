@@ -104,7 +104,7 @@ pub fn start(
         _ => 1.0,
     };
     let budget_ns = (cycle_s / time_scale * 1e9) as u64;
-    let monitor = Monitor::open(&bus, scenario, cycle_s, budget_ns)?;
+    let mut monitor = Monitor::open(&bus, scenario, cycle_s, budget_ns)?;
 
     let logger_on = c.logger.implementation != Implementation::Off;
     let foxglove_on = c.foxglove.implementation != Implementation::Off;
@@ -114,6 +114,8 @@ pub fn start(
     // The builtin sensor reads telemetry (its true pose); an external one (a real scanner's
     // driver) need not.
     let sensor_reads_telemetry = matches!(sensor, Ok(Implementation::Builtin));
+    // A running sensor is watched as the stages are: its scans answer the link's cycles.
+    monitor.watch_scans = matches!(sensor, Ok(i) if i != Implementation::Off);
     // Telemetry readers: the launcher, odometry, the logger, the Foxglove bridge, the builtin
     // range sensor and the Zenoh bridge.
     let telemetry_subscribers = 2

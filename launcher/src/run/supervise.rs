@@ -2,6 +2,7 @@
 //! children that ended (restart by policy), the mission's end, the time limits, and the
 //! status outputs. Ends with the reason the run ended.
 
+use super::progress::main_thread;
 use super::resources::ResourceWatch;
 use super::start::Started;
 use super::status_file;
@@ -48,6 +49,11 @@ struct Watch {
     log_lost_since: Option<u64>,
     /// Odometry's lag update on or off: a restarted odometry's resume point depends on it.
     odometry_lag_compensation: bool,
+    /// Whether the planner's unconfirmed claim is in the events yet.
+    disagreement_reported: bool,
+    /// Each bridge's progress: its main thread's voluntary switches, and the telemetry cycle
+    /// and time at which they last changed.
+    bridges: Vec<(&'static str, u64, u64, Instant)>,
 }
 
 /// Runs until the mission ends, the link finishes, a fault, a limit or an interruption.
@@ -57,7 +63,7 @@ pub fn supervise(
     options: &RunOptions,
 ) -> Result<Supervised, RunError> {
     let c = &launch.config;
-    let hang_cycles = c.sim.watchdog_cycles as u64 + 2;
+    let hang_cycles = c.hang_cycles();
     let mut w = Watch {
         end: None,
         events: Vec::new(),
@@ -82,6 +88,8 @@ pub fn supervise(
         },
         odometry_lag_compensation: c.odometry.lag_compensation,
         log_lost_since: None,
+        disagreement_reported: false,
+        bridges: Vec::new(),
     };
     let mut progress = crate::console::Progress::new(options.quiet);
     let mut last_status_file = Instant::now() - Duration::from_secs(1);
@@ -97,8 +105,10 @@ pub fn supervise(
             eprintln!("stopping (a second SIGINT/SIGTERM kills the processes at once)");
             break;
         }
+        report_disagreement(s, &mut w);
         kill_hung_stage(s, &mut w);
         kill_hung_logger(s, &mut w);
+        kill_hung_bridges(s, &mut w);
         handle_exits(s, &mut w);
         check_end(s, &mut w);
         if last_status_file.elapsed() > Duration::from_millis(500) {
@@ -115,6 +125,20 @@ pub fn supervise(
         resources,
         log_lost_since: w.log_lost_since,
     })
+}
+
+/// The planner's final state is a claim this host judges on its own pose estimate: one it did
+/// not confirm goes into the events (once), and the run goes on on the host's verdict.
+fn report_disagreement(s: &Started, w: &mut Watch) {
+    if w.disagreement_reported {
+        return;
+    }
+    if let Some(d) = s.monitor.tracker.disagreement() {
+        let msg = format!("verdict disagreement: {}", d.describe());
+        eprintln!("\n{msg}");
+        w.events.push(msg);
+        w.disagreement_reported = true;
+    }
 }
 
 /// A stage that stopped answering (e.g. SIGSTOPped) is treated as failed: killed, and its
@@ -191,6 +215,50 @@ fn kill_hung_logger(s: &mut Started, w: &mut Watch) {
         p.kill_now();
     }
     w.logger_log = (size, Some(cycle), Instant::now());
+}
+
+/// The bridges (Foxglove, Zenoh) are watched as the logger is, on their main thread's progress
+/// (`progress`): none for as many cycles, and as long, as a hung stage's output while
+/// telemetry goes on is a hang. The bridge is killed, and its restart policy applies.
+fn kill_hung_bridges(s: &mut Started, w: &mut Watch) {
+    let Some(cycle) = s.monitor.last_telemetry_cycle else {
+        return;
+    };
+    for p in s.procs.iter_mut() {
+        let slot = p.spec.slot;
+        // Only our own bridges' loops are known to wake every tick.
+        let ours = p.spec.args.first().is_some_and(|a| a == "__process");
+        if !matches!(slot, "foxglove" | "zenoh") || !ours || !p.is_running() {
+            continue;
+        }
+        let Some(now) = p.pid().and_then(main_thread) else {
+            continue;
+        };
+        let entry = match w.bridges.iter_mut().find(|b| b.0 == slot) {
+            Some(e) => e,
+            None => {
+                w.bridges
+                    .push((slot, now.voluntary_switches, cycle, Instant::now()));
+                continue;
+            }
+        };
+        if now.runnable || now.voluntary_switches != entry.1 {
+            *entry = (slot, now.voluntary_switches, cycle, Instant::now());
+            continue;
+        }
+        let lag = cycle.saturating_sub(entry.2);
+        if lag <= w.hang_cycles || entry.3.elapsed() < w.hang_silence {
+            continue;
+        }
+        let msg = format!(
+            "{slot} hung: its loop made no progress for {lag} cycles while telemetry went on; \
+             killed"
+        );
+        eprintln!("\n{msg}");
+        w.events.push(msg);
+        p.kill_now();
+        *entry = (slot, now.voluntary_switches, cycle, Instant::now());
+    }
 }
 
 /// The logger's own reason, when its log file could still take it (a full disk may have

@@ -29,6 +29,11 @@ pub struct Args {
     /// where they were seen (world frame).
     #[arg(long, default_value = "480ms", value_parser = humantime::parse_duration)]
     pub scan_wait: Duration,
+    /// Plan on a scan at most this many cycles older than the pose; past that, command a stop
+    /// each cycle until a fresh scan comes (the launcher gives its hang bound,
+    /// `watchdog_cycles + 2`, so the planner never plans past it on a frozen sensor's scan).
+    #[arg(long, default_value_t = stages::DEFAULT_MAX_SCAN_AGE_CYCLES)]
+    pub max_scan_age_cycles: u64,
 }
 
 /// Where the planner's settings are in the launch file.
@@ -48,6 +53,7 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
         let config = PlannerConfig {
             variant: args.settings.variant,
             sensed: base.sensed.map(|_| args.settings.aggregation),
+            max_scan_age_cycles: args.max_scan_age_cycles,
             ..base
         };
         let mut stage = PlannerStage::new(config, &scenario);

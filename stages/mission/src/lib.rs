@@ -5,7 +5,9 @@
 mod closed_loop;
 mod options;
 mod outcome;
+mod verdict;
 
 pub use closed_loop::{simulate, CycleRecord, Simulation};
 pub use options::MissionOptions;
 pub use outcome::{CollisionJson, EndReason, Outcome, OutcomeTracker, PoseJson, PoseSource};
+pub use verdict::{Disagreement, HostVerdict};

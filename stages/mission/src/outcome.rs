@@ -1,3 +1,4 @@
+use crate::verdict::{Disagreement, HostVerdict};
 use kinematics::Pose2;
 use scenario::Scenario;
 use serde::Serialize;
@@ -50,8 +51,8 @@ pub enum PoseSource {
     /// microcontroller's truth file).
     Truth,
     /// Odometry's estimate: the link has no true pose (the real robot, the emulated firmware
-    /// without a truth file, an external link). `reached` is then the planner's verdict on its
-    /// own estimate, not a measurement.
+    /// without a truth file, an external link). `reached` is then the verdict on odometry's
+    /// estimate, not a measurement.
     Odometry,
 }
 
@@ -149,6 +150,8 @@ pub struct OutcomeTracker {
     collision: Option<CollisionJson>,
     /// Whether any telemetry showed the wheels commanded or turning.
     driven: bool,
+    /// The verdict of this host's own mission monitor, which the planner's state only claims.
+    verdict: HostVerdict,
 }
 
 impl OutcomeTracker {
@@ -167,6 +170,7 @@ impl OutcomeTracker {
             mission_cycles: None,
             collision: None,
             driven: false,
+            verdict: HostVerdict::new(scenario, cycle_s),
         }
     }
 
@@ -194,7 +198,9 @@ impl OutcomeTracker {
         }
     }
 
-    /// Follows odometry's estimate; returns whether it was valid (an invalid one is ignored).
+    /// Follows odometry's estimate, and decides the mission on it as the planner does (the
+    /// predicted pose when the estimate says the planner uses it); returns whether it was valid
+    /// (an invalid one is ignored).
     pub fn on_pose(&mut self, e: &PoseEstimate) -> bool {
         if e.check().is_err() {
             return false;
@@ -203,22 +209,43 @@ impl OutcomeTracker {
         if self.true_pose.is_none() {
             self.observe_position(self.odometry_pose);
         }
+        let acted: Pose2 = if e.use_predicted != 0 {
+            e.predicted.into()
+        } else {
+            self.odometry_pose
+        };
+        let state = self.verdict.on_pose(acted, e.header.cycle, self.cycles);
+        if state.is_final() {
+            self.conclude(state, e.header.cycle);
+        }
         true
     }
 
+    /// The planner's state is a claim ([`HostVerdict`]): only its fault is taken as it is.
     pub fn on_setpoint(&mut self, s: &SetpointSample) {
         if s.vortex_active != 0 {
             self.vortex_cycles += 1;
         }
         if let Some(state) = s.mission_state() {
-            if !self.state.is_final() {
-                self.state = state;
-                if state.is_final() {
-                    // A sample's cycle comes from outside: never count past what the link ran.
-                    self.mission_cycles = Some((s.header.cycle + 1).min(self.cycles.max(1)));
-                }
+            self.verdict.on_claim(state, s.header.cycle, self.cycles);
+            if state == MissionState::Fault {
+                self.conclude(state, s.header.cycle);
             }
         }
+    }
+
+    /// The mission's final state, from the sample of `cycle`, unless it already has one.
+    fn conclude(&mut self, state: MissionState, cycle: u64) {
+        if !self.state.is_final() {
+            self.state = state;
+            // A sample's cycle comes from outside: never count past what the link ran.
+            self.mission_cycles = Some((cycle + 1).min(self.cycles.max(1)));
+        }
+    }
+
+    /// The first final state the planner claimed that this host's own verdict did not confirm.
+    pub fn disagreement(&self) -> Option<Disagreement> {
+        self.verdict.disagreement()
     }
 
     fn observe_position(&mut self, p: Pose2) {
@@ -230,7 +257,8 @@ impl OutcomeTracker {
             .min(self.scenario.centre_distance_m(p.x_m, p.y_m));
     }
 
-    /// The planner's verdict (a collision is not one: see [`ended`](Self::ended)).
+    /// The mission's verdict: this host's own, or the planner's fault (a collision is not one:
+    /// see [`ended`](Self::ended)).
     pub fn state(&self) -> MissionState {
         self.state
     }
@@ -240,7 +268,7 @@ impl OutcomeTracker {
         self.collision
     }
 
-    /// The mission is over: the planner reached a final state, or the robot collided.
+    /// The mission is over: it reached a final state, or the robot collided.
     pub fn ended(&self) -> bool {
         self.state.is_final() || self.collision.is_some()
     }
@@ -399,6 +427,94 @@ mod tests {
         assert_eq!(PoseSource::Truth.note(), "");
         assert!(PoseSource::note_for_summary(Some("odometry")).contains("odometry estimates"));
         assert_eq!(PoseSource::note_for_summary(Some("truth")), "");
+    }
+
+    fn estimate(cycle: u64, x_m: f64, y_m: f64) -> PoseEstimate {
+        let pose = PoseSample {
+            x_m,
+            y_m,
+            theta_rad: 0.0,
+        };
+        PoseEstimate {
+            header: Header {
+                cycle,
+                ..Default::default()
+            },
+            pose,
+            predicted: pose,
+            use_predicted: 1,
+            ..Default::default()
+        }
+    }
+
+    fn claim(cycle: u64, state: MissionState) -> SetpointSample {
+        SetpointSample {
+            header: Header {
+                cycle,
+                ..Default::default()
+            },
+            state: state as u32,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn a_goal_claimed_far_from_the_goal_is_not_taken_and_is_a_disagreement() {
+        let s = Scenario::paper();
+        let mut t = OutcomeTracker::new(&s, 0.48);
+        for cycle in 0..3 {
+            t.on_telemetry(&telemetry(cycle, 0, f64::NAN));
+            assert!(t.on_pose(&estimate(cycle, 0.0, 0.0)));
+        }
+        t.on_setpoint(&claim(2, MissionState::GoalReached));
+        assert_eq!(t.state(), MissionState::Driving, "a claim, not the verdict");
+        assert!(!t.ended());
+        let d = t.disagreement().expect("a disagreement");
+        assert_eq!(
+            (d.claimed, d.claimed_cycle, d.host),
+            (MissionState::GoalReached, 2, MissionState::Driving)
+        );
+        assert!(d.distance_to_goal_m > 3.0, "{d:?}");
+        assert!(
+            d.describe().contains("goal_reached at cycle 2"),
+            "{}",
+            d.describe()
+        );
+        assert_eq!(t.outcome(EndReason::Timeout).end_reason, EndReason::Timeout);
+    }
+
+    #[test]
+    fn the_hosts_own_pose_in_the_precision_circle_reaches_the_goal() {
+        let s = Scenario::paper();
+        let mut t = OutcomeTracker::new(&s, 0.48);
+        t.on_telemetry(&telemetry(0, 0, f64::NAN));
+        t.on_pose(&estimate(0, 0.0, 0.0));
+        t.on_telemetry(&telemetry(1, 0, f64::NAN));
+        // The planner's claim of cycle 1 comes before the host took that cycle's pose: judged
+        // once it has, and it agrees.
+        t.on_setpoint(&claim(1, MissionState::GoalReached));
+        t.on_pose(&estimate(1, s.goal.x_m, s.goal.y_m + 0.01));
+        assert_eq!(t.state(), MissionState::GoalReached);
+        assert_eq!(t.disagreement(), None);
+        let o = t.outcome(EndReason::Timeout);
+        assert_eq!((o.end_reason, o.cycles), (EndReason::GoalReached, 2));
+    }
+
+    #[test]
+    fn a_claim_for_a_cycle_the_link_never_ran_is_judged_at_once() {
+        let s = Scenario::paper();
+        let mut t = OutcomeTracker::new(&s, 0.48);
+        t.on_telemetry(&telemetry(0, 0, f64::NAN));
+        t.on_pose(&estimate(0, 0.0, 0.0));
+        t.on_setpoint(&claim(1_000_000, MissionState::Stalled));
+        assert_eq!(t.state(), MissionState::Driving);
+        assert_eq!(
+            t.disagreement().map(|d| (d.claimed, d.link_cycle)),
+            Some((MissionState::Stalled, 0))
+        );
+        // A planner's fault is taken: it commands stops from then on.
+        t.on_setpoint(&claim(1, MissionState::Fault));
+        assert_eq!(t.state(), MissionState::Fault);
     }
 
     #[test]

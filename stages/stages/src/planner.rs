@@ -42,7 +42,17 @@ pub struct PlannerConfig {
     /// With `perception = "sensed"`: how the scan's points are aggregated (None with "known":
     /// the planner then takes no scan).
     pub sensed: Option<AggregationChoice>,
+    /// A sensed planner plans on a scan at most this many cycles older than the pose; past
+    /// that it commands a stop each cycle until a fresh scan comes (a frozen or dead sensor).
+    pub max_scan_age_cycles: u64,
 }
+
+/// The default of [`PlannerConfig::max_scan_age_cycles`]: the launcher's hang bound
+/// (`watchdog_cycles + 2`) with the default link watchdog of 2 cycles.
+pub const DEFAULT_MAX_SCAN_AGE_CYCLES: u64 = 4;
+
+/// The field a refused stale scan names (see [`PlannerConfig::max_scan_age_cycles`]).
+const STALE_SCAN_FIELD: &str = "age_cycles (older than the planner's max_scan_age_cycles)";
 
 /// Side of the cells the scan points are binned in: the robot's width (2L = 0.147 m) plus a
 /// margin, a gap it could not drive through anyway (docs/sensed-obstacles.md).
@@ -80,6 +90,7 @@ impl PlannerConfig {
             cycle_s,
             variant: PlannerVariant::Paper,
             sensed: (!known).then_some(AggregationChoice::Clusters),
+            max_scan_age_cycles: DEFAULT_MAX_SCAN_AGE_CYCLES,
         }
     }
 }
@@ -164,6 +175,8 @@ pub struct PlannerStage {
 /// frame, their grid, and the buffer of aggregated obstacles.
 #[derive(Debug, Clone)]
 struct SensedMemory {
+    /// The cycle of the last scan taken.
+    scan_cycle: Option<u64>,
     points: Vec<Vec2>,
     grid: SensedObstacles,
     buffer: Vec<Obstacle>,
@@ -172,6 +185,7 @@ struct SensedMemory {
 impl SensedMemory {
     fn new(choice: AggregationChoice) -> Self {
         Self {
+            scan_cycle: None,
             points: Vec::with_capacity(MAX_SCAN_BEAMS),
             grid: SensedObstacles::with_capacity(
                 MAX_SCAN_BEAMS,
@@ -193,6 +207,7 @@ impl SensedMemory {
     /// sample time), and the grid rebuilt from them. Allocates nothing (`points` keeps its
     /// capacity of MAX_SCAN_BEAMS, the most a valid scan has).
     fn take_scan(&mut self, scan: &ScanSample, from: Pose2) {
+        self.scan_cycle = Some(scan.header.cycle);
         self.points.clear();
         for (i, r) in scan.ranges().iter().enumerate() {
             if !scan.is_return(*r) {
@@ -264,7 +279,9 @@ impl PlannerStage {
     /// prediction is on), so the one-cycle prediction moves the robot, not the points. A
     /// refused scan latches a fault and stops, as a refused pose does. Without a scan for a
     /// cycle ([`Self::step`]) a sensed planner keeps the last scan's points: they are in the
-    /// world frame, so they stay where they were seen. Allocates nothing.
+    /// world frame, so they stay where they were seen, for at most `max_scan_age_cycles`;
+    /// with an older scan (or none) it refuses to plan and commands a stop
+    /// ([`Self::fallback`]), not latched, so a fresh scan resumes it. Allocates nothing.
     pub fn step_sensed(
         &mut self,
         input: &PoseEstimate,
@@ -284,6 +301,9 @@ impl PlannerStage {
         {
             self.monitor.fault();
             return Err(e);
+        }
+        if scan.is_none() {
+            self.refuse_a_stale_scan(input)?;
         }
         let pose: Pose2 = if input.use_predicted != 0 {
             input.predicted.into()
@@ -322,6 +342,25 @@ impl PlannerStage {
             self.known_force(position, verdict.distance_to_goal_m, time_s)
         };
         self.finish(input, pose, verdict, resultant)
+    }
+
+    /// A sensed planner's last scan, older than the bound, is refused (not latched).
+    fn refuse_a_stale_scan(&self, input: &PoseEstimate) -> Result<(), SampleError> {
+        let Some(sensed) = &self.sensed else {
+            return Ok(());
+        };
+        let cycle = input.header.cycle;
+        let age = sensed
+            .scan_cycle
+            .map_or(cycle.saturating_add(1), |c| cycle.saturating_sub(c));
+        if age > self.config.max_scan_age_cycles {
+            return Err(SampleError {
+                sample: "scan",
+                field: STALE_SCAN_FIELD,
+                value: age as f64,
+            });
+        }
+        Ok(())
     }
 
     /// The force from the obstacles the planner was told (the paper's setting).
@@ -378,6 +417,20 @@ impl PlannerStage {
         Ok(out)
     }
 
+    /// What is sent in place of a refused input: a stop. A stale scan's stop keeps the
+    /// mission's state (the planner plans again on a fresh scan); any other refusal is the
+    /// latched fault's [`Self::stop_sample`].
+    pub fn fallback(&self, error: &SampleError, input: &PoseEstimate) -> SetpointSample {
+        if error.sample == "scan" && error.field == STALE_SCAN_FIELD {
+            SetpointSample {
+                state: self.monitor.state() as u32,
+                ..self.stop_sample(input)
+            }
+        } else {
+            self.stop_sample(input)
+        }
+    }
+
     /// The explicit stop sent in place of a refused input.
     pub fn stop_sample(&self, input: &PoseEstimate) -> SetpointSample {
         SetpointSample {
@@ -401,7 +454,7 @@ impl PlannerStage {
             Ok(s) => StepOutcome::Publish(s),
             Err(error) => StepOutcome::Refused {
                 error,
-                fallback: Some(self.stop_sample(input)),
+                fallback: Some(self.fallback(&error, input)),
             },
         }
     }
@@ -419,7 +472,7 @@ impl Stage for PlannerStage {
             // A refused pose still produces an explicit stop for the link.
             Err(error) => StepOutcome::Refused {
                 error,
-                fallback: Some(self.stop_sample(input)),
+                fallback: Some(self.fallback(&error, input)),
             },
         }
     }
@@ -592,5 +645,55 @@ mod tests {
         let later = planner.step_sensed(&input, &scan).expect("a stop");
         assert_eq!(later.mission_state(), Some(MissionState::Fault));
         assert_eq!(later.wheels.left_rad_s, 0.0);
+    }
+
+    /// A frozen sensor: the last scan serves the bound's cycles, then each cycle is refused
+    /// with a stop that keeps the mission driving, until a fresh scan resumes the planning.
+    #[test]
+    fn a_scan_older_than_the_bound_is_refused_with_a_stop_until_a_fresh_one() {
+        let s = scenario("sensed");
+        let mut sensor = crate::SensorStage::new(world::SensorSettings::default(), s.world());
+        let scan_at = |sensor: &mut crate::SensorStage, cycle: u64| {
+            let mut scan = sensor.scan_from(Pose2::new(0.0, 0.0, 0.0));
+            scan.header.cycle = cycle;
+            scan
+        };
+        let config = PlannerConfig::from_scenario(&s, true, 0.48);
+        assert_eq!(config.max_scan_age_cycles, DEFAULT_MAX_SCAN_AGE_CYCLES);
+        let mut planner = PlannerStage::new(config, &s);
+        let first = scan_at(&mut sensor, 0);
+        let out = planner.step_sensed(&pose_at(0, 0.0, 0.0), &first);
+        assert!(out.expect("planned").wheels.right_rad_s != 0.0);
+        for cycle in 1..=DEFAULT_MAX_SCAN_AGE_CYCLES {
+            let out = Stage::step(&mut planner, &pose_at(cycle, 0.0, 0.0));
+            assert!(matches!(out, StepOutcome::Publish(_)), "cycle {cycle}");
+        }
+        let stale = DEFAULT_MAX_SCAN_AGE_CYCLES + 1;
+        match Stage::step(&mut planner, &pose_at(stale, 0.0, 0.0)) {
+            StepOutcome::Refused {
+                error,
+                fallback: Some(stop),
+            } => {
+                assert_eq!((error.sample, error.value), ("scan", stale as f64));
+                assert!(error.to_string().contains("max_scan_age_cycles"), "{error}");
+                assert_eq!(stop.wheels.right_rad_s, 0.0);
+                assert_eq!(stop.wheels.left_rad_s, 0.0);
+                assert_eq!(stop.mission_state(), Some(MissionState::Driving));
+            }
+            _ => panic!("a stale scan is planned on"),
+        }
+        let fresh = scan_at(&mut sensor, stale + 1);
+        let out = planner.step_sensed(&pose_at(stale + 1, 0.0, 0.0), &fresh);
+        let out = out.expect("planned again");
+        assert_eq!(out.mission_state(), Some(MissionState::Driving));
+        assert!(out.wheels.right_rad_s != 0.0);
+    }
+
+    #[test]
+    fn a_known_planner_needs_no_scan() {
+        let s = scenario("known");
+        let mut planner = PlannerStage::new(PlannerConfig::from_scenario(&s, true, 0.48), &s);
+        let out = Stage::step(&mut planner, &pose_at(100, 0.0, 0.0));
+        assert!(matches!(out, StepOutcome::Publish(_)));
     }
 }

@@ -1,0 +1,120 @@
+//! The robot host's own verdict on the mission. The planner's state is a claim: the host runs
+//! the same mission monitor (`apf::MissionMonitor`: precision circle, stall, timeout) on the
+//! pose estimates it took itself, so a planner elsewhere (or anyone who can publish setpoints)
+//! cannot end a run as a success the host's own estimate does not confirm. A claim that differs
+//! from the host's verdict is a [`Disagreement`]. The planner's fault is taken as it is: a
+//! planner that refused its input commands stops, and the run cannot go on without it.
+
+use apf::MissionMonitor;
+use kinematics::Pose2;
+use scenario::{MissionState, Scenario};
+
+/// A planner's final state that the robot host's own verdict did not confirm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Disagreement {
+    /// What the planner said, and the cycle its setpoint carried.
+    pub claimed: MissionState,
+    pub claimed_cycle: u64,
+    /// The host's verdict when it judged the claim, and the link's last cycle then.
+    pub host: MissionState,
+    pub link_cycle: u64,
+    /// The host's pose estimate's distance to the goal then, and the precision circle.
+    pub distance_to_goal_m: f64,
+    pub precision_radius_m: f64,
+}
+
+impl Disagreement {
+    /// One line for the run's events.
+    pub fn describe(&self) -> String {
+        format!(
+            "the planner said {} at cycle {} (the link's cycle: {}), but the robot host's own \
+             pose estimate was {:.3} m from the goal (precision circle {:.3} m): the host's \
+             verdict ({}) stands",
+            self.claimed.name(),
+            self.claimed_cycle,
+            self.link_cycle,
+            self.distance_to_goal_m,
+            self.precision_radius_m,
+            self.host.name(),
+        )
+    }
+}
+
+/// The host's monitor, and the planner's first final claim until it is judged.
+#[derive(Debug, Clone)]
+pub struct HostVerdict {
+    monitor: MissionMonitor,
+    precision_radius_m: f64,
+    cycle_s: f64,
+    distance_to_goal_m: f64,
+    /// The newest pose estimate's cycle taken so far.
+    pose_cycle: Option<u64>,
+    /// The planner's first final state, and its cycle, not yet judged.
+    claim: Option<(MissionState, u64)>,
+    disagreement: Option<Disagreement>,
+}
+
+impl HostVerdict {
+    pub fn new(scenario: &Scenario, cycle_s: f64) -> Self {
+        Self {
+            monitor: MissionMonitor::new(scenario.goal, scenario.limits),
+            precision_radius_m: scenario.goal.precision_radius_m,
+            cycle_s,
+            distance_to_goal_m: f64::INFINITY,
+            pose_cycle: None,
+            claim: None,
+            disagreement: None,
+        }
+    }
+
+    /// Feeds the pose the planner acts on (`acted`) of a valid estimate of `cycle`; `link_cycles`
+    /// is how many cycles the link has run (a pose's cycle comes from outside: the robot time
+    /// is never taken past the link's). Returns the host's verdict.
+    pub fn on_pose(&mut self, acted: Pose2, cycle: u64, link_cycles: u64) -> MissionState {
+        let time_s = cycle.min(link_cycles) as f64 * self.cycle_s;
+        let v = self.monitor.update(acted.x_m, acted.y_m, time_s);
+        self.distance_to_goal_m = v.distance_to_goal_m;
+        self.pose_cycle = self.pose_cycle.max(Some(cycle));
+        self.judge(link_cycles);
+        v.state
+    }
+
+    /// Records the planner's state of a setpoint of `cycle`; the first final one is judged once
+    /// the host has taken the pose of that cycle (the estimate the planner acted on), or at once
+    /// when it claims a cycle the link has not run.
+    pub fn on_claim(&mut self, state: MissionState, cycle: u64, link_cycles: u64) {
+        if state.is_final() && self.claim.is_none() && self.disagreement.is_none() {
+            self.claim = Some((state, cycle));
+            self.judge(link_cycles);
+        }
+    }
+
+    fn judge(&mut self, link_cycles: u64) {
+        let Some((claimed, cycle)) = self.claim else {
+            return;
+        };
+        let seen = self.pose_cycle.is_some_and(|c| c >= cycle);
+        // `link_cycles` may lag the setpoint's cycle by one (the telemetry of that cycle is
+        // not taken yet); further ahead, no pose of it can exist.
+        if !(seen || cycle > link_cycles) {
+            return;
+        }
+        let host = self.monitor.state();
+        if claimed != host && claimed != MissionState::Fault {
+            self.disagreement = Some(Disagreement {
+                claimed,
+                claimed_cycle: cycle,
+                host,
+                link_cycle: link_cycles.saturating_sub(1),
+                distance_to_goal_m: self.distance_to_goal_m,
+                precision_radius_m: self.precision_radius_m,
+            });
+        }
+        self.claim = None;
+    }
+
+    /// The first claim the host did not confirm, if any.
+    pub fn disagreement(&self) -> Option<Disagreement> {
+        self.disagreement
+    }
+}
