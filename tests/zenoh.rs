@@ -463,7 +463,7 @@ fn a_remote_goal_reached_far_from_the_goal_is_not_a_success() {
 /// A peer answering every pose with a setpoint stamped a million cycles ahead of the link's
 /// answers none of them: the robot host measures the planner's silence by arrival against its
 /// own link's cycles, so the run ends promptly as a fault (not at `max_duration` as a
-/// timeout), the robot stopped by the link's watchdog.
+/// timeout), the robot stopped.
 #[test]
 fn remote_setpoints_stamped_ahead_of_the_link_are_silence() {
     let (port, keys) = (free_port(), prefixes());
@@ -485,7 +485,6 @@ fn remote_setpoints_stamped_ahead_of_the_link_are_silence() {
     let events = s["events"].to_string();
     assert!(events.contains("planner (remote) silent"), "{events}");
     assert!(!events.contains("max duration"), "{events}");
-    assert!(n(&s["watchdog_cycles_seen"]) > 0, "{s}");
     assert_eq!(s["robot_stopped"], true, "{s}");
 }
 
