@@ -237,3 +237,25 @@ fn the_foxglove_slot_is_off_unless_swapped_and_loopback_unless_allowed() {
     ];
     parse(GOOD, &allowed, &["foxglove=builtin"]).expect("allowed explicitly");
 }
+
+/// A bridge that only publishes is started again when it dies; one that carries a remote slot
+/// keeps `never` (the run cannot go on without it), and a written `restart` is kept.
+#[test]
+fn the_zenoh_bridge_restarts_on_failure_by_default_without_a_remote_slot() {
+    let restart = |swaps: &[&str], sets: &[&str]| {
+        parse(GOOD, sets, swaps).expect("valid").config.zenoh.restart
+    };
+    assert_eq!(restart(&["zenoh=builtin"], &[]), RestartPolicy::OnFailure);
+    assert_eq!(
+        restart(&["zenoh=builtin", "planner=remote"], &[]),
+        RestartPolicy::Never
+    );
+    assert_eq!(
+        restart(&["zenoh=builtin"], &["zenoh.restart=\"never\""]),
+        RestartPolicy::Never
+    );
+    assert_eq!(
+        restart(&["zenoh=builtin", "planner=remote"], &["zenoh.restart=\"on-failure\""]),
+        RestartPolicy::OnFailure
+    );
+}
