@@ -527,3 +527,62 @@ fn a_frozen_range_sensor_is_declared_hung_and_the_planner_stops_on_its_stale_sca
     }
     assert_nothing_left(&s);
 }
+
+/// A frozen bridge (SIGSTOP) is reported and restarted by its policy; the mission, which does
+/// not depend on it, goes on. `extra` starts the bridge of `slot`.
+fn a_frozen_bridge_is_restarted(slot: &str, extra: &[&str]) {
+    let out = temp_dir(&format!("freeze-{slot}"));
+    let child = launch(&out, extra);
+    let status = wait_running(&out, 8);
+    signal(pid_of(&status, slot), libc::SIGSTOP);
+    let s = finish(child, &out);
+    assert_eq!(
+        s["reached"], true,
+        "the robot does not depend on the bridge: {s}"
+    );
+    assert!(
+        s["events"].to_string().contains(&format!("{slot} hung")),
+        "{s}"
+    );
+    assert!(
+        s["processes"][slot]["restarts"].as_u64().unwrap_or(0) >= 1,
+        "{s}"
+    );
+    assert_nothing_left(&s);
+}
+
+#[test]
+fn a_frozen_foxglove_bridge_is_reported_and_restarted() {
+    a_frozen_bridge_is_restarted(
+        "foxglove",
+        &[
+            "--swap",
+            "foxglove=builtin",
+            "--set",
+            "foxglove.bind=\"127.0.0.1:0\"",
+        ],
+    );
+}
+
+/// Without a remote slot the Zenoh bridge only publishes, and restarts on failure by default.
+#[test]
+fn a_frozen_zenoh_bridge_is_reported_and_restarted() {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free port")
+        .port();
+    let tag = format!("apfnav/t{}_freeze", std::process::id());
+    a_frozen_bridge_is_restarted(
+        "zenoh",
+        &[
+            "--swap",
+            "zenoh=builtin",
+            "--set",
+            &format!("zenoh.listen=[\"tcp/127.0.0.1:{port}\"]"),
+            "--set",
+            &format!("zenoh.key_prefix=\"{tag}/robot\""),
+            "--set",
+            &format!("zenoh.peer_prefix=\"{tag}/remote\""),
+        ],
+    );
+}

@@ -243,7 +243,11 @@ fn the_foxglove_slot_is_off_unless_swapped_and_loopback_unless_allowed() {
 #[test]
 fn the_zenoh_bridge_restarts_on_failure_by_default_without_a_remote_slot() {
     let restart = |swaps: &[&str], sets: &[&str]| {
-        parse(GOOD, sets, swaps).expect("valid").config.zenoh.restart
+        parse(GOOD, sets, swaps)
+            .expect("valid")
+            .config
+            .zenoh
+            .restart
     };
     assert_eq!(restart(&["zenoh=builtin"], &[]), RestartPolicy::OnFailure);
     assert_eq!(
@@ -255,7 +259,10 @@ fn the_zenoh_bridge_restarts_on_failure_by_default_without_a_remote_slot() {
         RestartPolicy::Never
     );
     assert_eq!(
-        restart(&["zenoh=builtin", "planner=remote"], &["zenoh.restart=\"on-failure\""]),
+        restart(
+            &["zenoh=builtin", "planner=remote"],
+            &["zenoh.restart=\"on-failure\""]
+        ),
         RestartPolicy::OnFailure
     );
 }
