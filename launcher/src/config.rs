@@ -148,9 +148,9 @@ impl LaunchConfig {
 }
 
 /// The shortest control cycle a launch file may ask for.
-pub const MIN_CYCLE: Duration = Duration::from_millis(1);
+pub const MIN_CYCLE: Duration = scenario::MIN_CYCLE;
 /// The longest.
-pub const MAX_CYCLE: Duration = Duration::from_secs(10);
+pub const MAX_CYCLE: Duration = scenario::MAX_CYCLE;
 
 /// A launch file that cannot be used, with where and why.
 #[derive(Debug, Clone, PartialEq)]

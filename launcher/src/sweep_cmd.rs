@@ -88,8 +88,11 @@ fn sweep_inner(a: &SweepArgs) -> Result<(), String> {
         Some(path) => Some(Scenario::load(path).map_err(|e| e.to_string())?.0),
         None => None,
     };
-    if a.cycles_ms.iter().any(|c| !c.is_finite() || *c <= 0.0) {
-        return Err("--cycles-ms: every cycle must be a positive number of ms".into());
+    if a.threads.is_some_and(|t| t > sweep::bounds::MAX_THREADS) {
+        return Err(format!(
+            "--threads: at most {} worker threads",
+            sweep::bounds::MAX_THREADS
+        ));
     }
     let spec = SweepSpec {
         seed: a.seed,
@@ -103,7 +106,8 @@ fn sweep_inner(a: &SweepArgs) -> Result<(), String> {
         scenario,
         only: a.only,
     };
-    let total = sweep::jobs(&spec).len() as u64;
+    spec.check().map_err(|e| e.to_string())?;
+    let total = sweep::job_count(&spec).unwrap_or(0);
     let bar = if a.quiet {
         indicatif::ProgressBar::hidden()
     } else {

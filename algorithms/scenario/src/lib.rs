@@ -42,6 +42,19 @@ mod validate;
 
 pub use error::ScenarioError;
 pub use mission_state::MissionState;
+pub use validate::{
+    GAIN_MAX, MAX_CIRCLES, MAX_POINTS, MAX_POLYGONS, MAX_POLYGON_POINTS, MAX_POLYGON_POINTS_TOTAL,
+    MAX_WALLS, WHEEL_SPEED_MAX_RAD_S,
+};
+
+/// The largest scenario file read, in bytes: far above any world within the size limits
+/// ([`MAX_WALLS`], ...), checked before the file is read or parsed, so a huge file costs
+/// nothing.
+pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
+
+/// The shortest and the longest control cycle a run or a sweep may have.
+pub const MIN_CYCLE: std::time::Duration = std::time::Duration::from_millis(1);
+pub const MAX_CYCLE: std::time::Duration = std::time::Duration::from_secs(10);
 pub use params::{
     ApfParams, ControllerParams, Goal, MissionLimits, MotorParams, Obstacle, Perception, PiGains,
     RobotParams, StartPose,
@@ -98,15 +111,48 @@ impl Scenario {
     /// Reads and validates a scenario file. Warnings (valid but suspicious settings) are
     /// returned beside the scenario so the caller decides how to show them.
     pub fn load(path: &Path) -> Result<(Scenario, Vec<String>), ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
+        let io = |message: String| ScenarioError::Io {
             path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
+            message,
+        };
+        let file = std::fs::File::open(path).map_err(|e| io(e.to_string()))?;
+        let size = file.metadata().map_err(|e| io(e.to_string()))?.len();
+        if size > MAX_SCENARIO_BYTES {
+            return Err(io(format!(
+                "it has {size} bytes: a scenario has at most {MAX_SCENARIO_BYTES}"
+            )));
+        }
+        // Read at most one byte past the limit: a file that grows meanwhile (or a device that
+        // reports no size) is refused the same way.
+        let mut text = String::new();
+        std::io::Read::read_to_string(
+            &mut std::io::Read::take(file, MAX_SCENARIO_BYTES + 1),
+            &mut text,
+        )
+        .map_err(|e| io(e.to_string()))?;
         Self::parse(&text, &path.display().to_string())
+    }
+
+    /// Validates a scenario built or changed in code, as [`Self::parse`] validates a file's.
+    pub fn validate(&self, origin: &str) -> Result<Vec<String>, ScenarioError> {
+        validate::validate(self).map_err(|(key, reason)| ScenarioError::Invalid {
+            origin: origin.to_string(),
+            key,
+            reason,
+        })
     }
 
     /// Parses and validates scenario text; `origin` names the source in errors.
     pub fn parse(text: &str, origin: &str) -> Result<(Scenario, Vec<String>), ScenarioError> {
+        if text.len() as u64 > MAX_SCENARIO_BYTES {
+            return Err(ScenarioError::Syntax {
+                origin: origin.to_string(),
+                message: format!(
+                    "it has {} bytes: a scenario has at most {MAX_SCENARIO_BYTES}",
+                    text.len()
+                ),
+            });
+        }
         if text.trim().is_empty() {
             return Err(ScenarioError::Empty {
                 origin: origin.to_string(),
@@ -116,12 +162,7 @@ impl Scenario {
             origin: origin.to_string(),
             message: e.to_string(),
         })?;
-        let warnings =
-            validate::validate(&scenario).map_err(|(key, reason)| ScenarioError::Invalid {
-                origin: origin.to_string(),
-                key,
-                reason,
-            })?;
+        let warnings = scenario.validate(origin)?;
         Ok((scenario, warnings))
     }
 

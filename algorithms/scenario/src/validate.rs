@@ -78,14 +78,59 @@ fn coordinate(key: &str, v: f64) -> Result<f64, Failure> {
 
 /// The largest gain (xi, eta, F_max, the controller's K, the PI gains): far above any tuning
 /// that drives a robot, and small enough that a gain times a bounded length stays finite.
-const GAIN_MAX: f64 = 1.0e6;
+pub const GAIN_MAX: f64 = 1.0e6;
 /// The largest decay rate gamma of Eq. 4: (1/rho)^(gamma+1) stays finite for rho >= 1 mm.
 const GAMMA_MAX: f64 = 10.0;
 /// The smallest and largest body, wheel and axle dimension, m.
 const BODY_MIN_M: f64 = 1.0e-3;
 const BODY_MAX_M: f64 = 10.0;
 /// The fastest wheel, rad/s (about 100 000 rpm).
-const WHEEL_SPEED_MAX_RAD_S: f64 = 1.0e4;
+pub const WHEEL_SPEED_MAX_RAD_S: f64 = 1.0e4;
+
+/// The most point obstacles, walls, circles and polygons a world holds. Every cycle the planner
+/// looks at each known shape and the simulated robot checks its body against all of them on
+/// each 1 ms step, so the cost of a cycle grows with them: at these limits it stays within
+/// milliseconds.
+pub const MAX_POINTS: usize = 1000;
+pub const MAX_WALLS: usize = 1000;
+pub const MAX_CIRCLES: usize = 1000;
+pub const MAX_POLYGONS: usize = 256;
+/// The most corners of one polygon, and of all polygons together.
+pub const MAX_POLYGON_POINTS: usize = 256;
+pub const MAX_POLYGON_POINTS_TOTAL: usize = 4096;
+
+/// A world past the size limits, named by its key.
+fn world_size(s: &Scenario) -> Result<(), Failure> {
+    let counts = [
+        ("obstacles", s.obstacles.len(), MAX_POINTS),
+        ("walls", s.walls.len(), MAX_WALLS),
+        ("circles", s.circles.len(), MAX_CIRCLES),
+        ("polygons", s.polygons.len(), MAX_POLYGONS),
+    ];
+    for (key, n, max) in counts {
+        if n > max {
+            return Err((key.into(), format!("has {n} entries: at most {max}")));
+        }
+    }
+    let mut total = 0;
+    for (i, g) in s.polygons.iter().enumerate() {
+        let n = g.points.len();
+        if n > MAX_POLYGON_POINTS {
+            return Err((
+                format!("polygons[{i}].points"),
+                format!("has {n} corners: at most {MAX_POLYGON_POINTS}"),
+            ));
+        }
+        total += n;
+    }
+    if total > MAX_POLYGON_POINTS_TOTAL {
+        return Err((
+            "polygons".into(),
+            format!("have {total} corners in all: at most {MAX_POLYGON_POINTS_TOTAL}"),
+        ));
+    }
+    Ok(())
+}
 /// The longest time constant, stall window or timeout, s (about eleven days).
 const DURATION_MAX_S: f64 = 1.0e6;
 
@@ -108,6 +153,7 @@ fn body_length(key: &str, v: f64) -> Result<f64, Failure> {
 /// Returns warnings for valid but suspicious settings, or the first failure.
 pub fn validate(s: &Scenario) -> Result<Vec<String>, Failure> {
     let mut warnings = Vec::new();
+    world_size(s)?;
     coordinate("start.x_m", s.start.x_m)?;
     coordinate("start.y_m", s.start.y_m)?;
     finite("start.theta_rad", s.start.theta_rad)?;

@@ -11,6 +11,7 @@
 //! The robot's body radius is the constant [`BODY_RADIUS_M`] (0.1 m) here: the scenario crate's
 //! `robot.body_radius_m` is being added in parallel and will replace it after the merge.
 
+pub mod bounds;
 pub mod cycle;
 pub mod field;
 
@@ -83,50 +84,81 @@ pub struct Job {
     pub params: RunParams,
 }
 
-/// Every run of a sweep, in a fixed order (fields outermost, then variant, cycle, noise, xi, eta).
-pub fn jobs(spec: &SweepSpec) -> Vec<Job> {
-    let mut fields: Vec<(u64, f64)> = Vec::new();
+/// The fields of a sweep, in order: (seed, density), density NaN for a given scenario.
+fn field_count(spec: &SweepSpec) -> Option<u64> {
+    let per_density = if spec.only.is_some() { 1 } else { spec.fields };
     if spec.scenario.is_some() {
-        match spec.only {
-            Some(s) => fields.push((s, f64::NAN)),
-            None => fields.extend((0..spec.fields).map(|i| (spec.seed + i, f64::NAN))),
-        }
+        Some(per_density)
     } else {
-        for (d_index, &density) in spec.densities.iter().enumerate() {
-            match spec.only {
-                Some(s) => fields.push((s, density)),
-                None => fields.extend(
-                    (0..spec.fields)
-                        .map(|i| (spec.seed + d_index as u64 * spec.fields + i, density)),
-                ),
-            }
-        }
+        per_density.checked_mul(spec.densities.len() as u64)
     }
-    let mut out = Vec::new();
-    for (field_seed, density) in fields {
-        for &variant in &spec.variants {
-            for &cycle_s in &spec.cycles_s {
-                for &noise_std_rad_s in &spec.noises_rad_s {
-                    for &xi in &spec.xis {
-                        for &eta in &spec.etas {
-                            out.push(Job {
-                                field_seed,
-                                density,
-                                params: RunParams {
-                                    variant,
-                                    cycle_s,
-                                    noise_std_rad_s,
-                                    xi,
-                                    eta,
-                                },
-                            });
-                        }
-                    }
-                }
-            }
-        }
+}
+
+/// How many runs a sweep has (fields times the grid), or None past u64.
+pub fn job_count(spec: &SweepSpec) -> Option<u64> {
+    [
+        spec.variants.len(),
+        spec.cycles_s.len(),
+        spec.noises_rad_s.len(),
+        spec.xis.len(),
+        spec.etas.len(),
+    ]
+    .into_iter()
+    .try_fold(field_count(spec)?, |n, len| n.checked_mul(len as u64))
+}
+
+/// Run `index` of a sweep (below [`job_count`]), in a fixed order: fields outermost, then
+/// variant, cycle, noise, xi, eta. Computed from the index alone, so no list of every run is
+/// ever built.
+pub fn job_at(spec: &SweepSpec, index: u64) -> Job {
+    let mut rest = index;
+    let mut digit = |len: usize| {
+        let len = len.max(1) as u64;
+        let d = rest % len;
+        rest /= len;
+        d as usize
+    };
+    let eta = spec.etas[digit(spec.etas.len())];
+    let xi = spec.xis[digit(spec.xis.len())];
+    let noise_std_rad_s = spec.noises_rad_s[digit(spec.noises_rad_s.len())];
+    let cycle_s = spec.cycles_s[digit(spec.cycles_s.len())];
+    let variant = spec.variants[digit(spec.variants.len())];
+    let field = rest;
+    let per_density = if spec.only.is_some() {
+        1
+    } else {
+        spec.fields.max(1)
+    };
+    let (d_index, i) = (field / per_density, field % per_density);
+    let density = if spec.scenario.is_some() {
+        f64::NAN
+    } else {
+        spec.densities[d_index as usize]
+    };
+    let field_seed = match spec.only {
+        Some(s) => s,
+        None if spec.scenario.is_some() => spec.seed.wrapping_add(i),
+        None => spec
+            .seed
+            .wrapping_add(d_index.wrapping_mul(spec.fields))
+            .wrapping_add(i),
+    };
+    Job {
+        field_seed,
+        density,
+        params: RunParams {
+            variant,
+            cycle_s,
+            noise_std_rad_s,
+            xi,
+            eta,
+        },
     }
-    out
+}
+
+/// Every run of a sweep, in the order of [`job_at`], made one at a time.
+pub fn jobs(spec: &SweepSpec) -> impl Iterator<Item = Job> + '_ {
+    (0..job_count(spec).unwrap_or(u64::MAX)).map(move |i| job_at(spec, i))
 }
 
 /// One row of `sweep.json` / `sweep.csv`: a run's field, parameters and outcome.
@@ -224,11 +256,16 @@ pub fn run_job(spec: &SweepSpec, job: &Job) -> Row {
 
 /// Runs every job on all cores; `progress` is called once per finished run (from any thread).
 /// The rows come back in the order of [`jobs`], whatever the scheduling.
+/// A spec past [`SweepSpec::check`]'s bounds runs nothing.
 pub fn run_sweep(spec: &SweepSpec, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
-    jobs(spec)
-        .par_iter()
-        .map(|job| {
-            let row = run_job(spec, job);
+    if spec.check().is_err() {
+        return Vec::new();
+    }
+    let n = job_count(spec).unwrap_or(0);
+    (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let row = run_job(spec, &job_at(spec, i));
             progress();
             row
         })

@@ -84,3 +84,164 @@ fn the_paper_scenario_through_the_sweep_is_simulate() {
     assert_eq!(rows[0].goal_error_m, o.goal_error_m);
     assert_eq!(rows[0].cycles, o.cycles);
 }
+
+/// The runs in the order the sweep always had: fields outermost (by density, then seed), then
+/// variant, cycle, noise, xi, eta.
+#[test]
+fn runs_are_made_from_their_index_in_the_fixed_order() {
+    let spec = SweepSpec {
+        fields: 3,
+        densities: vec![0.5, 1.0],
+        cycles_s: vec![0.48, 0.24],
+        xis: vec![1.0, 2.0, 3.0],
+        ..SweepSpec::default_fields()
+    };
+    let mut expected = Vec::new();
+    for (d, &density) in spec.densities.iter().enumerate() {
+        for i in 0..spec.fields {
+            for &variant in &spec.variants {
+                for &cycle_s in &spec.cycles_s {
+                    for &xi in &spec.xis {
+                        let seed = spec.seed + d as u64 * spec.fields + i;
+                        expected.push((seed, density, variant, cycle_s, xi));
+                    }
+                }
+            }
+        }
+    }
+    let made: Vec<_> = jobs(&spec)
+        .map(|j| {
+            let p = j.params;
+            (j.field_seed, j.density, p.variant, p.cycle_s, p.xi)
+        })
+        .collect();
+    assert_eq!(job_count(&spec), Some(expected.len() as u64));
+    assert_eq!(made, expected);
+}
+
+/// Each number past its bound is refused, naming the option and the bound; `fields` far past
+/// the cap (it used to allocate the whole job list first, and abort) runs nothing.
+#[test]
+fn numbers_out_of_bounds_are_refused_with_the_bound_named() {
+    let base = SweepSpec::default_fields;
+    let cases: Vec<(SweepSpec, &str, &str)> = vec![
+        (
+            SweepSpec {
+                cycles_s: vec![0.000_001],
+                ..base()
+            },
+            "--cycles-ms",
+            "1 ms",
+        ),
+        (
+            SweepSpec {
+                cycles_s: vec![1e6],
+                ..base()
+            },
+            "--cycles-ms",
+            "10000 ms",
+        ),
+        (
+            SweepSpec {
+                cycles_s: vec![f64::NAN],
+                ..base()
+            },
+            "--cycles-ms",
+            "between",
+        ),
+        (
+            SweepSpec {
+                densities: vec![f64::NAN],
+                ..base()
+            },
+            "--densities",
+            "at most 1000",
+        ),
+        (
+            SweepSpec {
+                densities: vec![-1.0],
+                ..base()
+            },
+            "--densities",
+            "0 or more",
+        ),
+        (
+            SweepSpec {
+                densities: vec![1e9],
+                ..base()
+            },
+            "--densities",
+            "62.5 per m²",
+        ),
+        (
+            SweepSpec {
+                noises_rad_s: vec![-0.1],
+                ..base()
+            },
+            "--noises",
+            "0 or more",
+        ),
+        (
+            SweepSpec {
+                noises_rad_s: vec![f64::INFINITY],
+                ..base()
+            },
+            "--noises",
+            "at most",
+        ),
+        (
+            SweepSpec {
+                xis: vec![f64::NAN],
+                ..base()
+            },
+            "--xis",
+            "apf.xi",
+        ),
+        (
+            SweepSpec {
+                xis: vec![-2.0],
+                ..base()
+            },
+            "--xis",
+            "greater than 0",
+        ),
+        (
+            SweepSpec {
+                etas: vec![1e9],
+                ..base()
+            },
+            "--etas",
+            "apf.eta` is 1e9: it must be greater than 0 and at most 1000000",
+        ),
+        (
+            SweepSpec {
+                fields: u64::MAX,
+                ..base()
+            },
+            "--fields",
+            "more than 2^64",
+        ),
+        (
+            SweepSpec {
+                fields: 1_000_000_000_000,
+                ..base()
+            },
+            "--fields",
+            "at most 100000",
+        ),
+    ];
+    for (spec, option, words) in cases {
+        let e = spec.check().expect_err(option);
+        assert_eq!(e.option, option, "{e}");
+        assert!(e.to_string().contains(words), "{words:?} not in {e}");
+        assert!(run_sweep(&spec, &|| {}).is_empty(), "{e}");
+    }
+    assert_eq!(base().check(), Ok(()));
+    let most = SweepSpec {
+        densities: vec![bounds::MAX_RUNS as f64 / 1e9],
+        fields: bounds::MAX_RUNS / 2,
+        ..base()
+    };
+    assert_eq!(job_count(&most), Some(bounds::MAX_RUNS));
+    assert_eq!(most.check(), Ok(()));
+}
