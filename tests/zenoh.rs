@@ -40,6 +40,17 @@ fn toml_list(endpoint: &str) -> String {
 /// The robot's host: link, odometry, logger here, the planner remote, the bridge listening on
 /// `port`.
 fn robot_host(out: &Path, port: u16, keys: &(String, String), sets: &[&str]) -> Command {
+    robot_host_within(out, port, keys, sets, "120s")
+}
+
+/// [`robot_host`] with its own `--max-duration`.
+fn robot_host_within(
+    out: &Path,
+    port: u16,
+    keys: &(String, String),
+    sets: &[&str],
+    max_duration: &str,
+) -> Command {
     let mut c = Command::new(EXE);
     c.arg("--config")
         .arg(repo().join("launch.toml"))
@@ -47,7 +58,7 @@ fn robot_host(out: &Path, port: u16, keys: &(String, String), sets: &[&str]) -> 
         .arg(out)
         .arg("--quiet")
         .arg("--max-duration")
-        .arg("120s")
+        .arg(max_duration)
         .args(["--swap", "zenoh=builtin", "--swap", "planner=remote"])
         .args(["--set", &format!("zenoh.key_prefix=\"{}\"", keys.0)])
         .args(["--set", &format!("zenoh.peer_prefix=\"{}\"", keys.1)])
@@ -575,5 +586,53 @@ fn setpoints_from_zenoh_that_fail_the_checks_never_reach_the_link() {
     assert!(
         s["events"].to_string().contains("planner (remote) silent"),
         "{s}"
+    );
+}
+
+/// A remote slot waits for its peer (`peer_timeout`, at most 10 min) within the run's
+/// `max_duration`: with no peer and a 2 s limit, start-up ends at the limit, naming it.
+#[test]
+fn a_remote_slot_waiting_for_its_peer_cannot_outlast_max_duration() {
+    let (port, keys) = (free_port(), prefixes());
+    let out = temp_dir("zenoh-no-peer");
+    let mut robot = robot_host_within(&out, port, &keys, &["zenoh.peer_timeout=\"10m\""], "2s")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("robot host starts");
+    // Only a guard against a hang (the peer wait is 10 min): the limit under test is 2 s.
+    let guard = Instant::now() + Duration::from_secs(120);
+    while robot.try_wait().expect("wait").is_none() {
+        if Instant::now() > guard {
+            kill(&mut robot);
+            panic!("start-up outlasted max_duration");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let o = robot.wait_with_output().expect("output");
+    assert_eq!(o.status.code(), Some(3), "{}", describe(&o));
+    let text = describe(&o);
+    assert!(
+        text.contains("max_duration (2s) ran out during start-up"),
+        "{text}"
+    );
+    let (code, text) = {
+        let o = Command::new(EXE)
+            .arg("validate")
+            .arg(repo().join("launch.toml"))
+            .args([
+                "--swap",
+                "zenoh=builtin",
+                "--set",
+                "zenoh.peer_timeout=\"1000000h\"",
+            ])
+            .output()
+            .expect("validate runs");
+        (o.status.code(), describe(&o))
+    };
+    assert_eq!(code, Some(1), "{text}");
+    assert!(
+        text.contains("peer_timeout") && text.contains("at most 600 s"),
+        "{text}"
     );
 }

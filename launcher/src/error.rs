@@ -67,6 +67,17 @@ pub enum StartupError {
     },
     #[error("interrupted (SIGTERM or SIGINT) while starting {slot}; what had started was stopped")]
     Interrupted { slot: &'static str },
+    #[error(
+        "{slot} was not ready when the run's max_duration ({}) ran out during start-up; what \
+         had started was stopped; its log {}:\n{tail}",
+        humantime::format_duration(*.max_duration), .log.display()
+    )]
+    OutOfTime {
+        slot: &'static str,
+        max_duration: std::time::Duration,
+        log: PathBuf,
+        tail: String,
+    },
 }
 
 /// Anything that ends a run (or a profile) early.

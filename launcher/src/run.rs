@@ -39,6 +39,13 @@ pub struct RunOptions {
     pub report: bool,
 }
 
+impl RunOptions {
+    /// The run's wall-clock limit, start-up included: `--max-duration`, else the launch file's.
+    pub fn max_duration(&self, launch: &Launch) -> Option<Duration> {
+        self.max_duration.or(launch.config.max_duration)
+    }
+}
+
 /// The result of a run: its summary (as written to summary.json) and where it was written.
 pub struct RunResult {
     pub summary: Summary,

@@ -42,8 +42,16 @@ impl SimSettings {
                 format!("is {}: it must be a positive number", self.time_scale),
             ));
         }
-        if !(self.noise.is_finite() && self.noise >= 0.0) {
-            return Some(("noise", format!("is {}: it must be 0 or more", self.noise)));
+        // At most the fastest wheel a scenario allows: noise past it only makes NaN speeds.
+        let max_noise = scenario::WHEEL_SPEED_MAX_RAD_S;
+        if !(self.noise.is_finite() && (0.0..=max_noise).contains(&self.noise)) {
+            return Some((
+                "noise",
+                format!(
+                    "is {}: it must be 0 or more and at most {max_noise}",
+                    self.noise
+                ),
+            ));
         }
         if self.actuation_delay_cycles > 1 {
             return Some((
@@ -116,6 +124,9 @@ mod tests {
         assert_eq!(bad(|s| s.time_scale = 1e9).0, "time_scale");
         assert!(bad(|s| s.time_scale = 1e9).1.contains("at most 1000"));
         assert_eq!(bad(|s| s.time_scale = f64::NAN).0, "time_scale");
+        assert_eq!(bad(|s| s.noise = 1e308).0, "noise");
+        assert!(bad(|s| s.noise = 1e308).1.contains("at most 10000"));
+        assert_eq!(bad(|s| s.noise = -0.1).0, "noise");
         assert!(SimSettings::DEFAULT.problem().is_none());
     }
 }

@@ -297,3 +297,59 @@ fn every_shipped_scenario_is_valid() {
     }
     assert!(n >= 5, "only {n} scenario files");
 }
+
+/// A world past its size limits is refused naming the list and the limit; a file past
+/// MAX_SCENARIO_BYTES is refused from its size, before it is read or parsed.
+#[test]
+fn worlds_past_the_size_limits_are_refused() {
+    let far = |i: usize| 10.0 + i as f64;
+    let walls: String = (0..=MAX_WALLS)
+        .map(|i| format!("[[walls]]\nfrom = [{0}, 5]\nto = [{0}, 6]\n", far(i)))
+        .collect();
+    let circles: String = (0..=MAX_CIRCLES)
+        .map(|i| format!("[[circles]]\ncentre = [{}, 5]\nradius_m = 0.1\n", far(i)))
+        .collect();
+    let points: String = (0..=MAX_POINTS)
+        .map(|i| format!("[[obstacles]]\nx_m = {}\ny_m = 5\n", far(i)))
+        .collect();
+    let corners: Vec<String> = (0..=MAX_POLYGON_POINTS)
+        .map(|i| {
+            let a = i as f64 * std::f64::consts::TAU / (MAX_POLYGON_POINTS + 1) as f64;
+            format!("[{}, {}]", 20.0 + a.cos(), 20.0 + a.sin())
+        })
+        .collect();
+    let polygon = format!("[[polygons]]\npoints = [{}]\n", corners.join(", "));
+    let small = "[[polygons]]\npoints = [[30, 30], [31, 30], [30, 31]]\n";
+    let polygons = small.repeat(MAX_POLYGONS + 1);
+    let cases = [
+        (walls, "`walls` has 1001 entries: at most 1000"),
+        (circles, "`circles` has 1001 entries: at most 1000"),
+        (points, "`obstacles` has 1001 entries: at most 1000"),
+        (polygon, "`polygons[0].points` has 257 corners: at most 256"),
+        (polygons, "`polygons` has 257 entries: at most 256"),
+    ];
+    for (world, words) in cases {
+        let e = Scenario::parse(&format!("{MINIMAL}{world}"), "t").expect_err(words);
+        assert!(e.to_string().contains(words), "{words:?} not in {e}");
+    }
+    let at_the_limit: String = (0..MAX_WALLS)
+        .map(|i| format!("[[walls]]\nfrom = [{0}, 5]\nto = [{0}, 6]\n", far(i)))
+        .collect();
+    assert!(Scenario::parse(&format!("{MINIMAL}{at_the_limit}"), "t").is_ok());
+
+    let dir = std::env::temp_dir().join(format!("apfnav-scenario-size-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let huge = dir.join("huge.toml");
+    let file = std::fs::File::create(&huge).expect("create");
+    file.set_len(MAX_SCENARIO_BYTES + 1).expect("a sparse file");
+    let e = Scenario::load(&huge).expect_err("too big");
+    assert!(
+        e.to_string()
+            .contains("1048577 bytes: a scenario has at most 1048576"),
+        "{e}"
+    );
+    let text = " ".repeat(MAX_SCENARIO_BYTES as usize + 1);
+    let e = Scenario::parse(&text, "t").expect_err("too big");
+    assert!(e.to_string().contains("at most 1048576"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -41,15 +41,30 @@ fn unique_namespace() -> String {
 }
 
 /// Waits until `count()` exceeds `before` (the new process subscribed), or fails naming why.
+/// Start-up counts against the run's `max_duration`: the instant it runs out, and the limit.
+#[derive(Clone, Copy)]
+struct Deadline(Option<(Instant, Duration)>);
+
 fn wait_ready(
     proc: &mut Managed,
     before: usize,
     count: impl Fn() -> usize,
     timeout: Duration,
+    deadline: Deadline,
     termination: &Termination,
 ) -> Result<(), StartupError> {
     let start = Instant::now();
     while count() <= before {
+        if let Deadline(Some((at, max_duration))) = deadline {
+            if Instant::now() > at {
+                return Err(StartupError::OutOfTime {
+                    slot: proc.spec.slot,
+                    max_duration,
+                    log: proc.log_path.clone(),
+                    tail: proc.log_tail(15),
+                });
+            }
+        }
         if termination.requested() {
             return Err(StartupError::Interrupted {
                 slot: proc.spec.slot,
@@ -127,6 +142,7 @@ pub fn start(
         plan(launch, &namespace, run_dir, telemetry_subscribers, sensor).map_err(RunError::Plan)
     });
     let started = Instant::now();
+    let deadline = Deadline(options.max_duration(launch).map(|d| (started + d, d)));
     let mut procs: Vec<Managed> = Vec::new();
     let bridge_ready = BridgeReady::of(launch);
     let launched = planned.and_then(|plan| {
@@ -135,6 +151,7 @@ pub fn start(
             &bus,
             run_dir,
             &bridge_ready,
+            deadline,
             &mut procs,
             &termination,
         )
@@ -203,6 +220,7 @@ fn start_processes(
     bus: &Bus,
     run_dir: &Path,
     bridge: &BridgeReady,
+    deadline: Deadline,
     procs: &mut Vec<Managed>,
     termination: &Termination,
 ) -> Result<(), RunError> {
@@ -229,6 +247,7 @@ fn start_processes(
                 before_t,
                 || bus.subscriber_count::<Telemetry>().unwrap_or(0),
                 timeout,
+                deadline,
                 termination,
             )?,
             "planner" => wait_ready(
@@ -236,6 +255,7 @@ fn start_processes(
                 before_p,
                 || bus.subscriber_count::<PoseEstimate>().unwrap_or(0),
                 timeout,
+                deadline,
                 termination,
             )?,
             "mcu" => wait_ready(
@@ -243,6 +263,7 @@ fn start_processes(
                 0,
                 || run_dir.join(MCU_PTY).exists() as usize,
                 timeout,
+                deadline,
                 termination,
             )?,
             "zenoh" => wait_ready(
@@ -250,6 +271,7 @@ fn start_processes(
                 before_z,
                 || bridge.count(bus),
                 bridge.timeout,
+                deadline,
                 termination,
             )?,
             _ => {}

@@ -75,7 +75,7 @@ pub fn supervise(
             (hang_cycles as f64 * s.budget_ns as f64 / 1e9).max(0.5),
         ),
         settle_cycles: c.sim.actuation_delay_cycles as u64 + 2,
-        max_duration: options.max_duration.or(c.max_duration),
+        max_duration: options.max_duration(launch),
         link_ends_by_itself: options.until_link_exits
             || c.link.implementation == Implementation::Replay,
         until_link_exits: options.until_link_exits,

@@ -6,6 +6,10 @@ use std::time::Duration;
 /// Where this host's bridge listens by default: loopback only.
 pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:7447";
 
+/// The longest wait for the other host's bridge: long enough to start a launcher by hand on
+/// the other machine; the run's `max_duration` bounds it as well.
+pub const MAX_PEER_TIMEOUT: Duration = Duration::from_secs(600);
+
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ZenohSettings {
@@ -113,6 +117,16 @@ impl ZenohSettings {
                 "is 0: give the other host time to start".into(),
             ));
         }
+        if self.peer_timeout > MAX_PEER_TIMEOUT {
+            return Some((
+                "peer_timeout",
+                format!(
+                    "is {} s: at most {} s (10 min)",
+                    self.peer_timeout.as_secs_f64(),
+                    MAX_PEER_TIMEOUT.as_secs()
+                ),
+            ));
+        }
         None
     }
 }
@@ -157,6 +171,19 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(wild.problem().map(|p| p.0), Some("listen"));
+    }
+
+    #[test]
+    fn the_wait_for_the_peer_is_bounded() {
+        let wait = |secs: u64| ZenohSettings {
+            peer_timeout: Duration::from_secs(secs),
+            ..Default::default()
+        };
+        assert_eq!(wait(600).problem(), None);
+        let (key, why) = wait(114 * 365 * 24 * 3600).problem().expect("refused");
+        assert_eq!(key, "peer_timeout");
+        assert!(why.contains("at most 600 s (10 min)"), "{why}");
+        assert_eq!(wait(0).problem().map(|p| p.0), Some("peer_timeout"));
     }
 
     #[test]
