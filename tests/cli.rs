@@ -249,3 +249,34 @@ fn into_a_pipe_the_status_is_plain_lines_and_quiet_is_silent() {
         }
     }
 }
+
+/// `sweep` refuses a number out of its bounds before it runs or allocates anything, naming the
+/// option and the bound, exit 1 (these used to abort on a huge allocation, exhaust memory, run
+/// for minutes or print meaningless tables with exit 0).
+#[test]
+fn sweep_refuses_numbers_out_of_bounds_with_the_bound_named() {
+    let out_dir = common::temp_dir("sweep-bounds");
+    let cases: &[(&[&str], &str)] = &[
+        (&["--fields", "1000000000000"], "--fields: 10000000000000 runs"),
+        (&["--densities", "1e9"], "--densities: 1000000000"),
+        (&["--densities", "nan"], "--densities: NaN"),
+        (&["--cycles-ms", "0.001"], "--cycles-ms: 0.001 ms: a cycle must lie between 1 ms"),
+        (&["--cycles-ms", "1e9"], "and 10000 ms"),
+        (&["--noises=-1"], "--noises: -1 rad/s"),
+        (&["--xis", "nan"], "--xis: scenario of the sweep: `apf.xi` is NaN"),
+        (&["--threads", "1000000000"], "--threads: at most 256"),
+    ];
+    for (args, words) in cases {
+        let o = Command::new(EXE)
+            .arg("sweep")
+            .args(["--quiet", "--out"])
+            .arg(&out_dir)
+            .args(*args)
+            .output()
+            .expect("apf-nav runs");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains(words), "{args:?}: {words:?} not in {err}");
+        assert!(!out_dir.join("sweep.csv").exists(), "{args:?} wrote a table");
+    }
+}
