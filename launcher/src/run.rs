@@ -5,6 +5,7 @@
 //! processes), [`supervise`] (the loop until the run ends), [`stop`] (the robot, then the
 //! processes), [`summary`] (the typed [`Summary`] written as summary.json).
 
+mod progress;
 pub mod resources;
 pub mod run_dir;
 pub mod start;
@@ -38,6 +39,13 @@ pub struct RunOptions {
     /// Print the latency table and the outcome line to stdout as soon as the run is summarized,
     /// before any file is written (a full disk must not lose the outcome).
     pub report: bool,
+}
+
+impl RunOptions {
+    /// The run's wall-clock limit, start-up included: `--max-duration`, else the launch file's.
+    pub fn max_duration(&self, launch: &Launch) -> Option<Duration> {
+        self.max_duration.or(launch.config.max_duration)
+    }
 }
 
 /// The result of a run: its summary (as written to summary.json) and where it was written.
