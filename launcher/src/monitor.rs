@@ -7,7 +7,7 @@ use runtime::{Bus, Input, MonotonicClock, Output, RuntimeError, WaitStrategy, Wa
 use scenario::Scenario;
 use shared_types::{
     Command, CommandKind, CycleReport, Header, PoseEstimate, ScanSample, SetpointSample, Telemetry,
-    STATUS_STOPPED, STATUS_WATCHDOG,
+    POSE_FROM_COUNTS, POSE_UNCOUNTED, STATUS_STOPPED, STATUS_WATCHDOG,
 };
 use std::time::{Duration, Instant};
 
@@ -30,6 +30,11 @@ pub struct Monitor {
     pub link_stopped: bool,
     pub watchdog_seen: u64,
     pub telemetry_count: u64,
+    /// Poses odometry marked degraded: the cycle's counts (or clock step) were more than its
+    /// periods and lag explain, or could not be used.
+    pub degraded_poses: u64,
+    /// Events seen in the samples since the supervisor last took them (degraded poses).
+    pub new_events: Vec<String>,
     /// Every sample taken, of every service: what the log should hold.
     pub samples_seen: u64,
     /// The last valid pose estimate, and the telemetry of the last cycles (by cycle modulo
@@ -66,6 +71,8 @@ impl Monitor {
             link_stopped: false,
             watchdog_seen: 0,
             telemetry_count: 0,
+            degraded_poses: 0,
+            new_events: Vec::new(),
             samples_seen: 0,
             last_pose: None,
             recent_telemetry: [None; RECENT_TELEMETRY],
@@ -95,6 +102,7 @@ impl Monitor {
             self.last_pose_cycle = self.last_pose_cycle.max(Some(p.header.cycle));
             self.last_pose_at = Instant::now();
             self.samples_seen += 1;
+            self.note_degraded(&p);
             if self.tracker.on_pose(&p) {
                 self.last_pose = Some(p);
             }
@@ -115,6 +123,23 @@ impl Monitor {
             self.latency.record_scan(&s);
         }
         Ok(())
+    }
+
+    fn note_degraded(&mut self, p: &PoseEstimate) {
+        let what = if p.link_status & POSE_FROM_COUNTS != 0 {
+            "integrated from the encoder counts: its count deltas or clock step were more than \
+             its PI periods and lag explain (a firmware stall?)"
+        } else if p.link_status & POSE_UNCOUNTED != 0 {
+            "not measured: its counts were more than a wheel can turn, the travel is the \
+             setpoints' estimate"
+        } else {
+            return;
+        };
+        self.degraded_poses += 1;
+        self.new_events.push(format!(
+            "cycle {}: odometry degraded, {what}",
+            p.header.cycle
+        ));
     }
 
     /// Where a restarted odometry picks up: the last pose it published and the telemetry that

@@ -61,3 +61,14 @@ pub struct CannotWrite(pub String);
 
 /// The exit code of a [`CannotWrite`] (sysexits' EX_IOERR).
 pub const EXIT_CANNOT_WRITE: i32 = 74;
+
+/// The robot's microcontroller reset during the run: the link stopped the wheels and ends,
+/// because the motion the reset took with the board's RAM is not measured (docs/protocol.md
+/// section 7). [`crate::entry`] exits with [`EXIT_MCU_RESET`] for it, so the launcher ends the
+/// run as a fault instead of restarting the link.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct McuReset(pub String);
+
+/// The exit code of an [`McuReset`].
+pub const EXIT_MCU_RESET: i32 = 75;

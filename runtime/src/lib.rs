@@ -43,7 +43,7 @@ mod wait;
 pub use args::CommonArgs;
 pub use bus::{namespace_from_env, Bus, NAMESPACE_ENV};
 pub use clock::{Clock, ManualClock, MonotonicClock};
-pub use error::{CannotWrite, RuntimeError, EXIT_CANNOT_WRITE};
+pub use error::{CannotWrite, McuReset, RuntimeError, EXIT_CANNOT_WRITE, EXIT_MCU_RESET};
 pub use facts::{
     read_counters, BridgeCounters, ChannelCounters, FactsCounters, LinkCounters, LoggerCounters,
     ProcessFacts, ResourceUsage, ServiceCounts, StageCounters,

@@ -23,6 +23,8 @@ pub fn entry<A: clap::Parser>(
             crate::say!("{process}: error: {e}");
             if e.downcast_ref::<crate::CannotWrite>().is_some() {
                 crate::EXIT_CANNOT_WRITE
+            } else if e.downcast_ref::<crate::McuReset>().is_some() {
+                crate::EXIT_MCU_RESET
             } else {
                 1
             }

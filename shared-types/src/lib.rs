@@ -14,7 +14,8 @@ pub use check::SampleError;
 pub use header::{Header, Stamp, Stamps, SPANS, STAGE_SPAN_COUNT, STAMP_COUNT};
 pub use samples::{
     Command, CommandKind, CycleReport, PoseEstimate, PoseSample, Sample, ScanSample,
-    SetpointSample, Telemetry, WheelPair, MAX_PI_PERIODS, MAX_SCAN_BEAMS, SCAN_NO_RETURN,
-    STATUS_COLLISION, STATUS_FAULT, STATUS_SIMULATED, STATUS_STOPPED, STATUS_WATCHDOG,
+    SetpointSample, Telemetry, WheelPair, MAX_PI_PERIODS, MAX_SCAN_BEAMS, POSE_DEGRADED,
+    POSE_FROM_COUNTS, POSE_UNCOUNTED, SCAN_NO_RETURN, STATUS_COLLISION, STATUS_FAULT,
+    STATUS_SIMULATED, STATUS_STALL, STATUS_STOPPED, STATUS_WATCHDOG,
 };
 pub use scenario::MissionState;

@@ -16,6 +16,23 @@ pub const STATUS_SIMULATED: u32 = 1 << 3;
 /// The robot has collided with an obstacle (set by the simulated robot from the cycle of the
 /// collision on; the robot is held there). `true_pose` is then where it touched.
 pub const STATUS_COLLISION: u32 = 1 << 4;
+/// The microcontroller stalled before this cycle (set by the link): its clock (`tick_ms`)
+/// stepped further than the cycles it reported, or its cycle counter counted cycles for which
+/// it sent no Telemetry. Either way the wheels turned on at the last command for longer than
+/// the cycles say, so odometry measures that time from the counts alone (docs/protocol.md
+/// section 5.5).
+pub const STATUS_STALL: u32 = 1 << 5;
+
+/// Odometry's own marks on a pose, in `PoseEstimate::link_status` above the telemetry's bits.
+/// The cycle's count deltas (or its clock step) were more than its PI periods and lag can
+/// explain: the pose integrates the counts, but when in the cycle the wheels turned is not
+/// known, so the path between the two poses is a guess (the pose is degraded).
+pub const POSE_FROM_COUNTS: u32 = 1 << 8;
+/// The counts could not be used (travel no wheel can turn in the time): the cycle's travel
+/// beyond its periods is an estimate from the setpoints, and may be wrong (degraded).
+pub const POSE_UNCOUNTED: u32 = 1 << 9;
+/// Either degraded mark.
+pub const POSE_DEGRADED: u32 = POSE_FROM_COUNTS | POSE_UNCOUNTED;
 
 /// Right and left wheel angular speeds.
 #[repr(C)]
@@ -134,7 +151,8 @@ pub struct PoseEstimate {
     pub predicted: PoseSample,
     /// 1 when `predicted` should be the planner's input, 0 when prediction is off.
     pub use_predicted: u32,
-    /// Telemetry status bits passed through.
+    /// Telemetry status bits passed through (bits 0-7, `STATUS_*`), and odometry's marks on
+    /// this pose (bits 8-15, `POSE_*`: the pose is degraded).
     pub link_status: u32,
     /// How many missed cycles (lost telemetry frames) this estimate bridged from the encoder
     /// counts before integrating the cycle itself; 0 normally.

@@ -100,7 +100,47 @@ impl Gap {
     }
 }
 
+/// How much faster than the fastest speed it was measured or commanded at a wheel may turn
+/// during a lag or a missed cycle before the counts are called unexplained: the PI
+/// controllers' overshoot and a cycle's acceleration toward a new setpoint stay well within it.
+pub const EXPLAINED_SPEED_MARGIN_RAD_S: f64 = 2.0;
+
+/// Counts beyond the speed bound that are still explained: a period's measured speed stands
+/// for whole counts, but the encoder's edges fall anywhere in the period.
+pub const EXPLAINED_SLACK_COUNTS: f64 = 2.0;
+
 impl Gap {
+    /// Whether the periods and the lag (and the missed cycles) explain the gap's travel: each
+    /// wheel turned no farther than it could at [`EXPLAINED_SPEED_MARGIN_RAD_S`] above the
+    /// fastest speed it is known to have had (`last_measured`, the last PI period before the
+    /// gap, and the setpoints in force), over the gap's duration, plus
+    /// [`EXPLAINED_SLACK_COUNTS`]. A firmware stall that let the wheels turn on while no
+    /// cycle ran fails this: its travel needs more time than the lag.
+    pub fn is_explained(&self, last_measured: WheelSpeeds, counts_per_wheel_rev: u32) -> bool {
+        let slack_rad = if counts_per_wheel_rev == 0 {
+            0.0
+        } else {
+            EXPLAINED_SLACK_COUNTS * TAU / f64::from(counts_per_wheel_rev)
+        };
+        let m = f64::from(self.missed_cycles);
+        let bound = |last: f64, lag_sp: f64, missed_sp: f64| {
+            let lag_speed = last.abs().max(lag_sp.abs()) + EXPLAINED_SPEED_MARGIN_RAD_S;
+            let cycle_speed = lag_speed.max(missed_sp.abs() + EXPLAINED_SPEED_MARGIN_RAD_S);
+            lag_speed * self.lag_s.max(0.0) + cycle_speed * m * self.cycle_s.max(0.0) + slack_rad
+        };
+        let right = bound(
+            last_measured.right_rad_s,
+            self.lag_setpoints.right_rad_s,
+            self.missed_setpoints.right_rad_s,
+        );
+        let left = bound(
+            last_measured.left_rad_s,
+            self.lag_setpoints.left_rad_s,
+            self.missed_setpoints.left_rad_s,
+        );
+        self.travel.right_rad.abs() <= right && self.travel.left_rad.abs() <= left
+    }
+
     /// The gap seen from the previous frame's lag-updated pose rather than from the pose after
     /// its periods: `lag_travel`, the wheel travel the lag update already moved the pose by, is
     /// taken off the measured travel, and the rest goes to the missed cycles. A resumed
@@ -301,6 +341,40 @@ mod tests {
             WheelSpeeds::new(5.0, 5.0),
         );
         assert!(ok.is_plausible());
+    }
+
+    #[test]
+    fn a_lag_explains_its_travel_and_a_stall_does_not() {
+        // 10 rad/s in the periods and the setpoint: a 51 ms lag turns the wheel 0.51 rad.
+        let sp = WheelSpeeds::new(10.0, 10.0);
+        let lag = |r: f64, l: f64| Gap {
+            missed_cycles: 0,
+            ..gap(
+                WheelTravel {
+                    right_rad: r,
+                    left_rad: l,
+                },
+                0,
+                sp,
+            )
+        };
+        assert!(lag(0.51, 0.51).is_explained(sp, CPR));
+        // Stopped during the lag (a Stop, a blocked wheel): less travel is explained.
+        assert!(lag(0.0, 0.1).is_explained(sp, CPR));
+        // 1.4 s of a stall at 10 rad/s on top of the lag: 14 rad more than the lag allows.
+        assert!(!lag(0.51 + 14.0, 0.51 + 14.0).is_explained(sp, CPR));
+        // One wheel alone is enough.
+        assert!(!lag(0.51, 2.0).is_explained(sp, CPR));
+        // Three missed cycles at the same speed are explained by the missed cycles.
+        let three = gap(
+            WheelTravel {
+                right_rad: 0.51 + 3.0 * 4.8,
+                left_rad: 0.51 + 3.0 * 4.8,
+            },
+            3,
+            sp,
+        );
+        assert!(three.is_explained(sp, CPR));
     }
 
     proptest! {

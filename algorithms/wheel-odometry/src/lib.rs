@@ -38,7 +38,8 @@ use kinematics::{odometry_step, Pose2, RobotGeometry, WheelSpeeds};
 mod gap;
 pub use gap::{
     arc_step, bridge_gap, count_delta, counts_of_period, counts_to_rad, cycle_gap, Gap,
-    WheelTravel, MAX_PLAUSIBLE_WHEEL_SPEED_RAD_S,
+    WheelTravel, EXPLAINED_SLACK_COUNTS, EXPLAINED_SPEED_MARGIN_RAD_S,
+    MAX_PLAUSIBLE_WHEEL_SPEED_RAD_S,
 };
 
 /// How a control cycle divides into PI periods and the uncovered lag.

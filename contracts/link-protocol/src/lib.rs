@@ -55,11 +55,12 @@ pub use codec::{
 };
 pub use handshake::{check_robot_facts, handshake_check, HandshakeError, RobotFact};
 pub use message::{
-    count_delta, cycle_gap, mrad_s_to_rad_s, msg_type, rad_s_to_mrad_s, rad_s_to_mrad_s_checked,
-    CapacityError, Direction, HostHello, McuHello, Message, PeriodSpeeds, RobotFacts, StatusFlags,
-    Telemetry, WheelCounts, WheelSpeeds, HOST_HELLO_PAYLOAD_LEN, MAX_PAYLOAD_LEN, MAX_SPEED_RAD_S,
-    MCU_HELLO_PAYLOAD_LEN, SETPOINT_PAYLOAD_LEN, STOP_PAYLOAD_LEN, TELEMETRY_FIXED_LEN,
-    TELEMETRY_PERIOD_LEN, TURN_SIGN_CCW_POSITIVE,
+    clock_step_explained, count_delta, cycle_gap, mrad_s_to_rad_s, msg_type, rad_s_to_mrad_s,
+    rad_s_to_mrad_s_checked, CapacityError, Direction, HostHello, McuHello, Message, PeriodSpeeds,
+    RobotFacts, StatusFlags, Telemetry, WheelCounts, WheelSpeeds, CLOCK_SLACK_MS,
+    HOST_HELLO_PAYLOAD_LEN, MAX_PAYLOAD_LEN, MAX_SPEED_RAD_S, MCU_HELLO_PAYLOAD_LEN,
+    SETPOINT_PAYLOAD_LEN, STOP_PAYLOAD_LEN, TELEMETRY_FIXED_LEN, TELEMETRY_PERIOD_LEN,
+    TURN_SIGN_CCW_POSITIVE,
 };
 pub use seq::{SeqClass, SequenceCounters, SequenceTracker, RESYNC_RUN};
 

@@ -456,6 +456,29 @@ pub const fn cycle_gap(prev: u32, now: u32) -> u32 {
     now.wrapping_sub(prev)
 }
 
+/// How far `tick_ms` may step from what the cycles explain before the host calls it a clock
+/// jump: 1 ms for each reading's resolution, 1 ms per cycle for the MCU's scheduling jitter
+/// (docs/protocol.md section 5.5).
+pub const CLOCK_SLACK_MS: u32 = 2;
+
+/// Whether the MCU clock's step between two Telemetry frames is what their cycles explain:
+/// `gap` cycles (see [`cycle_gap`]) of `prev_cycle_us` each (the earlier frame's
+/// `n_periods × pi_period_us + lag_us`), within [`CLOCK_SLACK_MS`] + 1 ms per cycle. A
+/// firmware stall (the loop hung, no cycle ran or the counter counted the stalled slots
+/// without their cycles) or an overrun makes the clock step further; the host then knows the
+/// counts cover more time than the cycles say.
+pub fn clock_step_explained(
+    prev_tick_ms: u32,
+    now_tick_ms: u32,
+    gap: u32,
+    prev_cycle_us: u32,
+) -> bool {
+    let step_ms = i64::from(now_tick_ms.wrapping_sub(prev_tick_ms));
+    let expected_ms = (i64::from(gap) * i64::from(prev_cycle_us) + 500) / 1000;
+    let slack_ms = i64::from(CLOCK_SLACK_MS) + i64::from(gap);
+    (step_ms - expected_ms).abs() <= slack_ms
+}
+
 /// MCU -> host telemetry, one per cycle. All times are MCU (robot) time.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Telemetry {
@@ -809,6 +832,17 @@ mod tests {
         assert_eq!(cycle_gap(u32::MAX, 0), 1);
         assert_eq!(cycle_gap(u32::MAX - 1, 2), 4);
         assert_eq!(cycle_gap(7, 7), 0);
+        // 480 ms cycles: one cycle later 480 ms (± the slack), a stall of 1.4 s is a jump.
+        assert!(clock_step_explained(1000, 1480, 1, 480_000));
+        assert!(clock_step_explained(1000, 1483, 1, 480_000));
+        assert!(!clock_step_explained(1000, 1484, 1, 480_000));
+        assert!(!clock_step_explained(1000, 2920, 1, 480_000));
+        assert!(clock_step_explained(1000, 2920, 4, 480_000));
+        assert!(
+            clock_step_explained(u32::MAX - 100, 379, 1, 480_000),
+            "across the wrap"
+        );
+        assert!(!clock_step_explained(1000, 1000, 1, 480_000));
     }
 
     #[test]

@@ -31,6 +31,8 @@ pub struct Summary {
     pub robot_stopped: bool,
     pub robot_stop_ms: f64,
     pub watchdog_cycles_seen: u64,
+    /// Poses odometry marked degraded (each is an event too).
+    pub odometry_degraded_cycles: u64,
     /// Samples of the pipeline's services the logger missed.
     pub log_dropped: u64,
     pub events: Vec<String>,
@@ -173,6 +175,7 @@ pub fn summarize(
         robot_stopped: stopped.robot_stopped,
         robot_stop_ms: stopped.robot_stop_ms,
         watchdog_cycles_seen: s.monitor.watchdog_seen,
+        odometry_degraded_cycles: s.monitor.degraded_poses,
         log_dropped,
         events: supervised.events,
         processes,

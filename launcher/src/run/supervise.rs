@@ -88,6 +88,10 @@ pub fn supervise(
     let mut resources = ResourceWatch::default();
     while w.end.is_none() {
         s.monitor.wait_and_drain(Duration::from_millis(100))?;
+        for e in s.monitor.new_events.drain(..) {
+            eprintln!("\n{e}");
+            w.events.push(e);
+        }
         if s.monitor.last_telemetry_cycle != w.last_cycle_value {
             w.last_cycle_value = s.monitor.last_telemetry_cycle;
             w.last_cycle_seen = Instant::now();
@@ -205,6 +209,17 @@ fn last_error_line(tail: &str) -> String {
         )
 }
 
+/// The link's FAULT line, when its log has it.
+fn last_fault_line(tail: &str) -> String {
+    tail.lines()
+        .rev()
+        .find(|l| l.contains("FAULT"))
+        .map_or_else(
+            || "its log holds no reason".into(),
+            |l| l.trim().to_string(),
+        )
+}
+
 /// Children that ended on their own: the link's normal end, or a failure (restart by policy).
 fn handle_exits(s: &mut Started, w: &mut Watch) {
     for p in s.procs.iter_mut() {
@@ -216,6 +231,19 @@ fn handle_exits(s: &mut Started, w: &mut Watch) {
             w.end = Some(
                 EndReason::from_state(s.monitor.tracker.state()).unwrap_or(EndReason::Timeout),
             );
+            continue;
+        }
+        if p.spec.slot == "link" && status.code() == Some(runtime::EXIT_MCU_RESET) {
+            // The link stopped the wheels; its last line says why. Not restarted: the pose
+            // the run would go on from is no longer measured.
+            let msg = format!(
+                "the microcontroller reset mid-run (link exit {}): {}",
+                runtime::EXIT_MCU_RESET,
+                last_fault_line(&p.log_tail(5)),
+            );
+            eprintln!("\n{msg}");
+            w.events.push(msg);
+            w.end = Some(EndReason::Fault);
             continue;
         }
         if p.spec.slot == "logger" && status.code() == Some(runtime::EXIT_CANNOT_WRITE) {

@@ -19,6 +19,11 @@ pub struct Counters {
     pub setpoints_after_stop: u64,
     pub stop_frames_sent: u64,
     pub stale_setpoint_stops: u64,
+    /// Telemetry after a stall of the microcontroller: its `tick_ms` stepped further than its
+    /// cycles explain, or it counted cycles it sent no Telemetry for.
+    pub stalls: u64,
+    /// Resets of the microcontroller seen mid-run (the run then ends).
+    pub mcu_resets: u64,
     pub bytes_in: u64,
     pub bytes_out: u64,
     pub link_losses: u64,

@@ -11,10 +11,10 @@ use crate::bridge::{telemetry_sample, wheel_pair, wire_time_ns, CycleCounter, Se
 use crate::counters::{BadFrames, Counters};
 use link_protocol::{
     encode, handshake_check, DecodeError, Decoder, Frame, HostHello, McuHello, Message, SeqClass,
-    SequenceTracker, WheelSpeeds as WireSpeeds, MAX_FRAME_LEN,
+    SequenceTracker, Telemetry as WireTelemetry, WheelSpeeds as WireSpeeds, MAX_FRAME_LEN,
 };
 use runtime::{Clock, RuntimeError};
-use shared_types::{SetpointSample, Stamp, Telemetry, WheelPair};
+use shared_types::{SetpointSample, Stamp, Telemetry, WheelPair, STATUS_STALL};
 use std::error::Error;
 use std::time::Duration;
 
@@ -79,6 +79,14 @@ pub struct LinkMachine {
     frame_bytes: usize,
     last_telemetry_len: usize,
     last_telemetry_cycle: Option<u64>,
+    /// The last Telemetry's `tick_ms`, `cycle` and cycle length (n × T + lag, µs): what the
+    /// next one's clock step is checked against.
+    last_clock: Option<(u32, u32, u32)>,
+    /// HostHellos sent that no McuHello has answered yet: an McuHello beyond them was not
+    /// asked for (the board rebooted).
+    hellos_outstanding: u32,
+    /// Telemetry was taken since the McuHello that brought the link up.
+    telemetry_since_hello: bool,
     /// Host cycle of the newest telemetry when the last setpoint arrived.
     last_setpoint_cycle: Option<u64>,
     stale_stopped: bool,
@@ -108,6 +116,9 @@ impl LinkMachine {
             frame_bytes: 0,
             last_telemetry_len: 0,
             last_telemetry_cycle: None,
+            last_clock: None,
+            hellos_outstanding: 0,
+            telemetry_since_hello: false,
             last_setpoint_cycle: None,
             stale_stopped: false,
             stopped_by_command: false,
@@ -161,6 +172,9 @@ impl LinkMachine {
         let n = encode(&Frame::new(self.tx_seq, message), &mut buf);
         wire.write_all(&buf[..n])?;
         self.tx_seq = self.tx_seq.wrapping_add(1);
+        if matches!(message, Message::HostHello(_)) {
+            self.hellos_outstanding = self.hellos_outstanding.saturating_add(1);
+        }
         self.counters.bytes_out += n as u64;
         Ok(n)
     }
@@ -227,6 +241,8 @@ impl LinkMachine {
                 self.tx_seq = 0;
                 self.sent.clear();
                 self.tracker.reset();
+                self.hellos_outstanding = 0;
+                self.telemetry_since_hello = false;
                 self.state = State::Handshaking {
                     deadline: now + self.hello_timeout_ns(),
                     next_hello: now + HELLO_REPEAT_NS,
@@ -399,10 +415,28 @@ impl LinkMachine {
                     self.open = false;
                     return Err(format!("{}: {e}; link refused", self.config.port_name).into());
                 }
-                // The MCU may have rebooted: its numbering starts again.
-                self.tracker.reset();
-                self.tracker.classify(frame.seq);
                 let was_up = self.is_up();
+                // A boot McuHello (seq 0: the MCU numbers its frames from 0 at boot) or one
+                // nobody asked for, after telemetry flowed: the board reset mid-run.
+                let unasked = self.hellos_outstanding == 0;
+                self.hellos_outstanding = self.hellos_outstanding.saturating_sub(1);
+                if was_up && self.telemetry_since_hello && (frame.seq == 0 || unasked) {
+                    let why = format!(
+                        "an unexpected McuHello (seq {}{})",
+                        frame.seq,
+                        if frame.seq == 0 {
+                            ", a boot Hello"
+                        } else {
+                            ", not asked for"
+                        }
+                    );
+                    return self.mcu_reset(arrived, &why, wire);
+                }
+                // The MCU may have rebooted: its numbering and its clock start again.
+                self.tracker.reset();
+                self.last_clock = None;
+                self.telemetry_since_hello = false;
+                self.tracker.classify(frame.seq);
                 self.state = State::Up {
                     hello,
                     last_frame_ns: arrived,
@@ -422,7 +456,8 @@ impl LinkMachine {
                     hello,
                     last_frame_ns: arrived,
                 };
-                match self.tracker.classify(frame.seq) {
+                // Frames lost on the wire since the last one (unknown after a resync).
+                let lost = match self.tracker.classify(frame.seq) {
                     SeqClass::Duplicate => {
                         self.counters.duplicates += 1;
                         return Ok(());
@@ -431,15 +466,28 @@ impl LinkMachine {
                         self.counters.out_of_order += 1;
                         return Ok(());
                     }
-                    SeqClass::Resync => self.counters.resyncs += 1,
-                    SeqClass::New { lost } => self.counters.lost_frames += u64::from(lost),
+                    SeqClass::Resync => {
+                        self.counters.resyncs += 1;
+                        None
+                    }
+                    SeqClass::New { lost } => {
+                        self.counters.lost_frames += u64::from(lost);
+                        Some(u64::from(lost))
+                    }
+                };
+                if let Some(why) = self.reset_evidence(&w) {
+                    return self.mcu_reset(arrived, &why, wire);
                 }
+                self.telemetry_since_hello = true;
                 let cycle = self.cycles.next(w.cycle);
                 self.last_telemetry_len = len;
                 self.last_telemetry_cycle = Some(cycle);
                 let setpoint_seq = self.sent.sample_seq(w.last_setpoint_seq);
                 let mut t = telemetry_sample(&w, &hello, cycle, self.last_sent, setpoint_seq);
                 t.header.stamps.set(Stamp::TelemetryArrived, arrived);
+                if self.stalled(&w, &hello, lost) {
+                    t.status |= STATUS_STALL;
+                }
                 self.fail_safe(cycle, arrived, wire);
                 if self.streaming || uplink.subscribers_ready() {
                     self.streaming = true;
@@ -454,6 +502,91 @@ impl LinkMachine {
             }
         }
         Ok(())
+    }
+
+    /// A Telemetry that only a reboot explains (its boot McuHello lost): the cycle counter or
+    /// the clock stepped back. Both live in the board's RAM with the counts, so the counts
+    /// restarted with them.
+    fn reset_evidence(&self, w: &WireTelemetry) -> Option<String> {
+        let (tick, mcu_cycle, _) = self.last_clock?;
+        if link_protocol::cycle_gap(mcu_cycle, w.cycle) >= 1 << 31 {
+            return Some(format!(
+                "its cycle counter went back from {mcu_cycle} to {}",
+                w.cycle
+            ));
+        }
+        if w.cycle != mcu_cycle && w.tick_ms.wrapping_sub(tick) >= 1 << 31 {
+            return Some(format!(
+                "its clock went back from {tick} ms to {} ms",
+                w.tick_ms
+            ));
+        }
+        None
+    }
+
+    /// The board reset mid-run. Policy (docs/protocol.md section 7): the run ends as a fault
+    /// with the wheels stopped. The counts and the motion since the last Telemetry went with
+    /// the board's RAM, so the pose can no longer be measured, and a pose that is not
+    /// measured must not end the mission as reached. A HostHello first (a board that waits for
+    /// one after its boot answers it), then Stop; no setpoint is written any more, no
+    /// telemetry published; the error ends the process with `runtime::EXIT_MCU_RESET`.
+    fn mcu_reset(
+        &mut self,
+        now: u64,
+        why: &str,
+        wire: &mut impl Wire,
+    ) -> Result<(), Box<dyn Error>> {
+        self.counters.mcu_resets += 1;
+        if let Err(e) = self.send(wire, Message::HostHello(HostHello::current())) {
+            self.lose(now, &format!("writing HostHello: {e}"), wire);
+        }
+        self.send_stop(now, wire);
+        self.stopped_by_command = true;
+        let last = self
+            .last_clock
+            .map_or_else(|| "none".to_string(), |(_, c, _)| c.to_string());
+        Err(Box::new(runtime::McuReset(format!(
+            "FAULT: the microcontroller on {} reset during the run ({why}; last Telemetry at \
+             MCU cycle {last}): the motion since then is lost with its RAM, so the pose is no \
+             longer measured; wheels stopped, the run ends as a fault",
+            self.config.port_name
+        ))))
+    }
+
+    /// Whether the MCU stalled between the last Telemetry and `w`: its clock stepped by more or
+    /// less than the cycles between them explain, or it counted cycles for which it sent no
+    /// frame (`lost`: the frames the sequence numbers say were lost on the wire). Counted and
+    /// said.
+    fn stalled(&mut self, w: &WireTelemetry, hello: &McuHello, lost: Option<u64>) -> bool {
+        let cycle_us = (w.periods.len() as u32)
+            .saturating_mul(hello.pi_period_us)
+            .saturating_add(w.lag_us);
+        let prev = self.last_clock.replace((w.tick_ms, w.cycle, cycle_us));
+        let Some((tick, mcu_cycle, prev_cycle_us)) = prev else {
+            return false;
+        };
+        let gap = link_protocol::cycle_gap(mcu_cycle, w.cycle);
+        // A step back is a reboot, not a stall (the cycle counter restarted).
+        if gap == 0 || gap >= 1 << 31 {
+            return false;
+        }
+        let clock_ok = link_protocol::clock_step_explained(tick, w.tick_ms, gap, prev_cycle_us);
+        let unsent = lost.map_or(0, |l| u64::from(gap - 1).saturating_sub(l));
+        if clock_ok && unsent == 0 {
+            return false;
+        }
+        self.counters.stalls += 1;
+        if self.counters.stalls <= 5 || self.counters.stalls.is_multiple_of(100) {
+            runtime::say!(
+                "serial-io: the microcontroller stalled before MCU cycle {}: its clock stepped \
+                 {} ms over {gap} cycle(s) of {} us, {unsent} of them without a Telemetry sent; \
+                 odometry measures the stall from the counts",
+                w.cycle,
+                w.tick_ms.wrapping_sub(tick),
+                prev_cycle_us,
+            );
+        }
+        true
     }
 
     fn announce(&mut self, hello: &McuHello) {

@@ -138,6 +138,8 @@ fn counters_json(m: &LinkMachine) -> serde_json::Value {
         "setpoints_after_stop": c.setpoints_after_stop,
         "stop_frames_sent": c.stop_frames_sent,
         "stale_setpoint_stops": c.stale_setpoint_stops,
+        "stalls": c.stalls,
+        "mcu_resets": c.mcu_resets,
         "stopped_by_command": m.stopped_by_command(),
         "bytes_in": c.bytes_in,
         "bytes_out": c.bytes_out,

@@ -1171,6 +1171,14 @@ struct GapRun {
     gap_odometry_error_m: f64,
     /// A setpoint took effect a cycle late (a host stall): the run is not the same mission.
     disturbed: bool,
+    /// Distance from the goal of odometry's last pose: the error the run reports.
+    reported_error_m: f64,
+    /// Poses odometry marked degraded.
+    degraded: u64,
+    /// serial-io ended by itself, with this exit code (a reset mid-run ends the link).
+    link_exit: Option<i32>,
+    /// The true pose did not move over the last cycles the virtual microcontroller ran.
+    robot_stopped_at_end: bool,
 }
 
 /// Experiment 2 over serial-io and the virtual microcontroller, with `mcu_args` (the loss) and
@@ -1192,12 +1200,28 @@ fn mission_over_the_serial_link(mcu_args: &[&str], bridge_gaps: bool) -> GapRun 
     let settle = u64::from(options.sim.actuation_delay_cycles) + 2;
     let (mut samples, mut bridged_cycles, mut after_final) = (0u64, 0u64, None::<u64>);
     let (mut last_answer, mut disturbed, mut reached) = (0u64, false, false);
+    let (mut degraded, mut link_exit) = (0u64, None);
+    let mut child = child;
     // (MCU cycle, odometry pose) of every sample.
     let mut poses = Vec::new();
     while after_final.is_none_or(|n| n < settle) {
-        let t = planner
-            .next(SAMPLE_TIMEOUT)
-            .expect("telemetry stopped arriving during the mission");
+        let waiting = Instant::now();
+        let t = loop {
+            if let Some(t) = planner.next(Duration::from_millis(200)) {
+                break Some(t);
+            }
+            if let Some(status) = child.try_wait().unwrap() {
+                link_exit = status.code().or(Some(-1));
+                break None;
+            }
+            assert!(
+                waiting.elapsed() < SAMPLE_TIMEOUT,
+                "telemetry stopped arriving during the mission"
+            );
+        };
+        let Some(t) = t else {
+            break;
+        };
         samples += 1;
         assert!(samples < 300, "the mission never ended");
         // Every answer must have taken effect at the next cycle start.
@@ -1212,6 +1236,7 @@ fn mission_over_the_serial_link(mcu_args: &[&str], bridge_gaps: bool) -> GapRun 
             .step(&t)
             .expect("serial-io publishes valid telemetry");
         bridged_cycles += u64::from(pose.bridged_cycles);
+        degraded += u64::from(pose.link_status & shared_types::POSE_DEGRADED != 0);
         poses.push((t.mcu_cycle, pose.pose));
         let s = plan.step(&pose).expect("odometry publishes valid poses");
         planner.answer(&t, s.wheels);
@@ -1224,7 +1249,12 @@ fn mission_over_the_serial_link(mcu_args: &[&str], bridge_gaps: bool) -> GapRun 
         }
     }
     let truth_path = mcu.truth.clone();
-    terminate(child, &dir);
+    if link_exit.is_some() {
+        // The microcontroller runs on: let it show whether the wheels stay stopped.
+        std::thread::sleep(Duration::from_millis(1000));
+    } else {
+        terminate(child, &dir);
+    }
     let m = mcu.finish();
     // `cycle x y theta` per cycle: the true pose at the end of each MCU cycle.
     let truth: Vec<Vec<f64>> = std::fs::read_to_string(truth_path)
@@ -1241,6 +1271,14 @@ fn mission_over_the_serial_link(mcu_args: &[&str], bridge_gaps: bool) -> GapRun 
             .expect("a truth line per cycle");
         (p.x_m - v[1]).hypot(p.y_m - v[2])
     };
+    // At rest: the last three cycles moved the robot less than 0.5 mm.
+    let robot_stopped_at_end = truth.len() > 3
+        && truth[truth.len() - 3..]
+            .windows(2)
+            .all(|w| (w[1][1] - w[0][1]).hypot(w[1][2] - w[0][2]) < 5e-4);
+    let reported_error_m = poses.last().map_or(f64::NAN, |(_, p)| {
+        (p.x_m - sc.goal.x_m).hypot(p.y_m - sc.goal.y_m)
+    });
     let gap_odometry_error_m = poses
         .windows(2)
         .find(|w| w[1].0.wrapping_sub(w[0].0) > 1)
@@ -1254,6 +1292,10 @@ fn mission_over_the_serial_link(mcu_args: &[&str], bridge_gaps: bool) -> GapRun 
         bridged_cycles,
         gap_odometry_error_m,
         disturbed,
+        reported_error_m,
+        degraded,
+        link_exit,
+        robot_stopped_at_end,
     };
     eprintln!(
         "{mcu_args:?} bridge_gaps={bridge_gaps}: {run:?}; {samples} samples; faults {}",
@@ -1382,4 +1424,80 @@ fn without_bridging_lost_frames_cost_accuracy() {
         }
     }
     assert!(worst > 0.02, "worst difference only {worst} m");
+}
+
+/// A firmware stall of 3 cycles, 20 cycles into the mission, the motors holding their last
+/// command: the cycle counter either did not move (no cycle ran) or counted the stalled slots.
+/// Either way the counts measure the stall's travel: the run ends within 5 cm of the
+/// fault-free run's true final error and reports an error within 5 cm of the true one. The
+/// first reading is the one odometry flags (the counts and the clock step exceed one lag).
+#[test]
+fn a_firmware_stall_is_measured_from_the_counts() {
+    let clean = undisturbed_mission(&[], true);
+    assert!(clean.reached, "{clean:?}");
+    assert_eq!(clean.degraded, 0, "{clean:?}");
+    let mut table = vec![format!(
+        "no fault: true final error {:.4} m, reported {:.4} m",
+        clean.true_error_m, clean.reported_error_m
+    )];
+    for counted in [false, true] {
+        let mut args = vec!["--stall-after", "20", "--stall-cycles", "3"];
+        if counted {
+            args.push("--stall-counts-cycles");
+        }
+        let run = undisturbed_mission(&args, true);
+        table.push(format!(
+            "stall of 3 cycles, counter {}: reached {}, true final error {:.4} m, reported \
+             {:.4} m, {} degraded poses, {} bridged cycles",
+            if counted { "counting" } else { "still" },
+            run.reached,
+            run.true_error_m,
+            run.reported_error_m,
+            run.degraded,
+            run.bridged_cycles
+        ));
+        assert!(run.reached, "{args:?}: {run:?}");
+        assert!(
+            (run.true_error_m - clean.true_error_m).abs() < 0.05,
+            "{args:?}: true final error {:.4} m, fault-free {:.4} m",
+            run.true_error_m,
+            clean.true_error_m
+        );
+        assert!(
+            (run.reported_error_m - run.true_error_m).abs() < 0.05,
+            "{args:?}: reported {:.4} m, true {:.4} m",
+            run.reported_error_m,
+            run.true_error_m
+        );
+        if counted {
+            assert_eq!(run.bridged_cycles, 3, "{run:?}");
+        } else {
+            assert_eq!(run.degraded, 1, "{run:?}");
+        }
+    }
+    eprintln!("{}", table.join("\n"));
+}
+
+/// A reset 20 cycles into the mission, at a cycle start, after the cycle's periods (its
+/// motion lost with RAM), and while its Telemetry is on the wire (the frame cut): serial-io
+/// recognises it (the boot McuHello), sends a HostHello and Stop, and ends with
+/// `EXIT_MCU_RESET`; the mission is not reached and the robot ends stopped.
+#[test]
+fn a_reset_mid_run_ends_the_run_as_a_fault_with_the_robot_stopped() {
+    let mut table = Vec::new();
+    for at in ["cycle-start", "mid-cycle", "telemetry"] {
+        let run = mission_over_the_serial_link(&["--reset-after", "20", "--reset-at", at], true);
+        table.push(format!(
+            "reset at {at}: link exit {:?}, reached {}, robot stopped {}, true final error {:.4} m",
+            run.link_exit, run.reached, run.robot_stopped_at_end, run.true_error_m
+        ));
+        assert_eq!(
+            run.link_exit,
+            Some(runtime::EXIT_MCU_RESET),
+            "{at}: {run:?}"
+        );
+        assert!(!run.reached, "{at}: {run:?}");
+        assert!(run.robot_stopped_at_end, "{at}: {run:?}");
+    }
+    eprintln!("{}", table.join("\n"));
 }

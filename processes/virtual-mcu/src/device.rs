@@ -4,7 +4,7 @@
 
 use crate::counters::RunCounters;
 use crate::txqueue::{wire_ns, CHUNK};
-use crate::{FaultInjector, Firmware, PtyLink, RxEvent, TxQueue};
+use crate::{FaultInjector, Firmware, PtyLink, ResetPoint, RxEvent, TxQueue};
 use link_protocol::MAX_FRAME_LEN;
 use runtime::FdDevice;
 use std::error::Error;
@@ -39,6 +39,21 @@ pub struct Device {
     /// The first cycle run after a host Setpoint arrived (a scheduled telemetry loss counts
     /// from it, so it hits the same point of a mission whatever the host's start-up time).
     driven_since: Option<u64>,
+    /// A scheduled stall or reset in progress: what the next cycle slots are instead of cycles.
+    slot: Option<Slot>,
+    /// Host bytes that arrived while the loop was stalled: the UART holds them until it runs.
+    held_rx: Vec<u8>,
+    stall_done: bool,
+    reset_done: bool,
+}
+
+/// What a cycle slot is while a scheduled fault runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Slot {
+    /// The loop hangs for this many more slots.
+    Stall { left: u64, counted: bool },
+    /// The board is in reset and its bootloader: the next slot boots the sketch.
+    Boot,
 }
 
 impl Device {
@@ -61,6 +76,10 @@ impl Device {
         counters.hellos_sent += 1;
         Self {
             driven_since: None,
+            slot: None,
+            held_rx: Vec::with_capacity(64),
+            stall_done: false,
+            reset_done: false,
             next_cycle: now + config.wall_cycle_ns,
             config,
             fw,
@@ -77,7 +96,62 @@ impl Device {
         }
     }
 
+    /// The cycle slot that starts now: a cycle, or a slot of a scheduled stall or reset.
     fn cycle(&mut self, now: u64) -> Result<(), Box<dyn Error>> {
+        let driven = self
+            .driven_since
+            .map(|c0| self.fw.mcu().cycle().saturating_sub(c0));
+        let faults = *self.faults.config();
+        if let (Some(stall), Some(c), false) = (faults.stall, driven, self.stall_done) {
+            if c >= stall.at_cycle && stall.cycles > 0 {
+                self.stall_done = true;
+                runtime::say!(
+                    "virtual-mcu: the loop stalls at cycle {} for {} cycles{}",
+                    self.fw.mcu().cycle(),
+                    stall.cycles,
+                    if stall.counted { " (counted)" } else { "" }
+                );
+                self.slot = Some(Slot::Stall {
+                    left: stall.cycles,
+                    counted: stall.counted,
+                });
+            }
+        }
+        let reset = faults
+            .reset
+            .filter(|r| !self.reset_done && driven.is_some_and(|c| c >= r.at_cycle));
+        if reset.is_some_and(|r| r.at == ResetPoint::CycleStart) && self.slot.is_none() {
+            self.reset(true);
+            return self.next_slot(now);
+        }
+        match self.slot {
+            Some(Slot::Stall { left, counted }) => {
+                self.fw.stall_slot(counted);
+                self.slot = (left > 1).then_some(Slot::Stall {
+                    left: left - 1,
+                    counted,
+                });
+                return self.next_slot(now);
+            }
+            Some(Slot::Boot) => {
+                self.fw.boot_slot();
+                self.slot = None;
+                let len = self.fw.hello_frame(&mut self.frame);
+                self.tx.push(&[0]);
+                self.tx.push(&self.frame[..len]);
+                self.counters.hellos_sent += 1;
+                self.next_tx = self.next_tx.max(now);
+                return self.next_slot(now);
+            }
+            None => {}
+        }
+        // The loop runs again: it reads what the UART held, then starts the cycle.
+        if !self.held_rx.is_empty() {
+            let held = std::mem::take(&mut self.held_rx);
+            self.receive(&held);
+            self.held_rx = held;
+            self.held_rx.clear();
+        }
         let (t, len) = self.fw.run_cycle(&mut self.frame);
         let n = &mut self.counters;
         n.cycles += 1;
@@ -101,8 +175,17 @@ impl Device {
                     self.next_tx = self.next_tx.max(now) + d.as_nanos() as u64;
                 }
                 let driven = self.driven_since.map(|c0| t.header.cycle - c0);
-                if driven.is_none_or(|c| faults.scheduled_telemetry(c, &mut self.frame[..len])) {
-                    self.tx.push(&self.frame[..len]);
+                let sent = match reset.map(|r| r.at) {
+                    // The reset comes before the frame is built: it never goes out.
+                    Some(ResetPoint::MidCycle) => 0,
+                    // The reset cuts the frame on the wire.
+                    Some(ResetPoint::Telemetry) => len / 2,
+                    _ => len,
+                };
+                if sent > 0
+                    && driven.is_none_or(|c| faults.scheduled_telemetry(c, &mut self.frame[..len]))
+                {
+                    self.tx.push(&self.frame[..sent]);
                 }
             }
             if let Some(noise) = faults.noise_burst(n.cycles) {
@@ -120,13 +203,48 @@ impl Device {
             faults.counters.vanishes += 1;
             self.back_at = Some(now + self.config.vanish_for.as_nanos() as u64);
         }
+        if let Some(r) = reset {
+            // Cut on the wire: the half already queued goes out, the rest never existed.
+            self.reset(r.at != ResetPoint::Telemetry);
+        }
+        self.next_slot(now)
+    }
+
+    /// The board resets now: the motors go off, what it had queued to send is lost with RAM
+    /// (`clear_tx`), and the next slot is its boot.
+    fn reset(&mut self, clear_tx: bool) {
+        runtime::say!(
+            "virtual-mcu: the board resets at cycle {}",
+            self.fw.mcu().cycle()
+        );
+        self.reset_done = true;
+        if clear_tx {
+            self.tx.clear();
+        }
+        self.slot = Some(Slot::Boot);
+    }
+
+    fn next_slot(&mut self, now: u64) -> Result<(), Box<dyn Error>> {
         let wall = self.config.wall_cycle_ns;
         self.next_cycle += wall;
         if self.next_cycle <= now {
-            n.cycle_overruns += 1;
+            self.counters.cycle_overruns += 1;
             self.next_cycle = now + wall;
         }
         Ok(())
+    }
+
+    /// Host bytes into the firmware (an McuHello answers a HostHello).
+    fn receive(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            let b = self.faults.corrupt_rx(b);
+            let faults = &mut self.faults;
+            if self.fw.push_byte(b, || faults.drop_rx_frame()) == RxEvent::HelloRequested {
+                let m = self.fw.hello_frame(&mut self.frame);
+                self.tx.push(&self.frame[..m]);
+                self.counters.hellos_sent += 1;
+            }
+        }
     }
 }
 
@@ -184,14 +302,16 @@ impl FdDevice for Device {
         };
         let len = pty.read(&mut self.rx)?;
         self.counters.bytes_in += len as u64;
-        for &b in &self.rx[..len] {
-            let b = self.faults.corrupt_rx(b);
-            let faults = &mut self.faults;
-            if self.fw.push_byte(b, || faults.drop_rx_frame()) == RxEvent::HelloRequested {
-                let m = self.fw.hello_frame(&mut self.frame);
-                self.tx.push(&self.frame[..m]);
-                self.counters.hellos_sent += 1;
+        let rx = self.rx;
+        match self.slot {
+            // A hung loop reads nothing: the UART's 64-byte buffer keeps the first bytes.
+            Some(Slot::Stall { .. }) => {
+                let room = 64usize.saturating_sub(self.held_rx.len());
+                self.held_rx.extend_from_slice(&rx[..len.min(room)]);
             }
+            // In reset and the bootloader: lost.
+            Some(Slot::Boot) => {}
+            None => self.receive(&rx[..len]),
         }
         Ok(())
     }

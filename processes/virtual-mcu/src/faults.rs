@@ -31,6 +31,37 @@ impl TelemetryLoss {
     }
 }
 
+/// A scheduled firmware stall: at the start of cycle `at_cycle` (counted like a
+/// [`TelemetryLoss`]) the loop hangs for `cycles` cycles' worth of time with the motors
+/// holding their last command; no cycle runs, nothing is received or sent, the clock runs on.
+/// `counted`: the cycle counter counts the stalled slots (the other way a board may report a
+/// stall).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stall {
+    pub at_cycle: u64,
+    pub cycles: u64,
+    pub counted: bool,
+}
+
+/// Where in its cycle a scheduled reset hits the board.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ResetPoint {
+    /// Before the cycle runs: the last Telemetry went out whole.
+    CycleStart,
+    /// After the cycle's periods, before its Telemetry: the cycle's motion is lost with RAM.
+    MidCycle,
+    /// While the cycle's Telemetry is on the wire: the frame is cut after half its bytes.
+    Telemetry,
+}
+
+/// A scheduled reset at cycle `at_cycle` (counted like a [`TelemetryLoss`]): RAM lost, the
+/// motors off through one cycle's worth of boot time, then the boot McuHello.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Reset {
+    pub at_cycle: u64,
+    pub at: ResetPoint,
+}
+
 /// What to inject (all probabilities in [0, 1]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FaultConfig {
@@ -46,6 +77,8 @@ pub struct FaultConfig {
     pub seed: u64,
     /// A scheduled loss of telemetry frames (no random draw: the same cycles in every run).
     pub telemetry_loss: Option<TelemetryLoss>,
+    pub stall: Option<Stall>,
+    pub reset: Option<Reset>,
 }
 
 impl Default for FaultConfig {
@@ -58,6 +91,8 @@ impl Default for FaultConfig {
             noise_burst_every: 0,
             seed: 1,
             telemetry_loss: None,
+            stall: None,
+            reset: None,
         }
     }
 }

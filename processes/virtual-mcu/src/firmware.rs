@@ -34,6 +34,10 @@ pub struct FirmwareCounters {
     pub setpoints_ignored_version: u64,
     pub stops: u64,
     pub wrong_direction: u64,
+    /// Cycles' worth of time the loop stalled (`stall_slot`).
+    pub stalled_slots: u64,
+    /// Reboots (`boot_slot`): RAM lost, counts, clock and cycle counter restarted.
+    pub reboots: u64,
 }
 
 /// Shared status bits to the wire's.
@@ -90,6 +94,12 @@ pub struct Firmware {
     tx_seq: u16,
     hello: McuHello,
     cycle_ms: f64,
+    /// `millis()`: robot time since the last boot, ms.
+    clock_ms: f64,
+    /// The simulated cycle and encoder counts at the last boot: the wire's cycle counter and
+    /// cumulative counts start from them at 0 (they live in RAM).
+    cycle_base: u64,
+    count_base: (i64, i64),
     /// `seq` of the newest new Setpoint since the last cycle start.
     pending_seq: Option<u16>,
     last_setpoint_seq: u16,
@@ -117,6 +127,9 @@ impl Firmware {
         };
         Self {
             cycle_ms: config.cycle_s * 1e3,
+            clock_ms: 0.0,
+            cycle_base: 0,
+            count_base: (0, 0),
             mcu: SimMicrocontroller::new(config),
             decoder: Decoder::new(),
             rx_seq: SequenceTracker::new(),
@@ -158,12 +171,45 @@ impl Firmware {
         if let Some(seq) = self.pending_seq.take() {
             self.last_setpoint_seq = seq;
         }
+        let tick_ms = self.clock_ms as u64 as u32;
         let t = self.mcu.run_cycle();
-        let tick_ms = (t.header.cycle as f64 * self.cycle_ms) as u64 as u32;
-        let counts = self.mcu.robot().period_end_counts();
-        let wire = telemetry_to_wire(&t, tick_ms, self.last_setpoint_seq, counts);
+        self.clock_ms += self.cycle_ms;
+        let (r, l) = self.mcu.robot().period_end_counts();
+        let counts = (r - self.count_base.0, l - self.count_base.1);
+        let mut wire = telemetry_to_wire(&t, tick_ms, self.last_setpoint_seq, counts);
+        wire.cycle = t.header.cycle.wrapping_sub(self.cycle_base) as u32;
         let n = self.frame(Message::Telemetry(wire), out);
         (t, n)
+    }
+
+    /// A cycle's worth of time in which the loop hangs (fault injection): the motors hold
+    /// their last command, the clock runs on, nothing is received, latched or sent.
+    /// `counted`: the cycle counter counts the stalled slot (the other reading of a stall).
+    pub fn stall_slot(&mut self, counted: bool) {
+        let in_force = self.mcu.latch().in_force();
+        self.mcu.run_silent_slot(in_force, counted);
+        self.clock_ms += self.cycle_ms;
+        self.counters.stalled_slots += 1;
+    }
+
+    /// A reset (fault injection): RAM is lost and the motors are off while the board boots
+    /// (one cycle's worth of time, the wheels running down); the sketch then starts as at
+    /// power-up: stopped, clock, cycle counter, counts and sequence numbers at 0, receiver
+    /// empty. The caller sends the boot McuHello.
+    pub fn boot_slot(&mut self) {
+        self.mcu.receive_stop();
+        self.mcu
+            .run_silent_slot(kinematics::WheelSpeeds::ZERO, false);
+        self.clock_ms = 0.0;
+        self.cycle_base = self.mcu.cycle();
+        self.count_base = self.mcu.robot().period_end_counts();
+        self.tx_seq = 0;
+        self.decoder = Decoder::new();
+        self.rx_seq.reset();
+        self.pending_seq = None;
+        self.last_setpoint_seq = 0;
+        self.version_ok = true;
+        self.counters.reboots += 1;
     }
 
     /// Feeds one received byte; `drop_frame` decides whether a decoded frame is lost (fault

@@ -20,7 +20,9 @@ mod pty;
 mod settings;
 mod txqueue;
 
-pub use faults::{FaultConfig, FaultCounters, FaultInjector, LossKind, TelemetryLoss};
+pub use faults::{
+    FaultConfig, FaultCounters, FaultInjector, LossKind, Reset, ResetPoint, Stall, TelemetryLoss,
+};
 pub use firmware::{status_to_wire, telemetry_to_wire, Firmware, FirmwareCounters, RxEvent};
 pub use pty::{Pty, PtyLink};
 pub use settings::McuSettings;

@@ -6,7 +6,10 @@
 //! robot's settings are the `[sim]` table (`--launch`, `--set`).
 
 use crate::device::{Device, DeviceConfig};
-use crate::{FaultConfig, FaultInjector, Firmware, LossKind, McuSettings, PtyLink, TelemetryLoss};
+use crate::{
+    FaultConfig, FaultInjector, Firmware, LossKind, McuSettings, PtyLink, Reset, ResetPoint, Stall,
+    TelemetryLoss,
+};
 use clap::Parser;
 use link_protocol::PROTOCOL_VERSION;
 use runtime::{
@@ -77,6 +80,22 @@ pub struct Args {
     /// How they are lost: not sent (drop) or sent with a bit flipped (corrupt).
     #[arg(long, value_enum, default_value_t = LossKind::Drop)]
     pub lose_telemetry_by: LossKind,
+    /// Stall the firmware's loop at the start of this cycle (counted as for
+    /// --lose-telemetry-after) for --stall-cycles cycles' worth of time, the motors holding
+    /// their last command.
+    #[arg(long)]
+    pub stall_after: Option<u64>,
+    #[arg(long, default_value_t = 3)]
+    pub stall_cycles: u64,
+    /// The stalled slots advance the cycle counter (default: the counter does not move, no
+    /// cycle ran).
+    #[arg(long)]
+    pub stall_counts_cycles: bool,
+    /// Reset the board at this cycle (counted as for --lose-telemetry-after), at --reset-at.
+    #[arg(long)]
+    pub reset_after: Option<u64>,
+    #[arg(long, value_enum, default_value_t = ResetPoint::CycleStart)]
+    pub reset_at: ResetPoint,
 }
 
 /// What a run did, for the facts file and for tests.
@@ -122,6 +141,15 @@ pub fn run(args: &Args, termination: &Termination) -> Result<RunReport, Box<dyn 
             }),
             (None, None) => None,
         },
+        stall: args.stall_after.map(|at_cycle| Stall {
+            at_cycle,
+            cycles: args.stall_cycles,
+            counted: args.stall_counts_cycles,
+        }),
+        reset: args.reset_after.map(|at_cycle| Reset {
+            at_cycle,
+            at: args.reset_at,
+        }),
     };
     faults_config.check()?;
     let (scenario, _) = Scenario::load(&args.common.scenario)?;

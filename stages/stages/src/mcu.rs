@@ -84,6 +84,23 @@ impl SimMicrocontroller {
         t
     }
 
+    /// The cycle the next [`run_cycle`](Self::run_cycle) runs (0 first).
+    pub fn cycle(&self) -> u64 {
+        self.cycle
+    }
+
+    /// One cycle's worth of robot time in which the firmware runs no cycle (its loop hung, or
+    /// it is rebooting): the wheels are driven at `setpoints` (a hung loop's motors hold
+    /// their last command), nothing is latched or reported, the watchdog does not run.
+    /// `counted`: the cycle counter counts the slot as a cycle. Returns the true pose after it.
+    pub fn run_silent_slot(&mut self, setpoints: WheelSpeeds, counted: bool) -> kinematics::Pose2 {
+        let result = self.robot.run_cycle(setpoints);
+        if counted {
+            self.cycle += 1;
+        }
+        result.true_pose
+    }
+
     /// A setpoint from the host. One with non-finite speeds is refused and the wheels are
     /// commanded to zero instead.
     pub fn receive(&mut self, s: &SetpointSample) -> Result<(), SampleError> {

@@ -1,7 +1,10 @@
 use crate::{ResumePoint, Stage, StepOutcome};
 use kinematics::{Pose2, RobotGeometry, WheelSpeeds};
 use shared_types::Stamp;
-use shared_types::{PoseEstimate, SampleError, Telemetry, MAX_PI_PERIODS};
+use shared_types::{
+    PoseEstimate, SampleError, Telemetry, MAX_PI_PERIODS, POSE_FROM_COUNTS, POSE_UNCOUNTED,
+    STATUS_STALL,
+};
 use wheel_odometry::{
     bridge_gap, count_delta, counts_of_period, counts_to_rad, cycle_gap, integrate_pi_periods,
     lag_update, predict_one_cycle, CycleTiming, Gap, WheelTravel,
@@ -18,8 +21,9 @@ pub struct OdometryConfig {
     pub lag_compensation: bool,
     /// Section 5.1's one-cycle prediction as the planner's input; experiment 3 switches it off.
     pub predict: bool,
-    /// Close telemetry gaps (missed cycles) from the encoder counts (`wheel_odometry`'s model);
-    /// off, a lost frame's displacement is lost, as before protocol v3.
+    /// Measure each cycle's travel beyond its PI periods (the previous lag, missed cycles, a
+    /// firmware stall) with the encoder counts (`wheel_odometry`'s model); off, the lag is
+    /// the setpoints' estimate and a lost frame's displacement is lost, as before protocol v3.
     pub bridge_gaps: bool,
 }
 
@@ -34,11 +38,30 @@ struct LastFrame {
     pose_after_periods: Pose2,
     setpoint_in_force: WheelSpeeds,
     setpoint_next: WheelSpeeds,
+    /// The speeds of the frame's last PI period: how fast the wheels turned as its lag began.
+    last_measured: WheelSpeeds,
     lag_s: f64,
     cycle_s: f64,
     /// `pose_after_periods` is in fact the lag-updated pose, moved by this wheel travel (a
     /// resumed odometry knows only the pose it published): bridge with [`Gap::after_lag`].
     lag_in_pose: Option<WheelTravel>,
+}
+
+/// What the counts say of a cycle's travel beyond its periods.
+#[derive(Debug, Clone, Copy)]
+enum Counted {
+    /// Nothing to measure with: the first frame, a link without counts, the cycle counter
+    /// stepping back (a reboot) or jumping too far.
+    Unavailable,
+    /// Measured; `explained` when the periods, the lag and the missed cycles account for it
+    /// within `Gap::is_explained`'s bound.
+    Measured {
+        prev: LastFrame,
+        gap: Gap,
+        explained: bool,
+    },
+    /// Counts that no wheel could have turned in the time: not used.
+    Implausible,
 }
 
 /// The odometry state: the pose so far.
@@ -75,6 +98,7 @@ impl OdometryStage {
                 pose_after_periods: at.pose,
                 setpoint_in_force: WheelSpeeds::ZERO,
                 setpoint_next: at.setpoint_next,
+                last_measured: WheelSpeeds::ZERO,
                 lag_s: 0.0,
                 cycle_s: at.cycle_s,
                 lag_in_pose: Some(at.lag_travel),
@@ -82,24 +106,30 @@ impl OdometryStage {
         }
     }
 
-    /// The gap between the last integrated telemetry and `t`, if it can and should be bridged:
-    /// both carry counts of the same resolution, the cycle counter jumped by 2 ..=
-    /// `MAX_BRIDGED_CYCLES + 1`, and the travel is physically possible.
-    fn gap_before(&self, t: &Telemetry, n: usize) -> Option<(LastFrame, Gap)> {
-        let prev = self.last?;
+    /// What the counts say of the travel between the last integrated telemetry and `t` beyond
+    /// `t`'s own periods: the previous frame's lag and any missed cycles (and whatever a stall
+    /// added). Measured when both frames carry counts of the same resolution and the cycle
+    /// counter moved on by 1 ..= `MAX_BRIDGED_CYCLES + 1`.
+    fn counted_before(&self, t: &Telemetry, n: usize) -> Counted {
+        let Some(prev) = self.last else {
+            return Counted::Unavailable;
+        };
         let cpr = t.counts_per_wheel_rev;
         if !self.config.bridge_gaps || cpr == 0 || prev.counts_per_wheel_rev != cpr {
-            return None;
+            return Counted::Unavailable;
         }
         let k = cycle_gap(prev.mcu_cycle, t.mcu_cycle);
-        if !(2..=MAX_BRIDGED_CYCLES.saturating_add(1)).contains(&k) {
-            return None;
+        if !(1..=MAX_BRIDGED_CYCLES.saturating_add(1)).contains(&k) {
+            return Counted::Unavailable;
         }
         let (mut periods_r, mut periods_l) = (0i64, 0i64);
         for w in &t.measured[..n] {
             periods_r += counts_of_period(w.right_rad_s, t.pi_period_s, cpr);
             periods_l += counts_of_period(w.left_rad_s, t.pi_period_s, cpr);
         }
+        // The link saw the microcontroller stall: how long the wheels turned is not known, so
+        // no speed bound applies.
+        let stalled = t.status & STATUS_STALL != 0;
         let d_r = i64::from(count_delta(prev.count_right, t.count_right)) - periods_r;
         let d_l = i64::from(count_delta(prev.count_left, t.count_left)) - periods_l;
         let gap = Gap {
@@ -111,9 +141,23 @@ impl OdometryStage {
             lag_setpoints: prev.setpoint_in_force,
             missed_cycles: k - 1,
             cycle_s: prev.cycle_s,
-            missed_setpoints: prev.setpoint_next,
+            // Lost frames: the microcontroller latched the next setpoint at the first missed
+            // cycle start. A stall: no cycle started, the motors held the last command.
+            missed_setpoints: if stalled {
+                prev.setpoint_in_force
+            } else {
+                prev.setpoint_next
+            },
         };
-        gap.is_plausible().then_some((prev, gap))
+        let finite = gap.travel.right_rad.is_finite() && gap.travel.left_rad.is_finite();
+        if !finite || !(stalled || gap.is_plausible()) {
+            return Counted::Implausible;
+        }
+        Counted::Measured {
+            prev,
+            gap,
+            explained: !stalled && gap.is_explained(prev.last_measured, cpr),
+        }
     }
 
     pub fn pose(&self) -> Pose2 {
@@ -130,18 +174,24 @@ impl OdometryStage {
         for (m, w) in measured.iter_mut().zip(&t.measured[..n]) {
             *m = (*w).into();
         }
-        // A gap: restart from the pose after the previous frame's periods and integrate its lag
-        // and the missed cycles from the counts.
-        let (start, bridged_cycles) = match self.gap_before(t, n) {
-            Some((prev, gap)) => (
+        // With counts: restart from the pose after the previous frame's periods and integrate
+        // its lag and any missed cycles from them (replacing the lag update's estimate).
+        let (start, bridged_cycles, marks) = match self.counted_before(t, n) {
+            Counted::Measured {
+                prev,
+                gap,
+                explained,
+            } => (
                 bridge_gap(
                     g,
                     prev.pose_after_periods,
                     &prev.lag_in_pose.map_or(gap, |lag| gap.after_lag(lag)),
                 ),
                 gap.missed_cycles,
+                if explained { 0 } else { POSE_FROM_COUNTS },
             ),
-            None => (self.pose, 0),
+            Counted::Implausible => (self.pose, 0, POSE_UNCOUNTED),
+            Counted::Unavailable => (self.pose, 0, 0),
         };
         let mut pose = integrate_pi_periods(g, start, &measured[..n], t.pi_period_s);
         let pose_after_periods = pose;
@@ -158,6 +208,7 @@ impl OdometryStage {
             pose_after_periods,
             setpoint_in_force: t.setpoint_in_force.into(),
             setpoint_next: t.setpoint_next.into(),
+            last_measured: n.checked_sub(1).map_or(WheelSpeeds::ZERO, |i| measured[i]),
             lag_s: t.lag_s,
             cycle_s: t.pi_period_s * n as f64 + t.lag_s,
             lag_in_pose: None,
@@ -173,7 +224,7 @@ impl OdometryStage {
             pose: pose.into(),
             predicted: predicted.into(),
             use_predicted: self.config.predict as u32,
-            link_status: t.status,
+            link_status: t.status | marks,
             bridged_cycles,
         })
     }
@@ -401,6 +452,54 @@ mod tests {
         let mut far = counted(6, (15, 15), (23, 23), (0, 0), 0);
         far.count_right = far.count_right.wrapping_add(1 << 24);
         assert_eq!(s.step(&far).expect("valid").bridged_cycles, 0);
+    }
+
+    /// A firmware stall between frames 4 and 5 (no cycle ran, the cycle counter did not move,
+    /// the wheels turned on): frame 5's counts hold the stall's travel, which its periods and
+    /// lag cannot explain. The pose integrates it (the heading is exactly the counts') and
+    /// frame 5's pose alone is marked. A short stall needs nothing else; a long one is more
+    /// than a wheel turns in one lag, and is measured because the link saw the clock jump.
+    #[test]
+    fn a_stall_that_ran_no_cycle_is_measured_from_the_counts_and_marked() {
+        use shared_types::{POSE_DEGRADED, POSE_FROM_COUNTS};
+        for (stall, clock_jump) in [((30, 28), 0), ((300, 280), STATUS_STALL)] {
+            let make = |i: u32| {
+                let mut t = counted(i, (15, 14), (23, 21), (0, 0), 0);
+                if i >= 5 {
+                    t.count_right += stall.0;
+                    t.count_left += stall.1;
+                }
+                if i == 5 {
+                    t.status |= clock_jump;
+                }
+                t
+            };
+            let mut s = stage(true);
+            let mut last = None;
+            for i in 0..10 {
+                let e = s.step(&make(i)).expect("valid");
+                let marked = e.link_status & POSE_DEGRADED;
+                assert_eq!(marked, if i == 5 { POSE_FROM_COUNTS } else { 0 }, "{i}");
+                last = Some((e, make(i)));
+            }
+            let (e, t) = last.expect("ran");
+            // The last lag is still the setpoints' estimate (23 and 21 counts, exact here).
+            let counts = f64::from((t.count_right + 23) - (t.count_left + 21));
+            let expected = 0.034 / 0.147 * counts * std::f64::consts::TAU / 576.0;
+            assert!(
+                (e.pose.theta_rad - expected).abs() < 1e-9,
+                "{stall:?}: {} vs {expected}",
+                e.pose.theta_rad
+            );
+        }
+        let make = |i: u32| counted(i, (15, 14), (23, 21), (0, 0), 0);
+        // A clock step the cycles do not explain marks the cycle even with ordinary counts.
+        let mut s = stage(true);
+        s.step(&make(0)).expect("valid");
+        let mut jumped = make(1);
+        jumped.status |= STATUS_STALL;
+        let e = s.step(&jumped).expect("valid");
+        assert_eq!(e.link_status & POSE_DEGRADED, POSE_FROM_COUNTS);
     }
 
     #[test]
