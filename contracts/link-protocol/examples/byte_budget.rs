@@ -45,7 +45,7 @@ fn main() {
         (
             "Setpoint",
             "host -> MCU",
-            Message::Setpoint(WheelSpeeds::new(1000, 1000)),
+            Message::Setpoint(Setpoint::new(WheelSpeeds::new(1000, 1000), 41)),
         ),
         ("Stop", "host -> MCU", Message::Stop),
         ("McuHello", "MCU -> host", Message::McuHello(hello)),
@@ -73,7 +73,7 @@ fn main() {
     println!();
 
     let up = wire_len(telemetry(13));
-    let down = wire_len(Message::Setpoint(WheelSpeeds::ZERO));
+    let down = wire_len(Message::Setpoint(Setpoint::default()));
     let up_us = wire_time_us(up, BAUD_RATE);
     let down_us = wire_time_us(down, BAUD_RATE);
     let both_us = wire_time_us(up + down, BAUD_RATE);

@@ -519,8 +519,8 @@ mod tests {
                 },
             ),
             (
-                // Of this version (3): every field required.
-                wire_from_parts(msg_type::MCU_HELLO, 1, 8, &[3; 8]),
+                // Of this version (4): every field required.
+                wire_from_parts(msg_type::MCU_HELLO, 1, 8, &[4; 8]),
                 DecodeError::BadPayloadLength {
                     msg_type: msg_type::MCU_HELLO,
                     len: 8,
@@ -608,7 +608,7 @@ mod tests {
                 })
             ))
         );
-        let mut p = vec![4, 0x03, 0x00, 0x10, 0x27, 0x00, 0x00, 8, 3];
+        let mut p = vec![5, 0x03, 0x00, 0x10, 0x27, 0x00, 0x00, 8, 3];
         p.extend_from_slice(&576u32.to_le_bytes());
         p.extend_from_slice(&34_000u32.to_le_bytes());
         p.extend_from_slice(&147_000u32.to_le_bytes());
@@ -616,7 +616,7 @@ mod tests {
         p.extend_from_slice(&[0xEE; 10]);
         let w = wire_from_parts(msg_type::MCU_HELLO, 0, p.len() as u8, &p);
         let want = McuHello {
-            protocol_version: 4,
+            protocol_version: 5,
             firmware_version: 3,
             pi_period_us: 10_000,
             max_periods: 8,
@@ -625,7 +625,7 @@ mod tests {
         };
         assert_eq!(decode(&w), Ok(Frame::new(0, Message::McuHello(want))));
         assert!(crate::handshake_check(&want).is_err());
-        // A version 2 McuHello (9 bytes) decodes, with the version 3 fields 0, so that the
+        // A version 2 McuHello (9 bytes) decodes, with the later fields 0, so that the
         // host can name both versions when it refuses it.
         let v2 = [2, 0x02, 0x01, 0x30, 0x75, 0x00, 0x00, 13, 2];
         let w = wire_from_parts(msg_type::MCU_HELLO, 0, 9, &v2);
@@ -645,7 +645,7 @@ mod tests {
         assert_eq!(decode(&w), Ok(Frame::new(0, Message::McuHello(want))));
         assert_eq!(
             crate::handshake_check(&want).unwrap_err().to_string(),
-            "protocol version mismatch: microcontroller speaks protocol v2, host speaks v3"
+            "protocol version mismatch: microcontroller speaks protocol v2, host speaks v4"
         );
         // Only the version byte: still named. Of this version, every field is required.
         let w = wire_from_parts(msg_type::MCU_HELLO, 0, 1, &[7]);

@@ -188,11 +188,11 @@ mod tests {
 
     #[test]
     fn mismatch_names_both_versions() {
-        let e = handshake_check(&hello(4)).unwrap_err();
-        assert_eq!(e, HandshakeError::VersionMismatch { mcu: 4, host: 3 });
+        let e = handshake_check(&hello(3)).unwrap_err();
+        assert_eq!(e, HandshakeError::VersionMismatch { mcu: 3, host: 4 });
         assert_eq!(
             e.to_string(),
-            "protocol version mismatch: microcontroller speaks protocol v4, host speaks v3"
+            "protocol version mismatch: microcontroller speaks protocol v3, host speaks v4"
         );
         let _: &dyn std::error::Error = &e;
         // A version 2 microcontroller: its Hello has no robot facts (they decode as 0); the
@@ -206,7 +206,7 @@ mod tests {
         };
         assert_eq!(
             handshake_check(&v2).unwrap_err().to_string(),
-            "protocol version mismatch: microcontroller speaks protocol v2, host speaks v3"
+            "protocol version mismatch: microcontroller speaks protocol v2, host speaks v4"
         );
     }
 

@@ -1,6 +1,6 @@
 //! Wire protocol between the host and the microcontroller.
 //!
-//! Framed binary protocol over a 115200-baud 8N1 UART (protocol version 3).
+//! Framed binary protocol over a 115200-baud 8N1 UART (protocol version 4).
 //! Every frame on the wire is
 //!
 //! ```text
@@ -28,7 +28,8 @@
 //! ```
 //! use link_protocol::*;
 //!
-//! let frame = Frame::new(7, Message::Setpoint(WheelSpeeds::from_rad_s(1.5, -1.5)));
+//! let speeds = WheelSpeeds::from_rad_s(1.5, -1.5);
+//! let frame = Frame::new(7, Message::Setpoint(Setpoint::new(speeds, 41)));
 //! let mut wire = [0u8; MAX_FRAME_LEN];
 //! let n = encode(&frame, &mut wire);
 //!
@@ -56,8 +57,8 @@ pub use codec::{
 pub use handshake::{check_robot_facts, handshake_check, HandshakeError, RobotFact};
 pub use message::{
     clock_step_explained, count_delta, cycle_gap, mrad_s_to_rad_s, msg_type, rad_s_to_mrad_s,
-    rad_s_to_mrad_s_checked, CapacityError, Direction, HostHello, McuHello, Message, PeriodSpeeds,
-    RobotFacts, StatusFlags, Telemetry, WheelCounts, WheelSpeeds, CLOCK_SLACK_MS,
+    rad_s_to_mrad_s_checked, setpoint_age, setpoint_is_fresh, CapacityError, Direction, HostHello,
+    McuHello, Message, PeriodSpeeds, RobotFacts, Setpoint, StatusFlags, MAX_SETPOINT_AGE_CYCLES, Telemetry, WheelCounts, WheelSpeeds, CLOCK_SLACK_MS,
     HOST_HELLO_PAYLOAD_LEN, MAX_PAYLOAD_LEN, MAX_SPEED_RAD_S, MCU_HELLO_PAYLOAD_LEN,
     SETPOINT_PAYLOAD_LEN, STOP_PAYLOAD_LEN, TELEMETRY_FIXED_LEN, TELEMETRY_PERIOD_LEN,
     TURN_SIGN_CCW_POSITIVE,
@@ -67,8 +68,9 @@ pub use seq::{SeqClass, SequenceCounters, SequenceTracker, RESYNC_RUN};
 /// Protocol version exchanged in the Hello messages. Version 2 changed the
 /// frame layout (CRC over the COBS-encoded bytes, trailer with the length);
 /// version 3 added the cumulative encoder counts to Telemetry and the robot's
-/// odometry facts ([`RobotFacts`]) to McuHello.
-pub const PROTOCOL_VERSION: u8 = 3;
+/// odometry facts ([`RobotFacts`]) to McuHello; version 4 the Telemetry cycle each
+/// [`Setpoint`] answers, so that the MCU refuses a stale one.
+pub const PROTOCOL_VERSION: u8 = 4;
 
 /// Most PI periods one Telemetry frame can carry.
 pub const MAX_PERIODS: usize = 16;

@@ -37,8 +37,48 @@ pub const HOST_HELLO_PAYLOAD_LEN: usize = 1;
 /// Payload length of [`McuHello`] in this protocol version (9 bytes of version 2, then the
 /// 13 bytes of [`RobotFacts`]).
 pub const MCU_HELLO_PAYLOAD_LEN: usize = 22;
-/// Payload length of a Setpoint.
-pub const SETPOINT_PAYLOAD_LEN: usize = 4;
+/// Payload length of a Setpoint: the wheel speeds and the Telemetry cycle it answers.
+pub const SETPOINT_PAYLOAD_LEN: usize = 8;
+
+/// The oldest Setpoint the MCU latches: one latched at the start of cycle c must answer the
+/// Telemetry of cycle c − 1 or c − 2 (the second at fast cycles, where the Telemetry's wire time
+/// exceeds the lag). An older one waited somewhere (a stall, a buffer) and is refused
+/// (docs/protocol.md section 8).
+pub const MAX_SETPOINT_AGE_CYCLES: u32 = 2;
+
+/// How many cycles old a Setpoint answering the Telemetry of cycle `answers_cycle` is at the
+/// start of cycle `cycle` (wrapping u32 arithmetic, as [`cycle_gap`]).
+pub const fn setpoint_age(cycle: u32, answers_cycle: u32) -> u32 {
+    cycle.wrapping_sub(answers_cycle)
+}
+
+/// Whether the MCU latches, at the start of cycle `cycle`, a Setpoint that answers the
+/// Telemetry of `answers_cycle`: at most [`MAX_SETPOINT_AGE_CYCLES`] old (an answer to a
+/// cycle not yet reported, age 0 or "negative", is refused too).
+pub const fn setpoint_is_fresh(cycle: u32, answers_cycle: u32) -> bool {
+    let age = setpoint_age(cycle, answers_cycle);
+    age >= 1 && age <= MAX_SETPOINT_AGE_CYCLES
+}
+
+/// Host -> MCU: the wheel speeds to hold from the next cycle start, and the Telemetry they
+/// answer (protocol version 4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Setpoint {
+    /// Right and left wheel speeds.
+    pub speeds: WheelSpeeds,
+    /// The `cycle` of the Telemetry this Setpoint was computed from.
+    pub answers_cycle: u32,
+}
+
+impl Setpoint {
+    /// A Setpoint of `speeds` answering the Telemetry of `answers_cycle`.
+    pub const fn new(speeds: WheelSpeeds, answers_cycle: u32) -> Self {
+        Self {
+            speeds,
+            answers_cycle,
+        }
+    }
+}
 /// Payload length of Stop.
 pub const STOP_PAYLOAD_LEN: usize = 0;
 /// Telemetry payload length without the per-period entries (the last of these bytes is
@@ -517,8 +557,8 @@ pub enum Direction {
 pub enum Message {
     /// Host -> MCU handshake request.
     HostHello(HostHello),
-    /// Host -> MCU setpoint; applied at the start of the MCU's next cycle.
-    Setpoint(WheelSpeeds),
+    /// Host -> MCU setpoint; applied at the start of the MCU's next cycle if fresh.
+    Setpoint(Setpoint),
     /// Host -> MCU explicit stop, applied immediately.
     Stop,
     /// MCU -> host Hello.
@@ -573,7 +613,10 @@ impl Message {
         let mut w = Writer { buf: out, pos: 0 };
         match self {
             Message::HostHello(h) => w.u8(h.protocol_version),
-            Message::Setpoint(s) => w.speeds(*s),
+            Message::Setpoint(s) => {
+                w.speeds(s.speeds);
+                w.u32(s.answers_cycle);
+            }
             Message::Stop => {}
             Message::McuHello(h) => {
                 w.u8(h.protocol_version);
@@ -622,7 +665,10 @@ impl Message {
                 if payload.len() != SETPOINT_PAYLOAD_LEN {
                     return Err(bad);
                 }
-                Message::Setpoint(r.speeds().ok_or(bad)?)
+                Message::Setpoint(Setpoint {
+                    speeds: r.speeds().ok_or(bad)?,
+                    answers_cycle: r.u32().ok_or(bad)?,
+                })
             }
             msg_type::STOP => {
                 if payload.len() != STOP_PAYLOAD_LEN {
@@ -843,6 +889,13 @@ mod tests {
             "across the wrap"
         );
         assert!(!clock_step_explained(1000, 1000, 1, 480_000));
+        // A Setpoint latched at the start of cycle c answers c - 1 or c - 2 (fast cycles).
+        assert!(setpoint_is_fresh(25, 24) && setpoint_is_fresh(26, 24));
+        assert!(!setpoint_is_fresh(27, 24), "three cycles old: it waited somewhere");
+        assert!(!setpoint_is_fresh(29, 24));
+        assert!(!setpoint_is_fresh(24, 24) && !setpoint_is_fresh(24, 25), "not yet reported");
+        assert!(setpoint_is_fresh(1, u32::MAX), "across the wrap");
+        assert_eq!(setpoint_age(29, 24), 5);
     }
 
     #[test]

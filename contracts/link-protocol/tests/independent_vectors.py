@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Independent encoder for the fixed test vectors of tests/vectors.rs (protocol version 3).
+"""Independent encoder for the fixed test vectors of tests/vectors.rs (protocol version 4).
 
 Written from docs/protocol.md alone (struct packing, bitwise CRC-16/CCITT-FALSE, a separate
 COBS encoder), not from the crate. Prints each vector as a Rust byte array; with the path of
@@ -40,9 +40,9 @@ def telemetry(tick, cycle, lag, status, lss, sp, counts, periods):
     return p
 
 VECTORS = {
-    "host_hello": frame(0x01, 0, bytes([3])),
-    "mcu_hello": frame(0x81, 0, struct.pack("<BHIBBIIIb", 3, 0x0102, 30000, 13, 2, 576, 34000, 147000, 1)),
-    "setpoint": frame(0x02, 0x1234, struct.pack("<hh", 1500, -1500)),
+    "host_hello": frame(0x01, 0, bytes([4])),
+    "mcu_hello": frame(0x81, 0, struct.pack("<BHIBBIIIb", 4, 0x0102, 33000, 13, 2, 576, 34000, 147000, 1)),
+    "setpoint": frame(0x02, 0x1234, struct.pack("<hhI", 1500, -1500, 41)),
     "stop": frame(0x03, 0x0100, b""),
     "telemetry_3_periods": frame(0x82, 7, telemetry(123456, 42, 90000, 0x04, 41, (1500, -1500), (123456, -654321),
                                                     [(1480, -1510), (1502, -1499), (0, -32768)])),

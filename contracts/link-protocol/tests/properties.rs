@@ -37,7 +37,7 @@ fn message() -> impl Strategy<Value = Message> {
         any::<u8>().prop_map(|v| Message::HostHello(HostHello {
             protocol_version: v
         })),
-        speeds().prop_map(Message::Setpoint),
+        (speeds(), any::<u32>()).prop_map(|(s, c)| Message::Setpoint(Setpoint::new(s, c))),
         Just(Message::Stop),
         (
             (
@@ -126,7 +126,7 @@ fn zero_rich_frame() -> impl Strategy<Value = Frame> {
         );
     let message = prop_oneof![
         4 => telemetry,
-        1 => speeds.prop_map(Message::Setpoint),
+        1 => (speeds, any::<u32>()).prop_map(|(s, c)| Message::Setpoint(Setpoint::new(s, c))),
         1 => Just(Message::Stop),
         1 => Just(Message::HostHello(HostHello::current())),
     ];

@@ -61,26 +61,32 @@ fn telemetry(
     })
 }
 
+/// The Setpoint of the vectors: 1.5 rad/s forward on the right wheel, 1.5 rad/s backward on
+/// the left, answering the Telemetry of cycle 41.
+fn setpoint_1500() -> Message {
+    Message::Setpoint(Setpoint::new(WheelSpeeds::new(1500, -1500), 41))
+}
+
 /// The example frames, by test-vector name, with the description written to the JSON.
 fn example_frames() -> Vec<(&'static str, &'static str, Frame)> {
     let periods13: Vec<(i16, i16)> = (0..13).map(|i| (1990 + i, 1010 - i)).collect();
     vec![
         (
             "host_hello",
-            "HostHello { protocol_version: 3 }, seq 0",
+            "HostHello { protocol_version: 4 }, seq 0",
             Frame::new(0, Message::HostHello(HostHello::current())),
         ),
         (
             "mcu_hello",
-            "McuHello { protocol_version: 3, firmware_version: 0x0102, pi_period_us: 30000, \
+            "McuHello { protocol_version: 4, firmware_version: 0x0102, pi_period_us: 33000, \
              max_periods: 13, watchdog_cycles: 2, counts_per_wheel_rev: 576, \
              wheel_radius_um: 34000, wheel_separation_um: 147000, turn_sign: +1 }, seq 0",
             Frame::new(
                 0,
                 Message::McuHello(McuHello {
-                    protocol_version: 3,
+                    protocol_version: 4,
                     firmware_version: 0x0102,
-                    pi_period_us: 30_000,
+                    pi_period_us: 33_000,
                     max_periods: 13,
                     watchdog_cycles: 2,
                     robot: RobotFacts {
@@ -94,8 +100,8 @@ fn example_frames() -> Vec<(&'static str, &'static str, Frame)> {
         ),
         (
             "setpoint",
-            "Setpoint { right_mrad_s: 1500, left_mrad_s: -1500 }, seq 0x1234",
-            Frame::new(0x1234, Message::Setpoint(WheelSpeeds::new(1500, -1500))),
+            "Setpoint { right_mrad_s: 1500, left_mrad_s: -1500, answers_cycle: 41 }, seq 0x1234",
+            Frame::new(0x1234, setpoint_1500()),
         ),
         (
             "stop",
@@ -164,14 +170,15 @@ fn example_frames() -> Vec<(&'static str, &'static str, Frame)> {
 }
 
 const HOST_HELLO: [u8; 11] = [
-    0x02, 0x01, 0x01, 0x03, 0x01, 0x03, 0x81, 0xCA, 0x8D, 0x80, 0x00,
+    0x02, 0x01, 0x01, 0x03, 0x01, 0x04, 0x81, 0xDD, 0xBE, 0x82, 0x00,
 ];
 const MCU_HELLO: [u8; 32] = [
-    0x02, 0x81, 0x01, 0x07, 0x16, 0x03, 0x02, 0x01, 0x30, 0x75, 0x01, 0x05, 0x0D, 0x02, 0x40, 0x02,
-    0x01, 0x03, 0xD0, 0x84, 0x01, 0x04, 0x38, 0x3E, 0x02, 0x02, 0x01, 0x96, 0x8A, 0xEF, 0x81, 0x00,
+    0x02, 0x81, 0x01, 0x07, 0x16, 0x04, 0x02, 0x01, 0xE8, 0x80, 0x01, 0x05, 0x0D, 0x02, 0x40, 0x02,
+    0x01, 0x03, 0xD0, 0x84, 0x01, 0x04, 0x38, 0x3E, 0x02, 0x02, 0x01, 0x96, 0xBC, 0x91, 0x83, 0x00,
 ];
-const SETPOINT: [u8; 14] = [
-    0x09, 0x02, 0x34, 0x12, 0x04, 0xDC, 0x05, 0x24, 0xFA, 0x84, 0xD4, 0xDA, 0x81, 0x00,
+const SETPOINT: [u8; 18] = [
+    0x0A, 0x02, 0x34, 0x12, 0x08, 0xDC, 0x05, 0x24, 0xFA, 0x29, 0x01, 0x01, 0x01, 0x88, 0xAC, 0xC3,
+    0x83, 0x00,
 ];
 const STOP: [u8; 10] = [0x02, 0x03, 0x02, 0x01, 0x01, 0x80, 0xE3, 0xA6, 0x80, 0x00];
 const TELEMETRY_3_PERIODS: [u8; 50] = [
@@ -244,17 +251,21 @@ fn crc_field(c: u16) -> [u8; 3] {
 #[test]
 fn fixed_vectors_crc_checks_out_independently() {
     // Raw (pre-COBS) bytes of the setpoint vector, spelled out field by field.
-    let raw = [0x02, 0x34, 0x12, 0x04, 0xDC, 0x05, 0x24, 0xFA];
+    let raw = [
+        0x02, 0x34, 0x12, 0x08, 0xDC, 0x05, 0x24, 0xFA, 0x29, 0x00, 0x00, 0x00,
+    ];
     let mut buf = [0u8; MAX_RAW_FRAME_LEN];
-    let frame = Frame::new(0x1234, Message::Setpoint(WheelSpeeds::new(1500, -1500)));
+    let frame = Frame::new(0x1234, setpoint_1500());
     let n = encode_raw(&frame, &mut buf);
     assert_eq!(&buf[..n], &raw[..]);
-    // No zero in the raw frame: one code byte 0x09 = 8 + 1; then the length
-    // byte 0x80 | 4; the CRC covers those ten bytes.
-    let covered = [0x09, 0x02, 0x34, 0x12, 0x04, 0xDC, 0x05, 0x24, 0xFA, 0x84];
+    // COBS: code 0x0A = the 9 non-zero bytes up to answers_cycle's 0x29 and the first zero,
+    // then 01 01 for the other two zeros and 01 to end; then the length byte 0x80 | 8; the
+    // CRC covers those fourteen bytes.
+    let covered = [
+        0x0A, 0x02, 0x34, 0x12, 0x08, 0xDC, 0x05, 0x24, 0xFA, 0x29, 0x01, 0x01, 0x01, 0x88,
+    ];
     let crc = crc16_bitwise(&covered);
-    assert_eq!(crc, 0x6D54);
-    assert_eq!(crc_field(crc), [0xD4, 0xDA, 0x81]);
+    assert_eq!(crc_field(crc), [0xAC, 0xC3, 0x83]);
     // Every vector: the last three bytes before the delimiter carry the
     // bitwise CRC of everything before them, and the byte before those is
     // 0x80 | payload length.

@@ -601,7 +601,7 @@ fn a_version_mismatch_is_refused_naming_both_versions() {
     let stderr = std::fs::read_to_string(dir.join("serial-io.stderr")).unwrap();
     assert_eq!(status.code(), Some(1), "{stderr}");
     assert!(
-        stderr.contains("microcontroller speaks protocol v2, host speaks v3"),
+        stderr.contains("microcontroller speaks protocol v2, host speaks v4"),
         "{stderr}"
     );
     assert!(
@@ -1106,7 +1106,7 @@ fn a_protocol_v2_mcu_hello_is_refused_naming_both_versions() {
     let stderr = std::fs::read_to_string(dir.join("serial-io.stderr")).unwrap();
     assert_eq!(status.code(), Some(1), "{stderr}");
     assert!(
-        stderr.contains("microcontroller speaks protocol v2, host speaks v3; link refused"),
+        stderr.contains("microcontroller speaks protocol v2, host speaks v4; link refused"),
         "{stderr}"
     );
     remove_namespace(&ns);
