@@ -58,10 +58,10 @@ pub use handshake::{check_robot_facts, handshake_check, HandshakeError, RobotFac
 pub use message::{
     clock_step_explained, count_delta, cycle_gap, mrad_s_to_rad_s, msg_type, rad_s_to_mrad_s,
     rad_s_to_mrad_s_checked, setpoint_age, setpoint_is_fresh, CapacityError, Direction, HostHello,
-    McuHello, Message, PeriodSpeeds, RobotFacts, Setpoint, StatusFlags, MAX_SETPOINT_AGE_CYCLES, Telemetry, WheelCounts, WheelSpeeds, CLOCK_SLACK_MS,
-    HOST_HELLO_PAYLOAD_LEN, MAX_PAYLOAD_LEN, MAX_SPEED_RAD_S, MCU_HELLO_PAYLOAD_LEN,
-    SETPOINT_PAYLOAD_LEN, STOP_PAYLOAD_LEN, TELEMETRY_FIXED_LEN, TELEMETRY_PERIOD_LEN,
-    TURN_SIGN_CCW_POSITIVE,
+    McuHello, Message, PeriodSpeeds, RobotFacts, Setpoint, StatusFlags, Telemetry, WheelCounts,
+    WheelSpeeds, CLOCK_SLACK_MS, HOST_HELLO_PAYLOAD_LEN, MAX_PAYLOAD_LEN, MAX_SETPOINT_AGE_CYCLES,
+    MAX_SPEED_RAD_S, MCU_HELLO_PAYLOAD_LEN, SETPOINT_PAYLOAD_LEN, STOP_PAYLOAD_LEN,
+    TELEMETRY_FIXED_LEN, TELEMETRY_PERIOD_LEN, TURN_SIGN_CCW_POSITIVE,
 };
 pub use seq::{SeqClass, SequenceCounters, SequenceTracker, RESYNC_RUN};
 

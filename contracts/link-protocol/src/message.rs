@@ -891,9 +891,15 @@ mod tests {
         assert!(!clock_step_explained(1000, 1000, 1, 480_000));
         // A Setpoint latched at the start of cycle c answers c - 1 or c - 2 (fast cycles).
         assert!(setpoint_is_fresh(25, 24) && setpoint_is_fresh(26, 24));
-        assert!(!setpoint_is_fresh(27, 24), "three cycles old: it waited somewhere");
+        assert!(
+            !setpoint_is_fresh(27, 24),
+            "three cycles old: it waited somewhere"
+        );
         assert!(!setpoint_is_fresh(29, 24));
-        assert!(!setpoint_is_fresh(24, 24) && !setpoint_is_fresh(24, 25), "not yet reported");
+        assert!(
+            !setpoint_is_fresh(24, 24) && !setpoint_is_fresh(24, 25),
+            "not yet reported"
+        );
         assert!(setpoint_is_fresh(1, u32::MAX), "across the wrap");
         assert_eq!(setpoint_age(29, 24), 5);
     }

@@ -98,6 +98,15 @@ pub struct CycleCounter {
 }
 
 impl CycleCounter {
+    /// The MCU's `cycle` of host cycle `host`, counted back from the newest telemetry (a
+    /// setpoint answers one of the last few); `None` before any telemetry or for a cycle
+    /// after the newest.
+    pub fn mcu_cycle_of(&self, host: u64) -> Option<u32> {
+        let (mcu, newest) = self.last?;
+        let back = newest.checked_sub(host)?;
+        Some(mcu.wrapping_sub(back as u32))
+    }
+
     pub fn next(&mut self, mcu_cycle: u32) -> u64 {
         let host = match self.last {
             None => u64::from(mcu_cycle),

@@ -11,7 +11,8 @@ use crate::bridge::{telemetry_sample, wheel_pair, wire_time_ns, CycleCounter, Se
 use crate::counters::{BadFrames, Counters};
 use link_protocol::{
     encode, handshake_check, DecodeError, Decoder, Frame, HostHello, McuHello, Message, SeqClass,
-    SequenceTracker, Telemetry as WireTelemetry, WheelSpeeds as WireSpeeds, MAX_FRAME_LEN,
+    SequenceTracker, Setpoint, Telemetry as WireTelemetry, WheelSpeeds as WireSpeeds,
+    MAX_FRAME_LEN,
 };
 use runtime::{Clock, RuntimeError};
 use shared_types::{SetpointSample, Stamp, Telemetry, WheelPair, STATUS_STALL};
@@ -652,8 +653,12 @@ impl LinkMachine {
             }
         };
         let speeds = WireSpeeds::from_rad_s(wheels.right_rad_s, wheels.left_rad_s);
+        // The Telemetry this setpoint answers, in the MCU's numbering: the MCU refuses it if
+        // it reaches a cycle start too late (protocol section 8).
+        let answers_cycle = self.cycles.mcu_cycle_of(s.header.cycle).unwrap_or(0);
         let seq = self.tx_seq;
-        let n = match self.send(wire, Message::Setpoint(speeds)) {
+        let setpoint = Setpoint::new(speeds, answers_cycle);
+        let n = match self.send(wire, Message::Setpoint(setpoint)) {
             Ok(n) => n,
             Err(e) => {
                 self.lose(received, &format!("writing Setpoint: {e}"), wire);

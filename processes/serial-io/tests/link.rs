@@ -351,12 +351,12 @@ fn closed_loop_through_the_serial_link_then_watchdog() {
         "{} reports",
         reports.len()
     );
-    // 13-period telemetry + setpoint, as sized by the encoder (90 B + 14 B in protocol v3).
+    // 13-period telemetry + setpoint, as sized by the encoder (90 B + 18 B in protocol v4).
     let telemetry_13 = link_protocol::TELEMETRY_FIXED_LEN
         + 13 * link_protocol::TELEMETRY_PERIOD_LEN
         + link_protocol::FRAME_OVERHEAD;
     let setpoint = link_protocol::SETPOINT_PAYLOAD_LEN + link_protocol::FRAME_OVERHEAD;
-    assert_eq!((telemetry_13, setpoint), (90, 14));
+    assert_eq!((telemetry_13, setpoint), (90, 18));
     let expected_wire = (telemetry_13 + setpoint) as u64 * 10 * 1_000_000_000u64 / 115_200;
     let mut link_ns = Vec::new();
     for rep in &reports {
@@ -1179,6 +1179,8 @@ struct GapRun {
     link_exit: Option<i32>,
     /// The true pose did not move over the last cycles the virtual microcontroller ran.
     robot_stopped_at_end: bool,
+    /// Setpoints the virtual microcontroller refused for their age.
+    aged_setpoints: u64,
 }
 
 /// Experiment 2 over serial-io and the virtual microcontroller, with `mcu_args` (the loss) and
@@ -1296,6 +1298,7 @@ fn mission_over_the_serial_link(mcu_args: &[&str], bridge_gaps: bool) -> GapRun 
         degraded,
         link_exit,
         robot_stopped_at_end,
+        aged_setpoints: m["aged_setpoints"].as_u64().unwrap_or(0),
     };
     eprintln!(
         "{mcu_args:?} bridge_gaps={bridge_gaps}: {run:?}; {samples} samples; faults {}",
@@ -1445,7 +1448,9 @@ fn a_firmware_stall_is_measured_from_the_counts() {
         if counted {
             args.push("--stall-counts-cycles");
         }
-        let run = undisturbed_mission(&args, true);
+        // Not rerun when a setpoint takes effect late: the stall itself makes one late (or,
+        // counted, refused for its age).
+        let run = mission_over_the_serial_link(&args, true);
         table.push(format!(
             "stall of 3 cycles, counter {}: reached {}, true final error {:.4} m, reported \
              {:.4} m, {} degraded poses, {} bridged cycles",
@@ -1471,6 +1476,9 @@ fn a_firmware_stall_is_measured_from_the_counts() {
         );
         if counted {
             assert_eq!(run.bridged_cycles, 3, "{run:?}");
+            // The answer to the Telemetry before the stall waited in the UART through it: at
+            // the first cycle start after it, it is 4 cycles old, and refused.
+            assert_eq!(run.aged_setpoints, 1, "{run:?}");
         } else {
             assert_eq!(run.degraded, 1, "{run:?}");
         }

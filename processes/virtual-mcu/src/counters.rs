@@ -30,6 +30,7 @@ impl RunCounters {
             "version_mismatches": c.version_mismatches,
             "setpoints_applied": c.setpoints,
             "stale_setpoints": c.stale_setpoints,
+            "aged_setpoints": c.aged_setpoints,
             "stops": c.stops,
             "stalled_slots": c.stalled_slots,
             "reboots": c.reboots,

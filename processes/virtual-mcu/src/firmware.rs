@@ -1,8 +1,8 @@
 //! The firmware's protocol side: frames in, frames out, around a `SimMicrocontroller`.
 
 use link_protocol::{
-    encode, Decoder, DecoderCounters, Frame, McuHello, Message, PeriodSpeeds, RobotFacts,
-    SequenceTracker, StatusFlags, Telemetry as WireTelemetry, WheelCounts,
+    encode, setpoint_is_fresh, Decoder, DecoderCounters, Frame, McuHello, Message, PeriodSpeeds,
+    RobotFacts, SequenceTracker, Setpoint, StatusFlags, Telemetry as WireTelemetry, WheelCounts,
     WheelSpeeds as WireSpeeds, MAX_FRAME_LEN, PROTOCOL_VERSION,
 };
 use plant::SimRobotConfig;
@@ -31,6 +31,9 @@ pub struct FirmwareCounters {
     pub version_mismatches: u64,
     pub setpoints: u64,
     pub stale_setpoints: u64,
+    /// Setpoints refused at the cycle start for their age (more than
+    /// `link_protocol::MAX_SETPOINT_AGE_CYCLES` cycles since the Telemetry they answer).
+    pub aged_setpoints: u64,
     pub setpoints_ignored_version: u64,
     pub stops: u64,
     pub wrong_direction: u64,
@@ -100,8 +103,8 @@ pub struct Firmware {
     /// cumulative counts start from them at 0 (they live in RAM).
     cycle_base: u64,
     count_base: (i64, i64),
-    /// `seq` of the newest new Setpoint since the last cycle start.
-    pending_seq: Option<u16>,
+    /// The newest new Setpoint since the last cycle start, and its `seq`.
+    pending: Option<(u16, Setpoint)>,
     last_setpoint_seq: u16,
     /// False after a HostHello of another protocol version, until a matching one.
     version_ok: bool,
@@ -135,7 +138,7 @@ impl Firmware {
             rx_seq: SequenceTracker::new(),
             tx_seq: 0,
             hello,
-            pending_seq: None,
+            pending: None,
             last_setpoint_seq: 0,
             version_ok: true,
             counters: FirmwareCounters::default(),
@@ -168,8 +171,23 @@ impl Firmware {
     /// Runs one cycle: returns the simulated telemetry (with the true pose) and encodes the
     /// cycle's Telemetry frame into `out`, returning its length.
     pub fn run_cycle(&mut self, out: &mut [u8; MAX_FRAME_LEN]) -> (Telemetry, usize) {
-        if let Some(seq) = self.pending_seq.take() {
-            self.last_setpoint_seq = seq;
+        // Cycle start: the pending Setpoint is latched if it answers one of the last
+        // MAX_SETPOINT_AGE_CYCLES Telemetry frames (protocol section 8), else refused.
+        if let Some((seq, sp)) = self.pending.take() {
+            if setpoint_is_fresh(self.next_cycle(), sp.answers_cycle) {
+                let mut s = SetpointSample::default();
+                s.header.seq = u64::from(seq);
+                s.wheels = WheelPair {
+                    right_rad_s: sp.speeds.right_rad_s(),
+                    left_rad_s: sp.speeds.left_rad_s(),
+                };
+                // Finite by construction (i16 mrad/s): receive cannot refuse it.
+                let _ = self.mcu.receive(&s);
+                self.last_setpoint_seq = seq;
+                self.counters.setpoints += 1;
+            } else {
+                self.counters.aged_setpoints += 1;
+            }
         }
         let tick_ms = self.clock_ms as u64 as u32;
         let t = self.mcu.run_cycle();
@@ -180,6 +198,11 @@ impl Firmware {
         wire.cycle = t.header.cycle.wrapping_sub(self.cycle_base) as u32;
         let n = self.frame(Message::Telemetry(wire), out);
         (t, n)
+    }
+
+    /// The `cycle` the next Telemetry will carry.
+    pub fn next_cycle(&self) -> u32 {
+        self.mcu.cycle().wrapping_sub(self.cycle_base) as u32
     }
 
     /// A cycle's worth of time in which the loop hangs (fault injection): the motors hold
@@ -206,7 +229,7 @@ impl Firmware {
         self.tx_seq = 0;
         self.decoder = Decoder::new();
         self.rx_seq.reset();
-        self.pending_seq = None;
+        self.pending = None;
         self.last_setpoint_seq = 0;
         self.version_ok = true;
         self.counters.reboots += 1;
@@ -242,7 +265,7 @@ impl Firmware {
                 }
                 RxEvent::HelloRequested
             }
-            Message::Setpoint(w) => {
+            Message::Setpoint(sp) => {
                 if !self.version_ok {
                     self.counters.setpoints_ignored_version += 1;
                     return RxEvent::Ignored;
@@ -251,16 +274,8 @@ impl Firmware {
                     self.counters.stale_setpoints += 1;
                     return RxEvent::Ignored;
                 }
-                let mut s = SetpointSample::default();
-                s.header.seq = u64::from(frame.seq);
-                s.wheels = WheelPair {
-                    right_rad_s: w.right_rad_s(),
-                    left_rad_s: w.left_rad_s(),
-                };
-                // Finite by construction (i16 mrad/s): receive cannot refuse it.
-                let _ = self.mcu.receive(&s);
-                self.pending_seq = Some(frame.seq);
-                self.counters.setpoints += 1;
+                // Latched (or refused for its age) at the next cycle start.
+                self.pending = Some((frame.seq, sp));
                 RxEvent::Setpoint
             }
             Message::Stop => {
@@ -271,7 +286,7 @@ impl Firmware {
                     self.last_setpoint_seq = frame.seq;
                 }
                 self.mcu.receive_stop();
-                self.pending_seq = None;
+                self.pending = None;
                 self.counters.stops += 1;
                 RxEvent::Stop
             }
@@ -292,6 +307,13 @@ mod tests {
         let mut config = SimRobotConfig::paper(kinematics::Pose2::new(0.0, 0.0, 0.0));
         config.cycle_s = 0.48;
         Firmware::new(config, PROTOCOL_VERSION)
+    }
+
+    /// A Setpoint of `mrad_s` on both wheels answering the last Telemetry, as a host sends it.
+    fn send_sp(fw: &mut Firmware, seq: u16, mrad_s: i16) -> Vec<RxEvent> {
+        let answers = fw.next_cycle().wrapping_sub(1);
+        let m = Message::Setpoint(Setpoint::new(WireSpeeds::new(mrad_s, mrad_s), answers));
+        send(fw, seq, m)
     }
 
     fn send(fw: &mut Firmware, seq: u16, m: Message) -> Vec<RxEvent> {
@@ -331,11 +353,7 @@ mod tests {
         send(&mut fw, 0, Message::HostHello(HostHello::current()));
         let mut prev: Option<WireTelemetry> = None;
         for k in 0..6u16 {
-            send(
-                &mut fw,
-                1 + k,
-                Message::Setpoint(WireSpeeds::new(3000, 3000)),
-            );
+            send_sp(&mut fw, 1 + k, 3000);
             let w = telemetry(&mut fw);
             assert_eq!(w.cycle, u32::from(k));
             let (r, l) = fw.mcu().robot().period_end_counts();
@@ -368,7 +386,7 @@ mod tests {
     fn a_stale_stop_is_obeyed() {
         let mut fw = firmware();
         send(&mut fw, 0, Message::HostHello(HostHello::current()));
-        send(&mut fw, 50, Message::Setpoint(WireSpeeds::new(3000, 3000)));
+        send_sp(&mut fw, 50, 3000);
         let w = telemetry(&mut fw);
         assert!(!w.status.contains(StatusFlags::STOPPED));
         assert_eq!(w.last_setpoint_seq, 50);
@@ -379,7 +397,7 @@ mod tests {
         assert_eq!(w.setpoint, WireSpeeds::ZERO);
         assert_eq!(w.last_setpoint_seq, 50);
         // A duplicate of the last Setpoint's seq: obeyed too (already stopped, stays stopped).
-        send(&mut fw, 51, Message::Setpoint(WireSpeeds::new(3000, 3000)));
+        send_sp(&mut fw, 51, 3000);
         assert_eq!(send(&mut fw, 51, Message::Stop), vec![RxEvent::Stop]);
         let w = telemetry(&mut fw);
         assert!(w.status.contains(StatusFlags::STOPPED), "{w:?}");
@@ -396,11 +414,7 @@ mod tests {
         );
         let mut last = None;
         for k in 0..8u16 {
-            let ev = send(
-                &mut fw,
-                1 + k,
-                Message::Setpoint(WireSpeeds::new(3000, 3000)),
-            );
+            let ev = send_sp(&mut fw, 1 + k, 3000);
             assert_eq!(ev, vec![RxEvent::Setpoint]);
             let (t, n) = fw.run_cycle(&mut buf);
             let Message::Telemetry(w) = decode(&buf[..n]).unwrap().message else {
@@ -418,7 +432,11 @@ mod tests {
         assert!(!w.status.contains(StatusFlags::WATCHDOG_TRIPPED));
         // A duplicate is not applied.
         assert_eq!(
-            send(&mut fw, 8, Message::Setpoint(WireSpeeds::ZERO)),
+            send(
+                &mut fw,
+                8,
+                Message::Setpoint(Setpoint::new(WireSpeeds::ZERO, 7))
+            ),
             vec![]
         );
         assert_eq!(fw.counters.stale_setpoints, 1);
@@ -433,11 +451,40 @@ mod tests {
         assert_eq!(w.last_setpoint_seq, 9);
     }
 
+    /// Protocol section 8 (v4): a Setpoint that reaches a cycle start more than
+    /// MAX_SETPOINT_AGE_CYCLES after the Telemetry it answers (it waited in a buffer during a
+    /// stall) is refused; a fresh one is latched.
+    #[test]
+    fn a_setpoint_older_than_its_age_limit_is_refused() {
+        let mut fw = firmware();
+        send(&mut fw, 0, Message::HostHello(HostHello::current()));
+        for _ in 0..5 {
+            telemetry(&mut fw);
+        }
+        let next = fw.next_cycle();
+        let speeds = WireSpeeds::new(3000, 3000);
+        let aged = Setpoint::new(speeds, next.wrapping_sub(3));
+        send(&mut fw, 1, Message::Setpoint(aged));
+        let w = telemetry(&mut fw);
+        assert_eq!(fw.counters.aged_setpoints, 1);
+        assert_eq!(fw.counters.setpoints, 0);
+        assert_eq!(w.last_setpoint_seq, 0, "not latched: {w:?}");
+        assert_eq!(w.setpoint, WireSpeeds::ZERO);
+        // Two cycles old (a fast cycle's answer): latched.
+        let ok = Setpoint::new(speeds, fw.next_cycle().wrapping_sub(2));
+        send(&mut fw, 2, Message::Setpoint(ok));
+        let w = telemetry(&mut fw);
+        assert_eq!(w.last_setpoint_seq, 2);
+        assert_eq!(fw.counters.setpoints, 1);
+        // In force after the simulated robot's actuation delay.
+        assert_eq!(telemetry(&mut fw).setpoint, speeds);
+    }
+
     #[test]
     fn a_silent_host_trips_the_watchdog() {
         let mut fw = firmware();
         let mut buf = [0u8; MAX_FRAME_LEN];
-        send(&mut fw, 0, Message::Setpoint(WireSpeeds::new(3000, 3000)));
+        send_sp(&mut fw, 0, 3000);
         let flags: Vec<bool> = (0..5)
             .map(|_| {
                 let (_, n) = fw.run_cycle(&mut buf);
@@ -461,18 +508,12 @@ mod tests {
             }),
         );
         assert_eq!(fw.counters.version_mismatches, 1);
-        assert_eq!(
-            send(&mut fw, 1, Message::Setpoint(WireSpeeds::new(1, 1))),
-            vec![]
-        );
+        assert_eq!(send_sp(&mut fw, 1, 1), vec![]);
         assert_eq!(fw.counters.setpoints_ignored_version, 1);
         assert!(fw.mcu().latch().stopped());
         // A matching HostHello, then a Setpoint: the MCU leaves the stopped state.
         send(&mut fw, 0, Message::HostHello(HostHello::current()));
-        assert_eq!(
-            send(&mut fw, 1, Message::Setpoint(WireSpeeds::new(1, 1))),
-            vec![RxEvent::Setpoint]
-        );
+        assert_eq!(send_sp(&mut fw, 1, 1), vec![RxEvent::Setpoint]);
         let mut buf = [0u8; MAX_FRAME_LEN];
         fw.run_cycle(&mut buf);
         assert!(!fw.mcu().latch().stopped());
@@ -495,7 +536,7 @@ mod tests {
         fn drive(fw: &mut Firmware, seq: &mut u16, cycles: usize) -> WireTelemetry {
             let mut w = None;
             for _ in 0..cycles {
-                send(fw, *seq, Message::Setpoint(WireSpeeds::new(3000, 3000)));
+                send_sp(fw, *seq, 3000);
                 *seq += 1;
                 w = Some(telemetry(fw));
             }

@@ -3,7 +3,7 @@
 //!
 //! A cycle is a whole number n of 33 ms PI periods plus the lag (T_lag1 + T_lag2 of Section 5.1).
 //! The lag must carry one cycle's traffic: the Telemetry with n periods (28 + 4n payload bytes,
-//! 38 + 4n on the wire) and the Setpoint (14 B), serialised, at 10 bits per byte and 115200 baud.
+//! 38 + 4n on the wire) and the Setpoint (18 B), serialised, at 10 bits per byte and 115200 baud.
 //! So n is the largest with n x 33 ms + wire(n) <= cycle; the paper's 480 ms keeps the scenario's
 //! own 13 periods and 51 ms lag, bit for bit. A cycle too short for even one 33 ms period plus
 //! its traffic (the 30 ms of the sweep) gets one period of cycle - wire(1): it cannot keep 33 ms.
@@ -13,8 +13,8 @@ use scenario::RobotParams;
 pub const PI_PERIOD_S: f64 = 0.033;
 pub const BAUD: f64 = 115_200.0;
 pub const BITS_PER_BYTE: f64 = 10.0;
-/// The Setpoint frame on the wire (4-byte payload + 10).
-pub const SETPOINT_WIRE_B: usize = 14;
+/// The Setpoint frame on the wire (protocol v4: 8-byte payload + 10).
+pub const SETPOINT_WIRE_B: usize = 18;
 /// The paper's cycle, which keeps the scenario's timing unchanged.
 pub const PAPER_CYCLE_S: f64 = 0.480;
 

@@ -66,8 +66,8 @@ fn the_papers_cycle_keeps_the_papers_timing() {
     assert_eq!(cycle::periods_for_cycle(0.030), 0);
     let r = cycle::robot_for_cycle(&p, 0.120);
     assert!((r.pi_period_s(0.120) - 0.033).abs() < 1e-12);
-    // 13 periods: 90 + 14 bytes = 9.03 ms (docs/protocol.md, section 10).
-    assert!((cycle::wire_time_s(13) - 0.009_027_8).abs() < 1e-6);
+    // 13 periods: 90 + 18 bytes = 9.375 ms (docs/protocol.md, section 10).
+    assert!((cycle::wire_time_s(13) - 0.009_375).abs() < 1e-6);
 }
 
 #[test]
