@@ -28,7 +28,7 @@ SIZE  := avr-size
 # SERIAL_TX_BUFFER_SIZE=128: a whole 80-byte Telemetry frame fits, so
 # Serial.write() never blocks (protocol.md section 1).
 DEFS  := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DARDUINO=10819 -DARDUINO_AVR_MEGA2560 \
-         -DARDUINO_ARCH_AVR -DSERIAL_TX_BUFFER_SIZE=128
+         -DARDUINO_ARCH_AVR -DSERIAL_TX_BUFFER_SIZE=128 $(EXTRA_DEFS)
 INCS  := -I$(CORE_DIR) -I$(VARIANT_DIR) -I$(SKETCH_DIR)
 OPT   := -Os -ffunction-sections -fdata-sections -Wall
 CFLAGS   := $(DEFS) $(INCS) $(OPT) -std=gnu11
@@ -49,7 +49,7 @@ SK_HDR   := $(wildcard $(SKETCH_DIR)/*.h)
 ELF := $(BUILD)/$(SKETCH).elf
 HEX := $(BUILD)/$(SKETCH).hex
 
-.PHONY: all firmware test sim hil clean upload
+.PHONY: all firmware test sim hil stall-test clean upload
 all: firmware
 firmware: $(ELF) $(HEX)
 
@@ -108,5 +108,12 @@ sim: $(SIM) $(ELF)
 hil: sim
 	test/hil.sh
 
+# The hardware watchdog: a test build whose loop hangs at cycle 6 (motors on),
+# run in the simavr runner; test/stall.sh checks the reset and the motors.
+STALL_BUILD := build-stall
+stall-test: $(SIM)
+	$(MAKE) BUILD=$(STALL_BUILD) EXTRA_DEFS=-DTEST_STALL_AT_CYCLE=6 firmware
+	test/stall.sh $(SIM) $(STALL_BUILD)/$(SKETCH).elf
+
 clean:
-	rm -rf $(BUILD)
+	rm -rf $(BUILD) $(STALL_BUILD)

@@ -24,6 +24,7 @@
  * Stop frame is acted on within one loop pass (tens of microseconds).
  */
 #include <Arduino.h>
+#include <avr/wdt.h>
 #include "config.h"
 #include "protocol.h"
 #include "encoder.h"
@@ -52,11 +53,23 @@ static bool version_ok = true;       /* false after a HostHello of another versi
 static bool stopped = true;          /* boot in the stopped state (section 7) */
 static bool watchdog_tripped = false;
 static bool pending = false;         /* a new Setpoint waits for the next cycle start */
-static proto_speeds_t pending_sp;
+static proto_setpoint_t pending_sp;
 static uint16_t pending_seq;
 static proto_speeds_t in_force = {0, 0};
 static uint16_t last_setpoint_seq = 0;
 static uint8_t cycles_without_setpoint = 0;
+
+/* ------------------------------------------------------- reset cause */
+/* MCUSR as it was at reset (WDRF = the hardware watchdog fired), saved before
+ * anything else runs: after a watchdog reset the watchdog stays enabled at its
+ * shortest timeout, so it is switched off at once and re-armed in setup(). */
+uint8_t reset_cause __attribute__((section(".noinit")));
+extern "C" void save_reset_cause(void) __attribute__((naked, used, section(".init3")));
+extern "C" void save_reset_cause(void) {
+  reset_cause = MCUSR;
+  MCUSR = 0;
+  wdt_disable();
+}
 
 /* ------------------------------------------------------- control state */
 static PiController pi_right = {PI_KP_RIGHT, PI_KI_RIGHT, (float)PWM_MAX, 0.0f, false};
@@ -169,18 +182,33 @@ static void run_pi() {
 
 static void start_cycle(uint32_t now) {
   cycle_start_us = next_cycle_us;
-  /* Back to back on a fixed grid; if we fell more than a cycle behind (should
-   * not happen) restart the grid instead of running cycles in a burst. */
-  if ((int32_t)(now - cycle_start_us) > (int32_t)CYCLE_US) cycle_start_us = now;
+  /* Back to back on a fixed grid. If the loop fell behind by whole cycles (a
+   * stall shorter than the hardware watchdog), those cycle slots are counted
+   * as cycles that ran no period (section 5.5, version 4): the counter and
+   * the clock then agree, and an old Setpoint shows its age. They count as
+   * cycles without a setpoint for the watchdog. */
+  uint32_t behind = (now - cycle_start_us) / CYCLE_US;
+  if ((int32_t)(now - cycle_start_us) < 0) behind = 0;
+  cycle_start_us += behind * CYCLE_US;
+  cycle_no += behind;
+  if (!stopped && behind > 0) {
+    uint32_t silent = (uint32_t)cycles_without_setpoint + behind;
+    cycles_without_setpoint = silent > 255u ? 255u : (uint8_t)silent;
+  }
   next_cycle_us = cycle_start_us + CYCLE_US;
 
   telemetry.tick_ms = millis();
   /* One per cycle, whether or not its Telemetry goes out (section 5.5). */
-  telemetry.cycle = cycle_no++;
+  uint32_t this_cycle = cycle_no++;
+  telemetry.cycle = this_cycle;
   telemetry.status = 0;
+  /* A Setpoint answers a Telemetry: one more than PROTO_MAX_SETPOINT_AGE
+   * cycles old waited somewhere (a stall, a buffer) and is refused (section 8). */
+  if (pending && !proto_setpoint_fresh(this_cycle, pending_sp.answers_cycle)) pending = false;
   if (pending) {
     /* Latch: the setpoint in force never changes during a cycle. */
-    in_force = pending_sp;
+    in_force.right = pending_sp.right;
+    in_force.left = pending_sp.left;
     last_setpoint_seq = pending_seq;
     pending = false;
     stopped = false;
@@ -252,9 +280,26 @@ void setup() {
   Serial.write((uint8_t)0x00);
   send_hello();
   next_cycle_us = micros();
+  /* The hardware watchdog (section 9): a loop that does not come round within
+   * HW_WATCHDOG_MS resets the board, which boots with the motors off. */
+  wdt_enable(HW_WATCHDOG_WDTO);
 }
 
+#ifdef TEST_STALL_AT_CYCLE
+/* Test build only (make -C firmware stall-test): the loop hangs right after
+ * cycle TEST_STALL_AT_CYCLE started (its setpoint latched, motors on), once
+ * per power-up (not again after the watchdog reset it causes). */
+static void test_stall(void) {
+  if (cycle_no == TEST_STALL_AT_CYCLE + 1 && !(reset_cause & _BV(WDRF)))
+    for (;;) {}
+}
+#endif
+
 void loop() {
+  wdt_reset();
+#ifdef TEST_STALL_AT_CYCLE
+  test_stall();
+#endif
   poll_serial();
   uint32_t now = micros();
   if (!in_lag) {

@@ -15,8 +15,8 @@
 /* ---------------------------------------------------------------- version */
 /* Announced in McuHello.firmware_version: major * 256 + minor. */
 #define FIRMWARE_VERSION        0x0100u
-/* docs/protocol.md is version 3. Never change without changing the doc. */
-#define PROTOCOL_VERSION        3u
+/* docs/protocol.md is version 4. Never change without changing the doc. */
+#define PROTOCOL_VERSION        4u
 
 /* ----------------------------------------------------------------- serial */
 /* docs/protocol.md section 1: 115200 8N1. On 16 MHz the core uses U2X, which
@@ -33,6 +33,14 @@
 /* Watchdog (protocol section 9): cycles a setpoint may stay in force without
  * a newer one before the motors are stopped. Must be >= 1. */
 #define WATCHDOG_CYCLES         2u
+/* The AVR hardware watchdog (protocol section 9): a main loop that does not
+ * come round within this time resets the board (motors off until the first
+ * fresh Setpoint after the boot). The loop comes round every few tens of us;
+ * nothing in it blocks (the TX buffer holds a whole Telemetry frame). The
+ * AVR's watchdog oscillator is 128 kHz +- 10 %, so the nominal 250 ms is
+ * 225-275 ms. WDTO_* of <avr/wdt.h>. */
+#define HW_WATCHDOG_WDTO        WDTO_250MS
+#define HW_WATCHDOG_MS          250u
 
 /* ------------------------------------------------------------ PI control */
 /* Gains of the paper (Table 1), output in PWM counts per rad/s of error. The

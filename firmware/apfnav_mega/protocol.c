@@ -70,6 +70,7 @@ size_t proto_encode(const proto_frame_t *f, uint8_t *out) {
     case PROTO_SETPOINT:
       p = put16(p, (uint16_t)f->u.setpoint.right);
       p = put16(p, (uint16_t)f->u.setpoint.left);
+      p = put32(p, f->u.setpoint.answers_cycle);
       break;
     case PROTO_STOP:
       break;
@@ -152,9 +153,10 @@ proto_error_t proto_parse(const uint8_t *in, size_t n, proto_frame_t *f) {
       f->u.host_hello.protocol_version = p[0];
       break;
     case PROTO_SETPOINT:
-      if (plen != 4) return PROTO_ERR_BAD_PAYLOAD_LENGTH;
+      if (plen != PROTO_SETPOINT_LEN) return PROTO_ERR_BAD_PAYLOAD_LENGTH;
       f->u.setpoint.right = (int16_t)get16(p);
       f->u.setpoint.left = (int16_t)get16(p + 2);
+      f->u.setpoint.answers_cycle = get32(p + 4);
       break;
     case PROTO_STOP:
       if (plen != 0) return PROTO_ERR_BAD_PAYLOAD_LENGTH;

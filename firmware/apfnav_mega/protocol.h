@@ -21,7 +21,7 @@ extern "C" {
 #endif
 
 /* The protocol version this file implements (config.h's PROTOCOL_VERSION must equal it). */
-#define PROTO_VERSION        3u
+#define PROTO_VERSION        4u
 
 /* Sizes of section 2. */
 #define PROTO_MAX_PERIODS    16u  /* Telemetry carries at most 16 PI periods */
@@ -33,7 +33,10 @@ extern "C" {
 #define PROTO_MAX_COBS       101u /* longest frame before the 0x00 delimiter */
 #define PROTO_MAX_FRAME_LEN  102u /* ... and with it: size every tx buffer so */
 
-/* Payload sizes of section 5 (version 3). */
+/* Payload sizes of section 5 (version 4). */
+#define PROTO_SETPOINT_LEN   8u   /* speeds, then the Telemetry cycle it answers */
+/* A Setpoint latched at the start of cycle c must answer cycle c - 1 or c - 2 (section 8). */
+#define PROTO_MAX_SETPOINT_AGE 2u
 #define PROTO_MCU_HELLO_LEN  22u  /* at least; a shorter one of another version is parsed as far as it goes */
 #define PROTO_TELEMETRY_FIXED 28u /* + 4 per period; n_periods is byte 27 */
 #define PROTO_TURN_SIGN_CCW  1    /* McuHello.turn_sign: right faster than left = counter-clockwise */
@@ -56,6 +59,20 @@ extern "C" {
 typedef struct { int16_t right; int16_t left; } proto_speeds_t;
 
 typedef struct { uint8_t protocol_version; } proto_host_hello_t;
+
+/* Setpoint (version 4): the speeds, and the `cycle` of the Telemetry they answer. */
+typedef struct {
+  int16_t  right;
+  int16_t  left;
+  uint32_t answers_cycle;
+} proto_setpoint_t;
+
+/* Whether a Setpoint answering `answers_cycle` may be latched at the start of cycle
+ * `cycle`: 1 or 2 cycles old (wrapping arithmetic). */
+static inline int proto_setpoint_fresh(uint32_t cycle, uint32_t answers_cycle) {
+  uint32_t age = cycle - answers_cycle;
+  return age >= 1u && age <= PROTO_MAX_SETPOINT_AGE;
+}
 
 typedef struct {
   uint8_t  protocol_version;
@@ -89,7 +106,7 @@ typedef struct {
   uint16_t seq;
   union {
     proto_host_hello_t host_hello;
-    proto_speeds_t     setpoint;
+    proto_setpoint_t   setpoint;
     proto_mcu_hello_t  mcu_hello;
     proto_telemetry_t  telemetry;
   } u;

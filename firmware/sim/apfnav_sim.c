@@ -97,6 +97,12 @@ static unsigned long telemetry_frames, mcu_hellos, host_frames[4], mcu_bad, host
 static uint32_t last_cycle, last_status;
 static int16_t last_setpoint_r, last_setpoint_l, last_meas_r, last_meas_l;
 static double max_behind_s;
+/* Resets: boot McuHellos (seq 0) seen, when the last came, and the largest
+ * |PWM| the motors had before it and since it (the stall test: on before a
+ * watchdog reset, off after it until a Setpoint). */
+static unsigned long boot_hellos;
+static double last_boot_sim_s;
+static int pwm_max_before_boot, pwm_max_since_boot;
 
 static double wall_now(void) {
   struct timespec t;
@@ -147,6 +153,8 @@ static avr_cycle_count_t physics(avr_t *a, avr_cycle_count_t when, void *param) 
   const double dt = (double)PHYS_STEP_CYCLES / F_CPU_HZ;
   right_w.pwm = read_pwm(A_TCCR1A, A_OCR1AL, A_PORTB, 5, A_PORTG, 5);
   left_w.pwm = read_pwm(A_TCCR4A, A_OCR4AL, A_PORTH, 3, A_PORTH, 4);
+  int m = abs(right_w.pwm) > abs(left_w.pwm) ? abs(right_w.pwm) : abs(left_w.pwm);
+  if (m > pwm_max_since_boot) pwm_max_since_boot = m;
   wheel_step(&right_w, dt);
   wheel_step(&left_w, dt);
   double v = WHEEL_R * (right_w.speed + left_w.speed) / 2;
@@ -187,6 +195,12 @@ static void uart_out_hook(avr_irq_t *irq, uint32_t value, void *param) {
   if (r < 0) mcu_bad++;
   if (r != 1) return;
   if (mcu_frame.type == PROTO_MCU_HELLO) mcu_hellos++;
+  if (mcu_frame.type == PROTO_MCU_HELLO && mcu_frame.seq == 0) {
+    boot_hellos++;
+    last_boot_sim_s = sim_now();
+    if (pwm_max_since_boot > pwm_max_before_boot) pwm_max_before_boot = pwm_max_since_boot;
+    pwm_max_since_boot = 0;
+  }
   if (mcu_frame.type != PROTO_TELEMETRY) return;
   const proto_telemetry_t *t = &mcu_frame.u.telemetry;
   telemetry_frames++;
@@ -229,6 +243,9 @@ static void write_stats(void) {
   put_stat(f, "uart_frame_wall_us", &frame_wall_us, ",");
   fprintf(f, "  \"mcu_hellos\": %lu,\n  \"telemetry_frames\": %lu,\n  \"mcu_bad_frames\": %lu,\n", mcu_hellos,
           telemetry_frames, mcu_bad);
+  fprintf(f, "  \"boot_hellos\": %lu,\n  \"last_boot_sim_s\": %.6f,\n  \"pwm_max_before_last_boot\": %d,\n"
+          "  \"pwm_max_since_last_boot\": %d,\n", boot_hellos, last_boot_sim_s, pwm_max_before_boot,
+          pwm_max_since_boot);
   fprintf(f, "  \"host_hellos\": %lu,\n  \"host_setpoints\": %lu,\n  \"host_stops\": %lu,\n  \"host_bad_frames\": %lu,\n",
           host_frames[1], host_frames[2], host_frames[3], host_bad);
   fprintf(f, "  \"last_cycle\": %u,\n  \"last_status\": %u,\n  \"last_setpoint\": [%d, %d],\n  \"last_measured\": [%d, %d],\n",

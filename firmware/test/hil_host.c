@@ -59,8 +59,11 @@ static void send_frame(proto_frame_t *f) {
   if (write(fd, out, n) != (ssize_t)n) { perror("write"); exit(1); }
 }
 static void send_hello(void) { proto_frame_t f = {0}; f.type = PROTO_HOST_HELLO; f.u.host_hello.protocol_version = PROTOCOL_VERSION; send_frame(&f); }
+/* The cycle of the newest Telemetry: what a Setpoint answers (protocol v4). */
+static uint32_t last_tel_cycle = 0;
 static uint16_t send_setpoint(int16_t r, int16_t l) {
-  proto_frame_t f = {0}; f.type = PROTO_SETPOINT; f.u.setpoint.right = r; f.u.setpoint.left = l; send_frame(&f);
+  proto_frame_t f = {0}; f.type = PROTO_SETPOINT; f.u.setpoint.right = r; f.u.setpoint.left = l;
+  f.u.setpoint.answers_cycle = last_tel_cycle; send_frame(&f);
   return (uint16_t)(tx_seq - 1);
 }
 static uint16_t send_stop(void) { proto_frame_t f = {0}; f.type = PROTO_STOP; send_frame(&f); return (uint16_t)(tx_seq - 1); }
@@ -79,13 +82,14 @@ static int recv_frame(uint8_t type, double timeout_s, proto_frame_t *f) {
     for (ssize_t i = 0; i < n; i++) {
       if (proto_decoder_push(&dec, buf[i], f) != 1) continue;
       if (f->type == PROTO_TELEMETRY) {
+        last_tel_cycle = f->u.telemetry.cycle;
         double t = now();
         if (t_prev > 0) { double g = t - t_prev; gap_sum += g; gaps++; if (g < gap_min) gap_min = g; if (g > gap_max) gap_max = g; }
         t_prev = t;
       }
       /* One frame per call: keep the rest of the bytes for the next call. */
       if (f->type == type) {
-        for (ssize_t j = i + 1; j < n; j++) { proto_frame_t tmp; if (proto_decoder_push(&dec, buf[j], &tmp) == 1 && tmp.type == PROTO_TELEMETRY) { /* rare: two frames in one read */ *f = tmp; } }
+        for (ssize_t j = i + 1; j < n; j++) { proto_frame_t tmp; if (proto_decoder_push(&dec, buf[j], &tmp) == 1 && tmp.type == PROTO_TELEMETRY) { /* rare: two frames in one read */ *f = tmp; last_tel_cycle = tmp.u.telemetry.cycle; } }
         return 1;
       }
     }

@@ -33,12 +33,12 @@ static void hexdump(const char *label, const uint8_t *b, size_t n) {
 static int expected_frame(const char *name, proto_frame_t *f) {
   memset(f, 0, sizeof *f);
   if (!strcmp(name, "host_hello")) {
-    f->type = PROTO_HOST_HELLO; f->seq = 0; f->u.host_hello.protocol_version = 3;
+    f->type = PROTO_HOST_HELLO; f->seq = 0; f->u.host_hello.protocol_version = 4;
   } else if (!strcmp(name, "mcu_hello")) {
     f->type = PROTO_MCU_HELLO; f->seq = 0;
-    f->u.mcu_hello = (proto_mcu_hello_t){3, 0x0102, 30000, 13, 2, 576, 34000, 147000, PROTO_TURN_SIGN_CCW};
+    f->u.mcu_hello = (proto_mcu_hello_t){4, 0x0102, 33000, 13, 2, 576, 34000, 147000, PROTO_TURN_SIGN_CCW};
   } else if (!strcmp(name, "setpoint")) {
-    f->type = PROTO_SETPOINT; f->seq = 0x1234; f->u.setpoint = (proto_speeds_t){1500, -1500};
+    f->type = PROTO_SETPOINT; f->seq = 0x1234; f->u.setpoint = (proto_setpoint_t){1500, -1500, 41};
   } else if (!strcmp(name, "stop")) {
     f->type = PROTO_STOP; f->seq = 0x0100;
   } else if (!strcmp(name, "telemetry_3_periods")) {
@@ -72,7 +72,8 @@ static int frames_equal(const proto_frame_t *a, const proto_frame_t *b) {
   if (a->type != b->type || a->seq != b->seq) return 0;
   switch (a->type) {
     case PROTO_HOST_HELLO: return a->u.host_hello.protocol_version == b->u.host_hello.protocol_version;
-    case PROTO_SETPOINT: return a->u.setpoint.right == b->u.setpoint.right && a->u.setpoint.left == b->u.setpoint.left;
+    case PROTO_SETPOINT: return a->u.setpoint.right == b->u.setpoint.right && a->u.setpoint.left == b->u.setpoint.left &&
+                               a->u.setpoint.answers_cycle == b->u.setpoint.answers_cycle;
     case PROTO_STOP: return 1;
     case PROTO_MCU_HELLO: {
       const proto_mcu_hello_t *x = &a->u.mcu_hello, *y = &b->u.mcu_hello;
@@ -135,12 +136,13 @@ static void test_vectors(void) {
 static void test_crc_and_examples(void) {
   CHECK(proto_crc16((const uint8_t *)"123456789", 9) == 0x29B1, "CRC check value");
   /* protocol.md section 11 */
-  const uint8_t sp_wire[] = {0x09, 0x02, 0x34, 0x12, 0x04, 0xDC, 0x05, 0x24, 0xFA, 0x84, 0xD4, 0xDA, 0x81, 0x00};
+  const uint8_t sp_wire[] = {0x0A, 0x02, 0x34, 0x12, 0x08, 0xDC, 0x05, 0x24, 0xFA, 0x29, 0x01, 0x01,
+                             0x01, 0x88, 0xAC, 0xC3, 0x83, 0x00};
   const uint8_t stop_wire[] = {0x02, 0x03, 0x02, 0x01, 0x01, 0x80, 0xE3, 0xA6, 0x80, 0x00};
   proto_frame_t f;
   uint8_t out[PROTO_MAX_FRAME_LEN];
   memset(&f, 0, sizeof f);
-  f.type = PROTO_SETPOINT; f.seq = 0x1234; f.u.setpoint = (proto_speeds_t){1500, -1500};
+  f.type = PROTO_SETPOINT; f.seq = 0x1234; f.u.setpoint = (proto_setpoint_t){1500, -1500, 41};
   CHECK(proto_encode(&f, out) == sizeof sp_wire && !memcmp(out, sp_wire, sizeof sp_wire), "worked example Setpoint");
   memset(&f, 0, sizeof f);
   f.type = PROTO_STOP; f.seq = 0x0100;
@@ -176,21 +178,22 @@ static size_t wire_from_cobs(const uint8_t *c, size_t n, uint8_t plen, uint8_t *
 
 static void test_errors(void) {
   uint8_t raw[128], wire[256];
-  const uint8_t sp_wire[] = {0x09, 0x02, 0x34, 0x12, 0x04, 0xDC, 0x05, 0x24, 0xFA, 0x84, 0xD4, 0xDA, 0x81, 0x00};
+  const uint8_t sp_wire[] = {0x0A, 0x02, 0x34, 0x12, 0x08, 0xDC, 0x05, 0x24, 0xFA, 0x29, 0x01, 0x01,
+                             0x01, 0x88, 0xAC, 0xC3, 0x83, 0x00};
   size_t n;
   /* each receiver check of section 3, in order */
   memset(wire, 0x55, 110); wire[110] = 0;
   expect_error("1 oversize", wire, 111, PROTO_ERR_OVERSIZE);
   const uint8_t shortf[] = {0x05, 0x11, 0x22, 0x33, 0x44, 0x80, 0x80, 0x80, 0x00};
   expect_error("2 truncated", shortf, sizeof shortf, PROTO_ERR_TRUNCATED);
-  memcpy(wire, sp_wire, sizeof sp_wire); wire[12] = 0x84;
+  memcpy(wire, sp_wire, sizeof sp_wire); wire[16] = 0x84;
   expect_error("3 bad trailer", wire, sizeof sp_wire, PROTO_ERR_BAD_TRAILER);
-  memcpy(wire, sp_wire, sizeof sp_wire); wire[9] = 0x85;
+  memcpy(wire, sp_wire, sizeof sp_wire); wire[13] = 0x89;
   expect_error("4 trailer length", wire, sizeof sp_wire, PROTO_ERR_LENGTH_MISMATCH);
   memcpy(wire, sp_wire, sizeof sp_wire); wire[5] = 0xDD;
   expect_error("5 bad CRC", wire, sizeof sp_wire, PROTO_ERR_BAD_CRC);
-  memcpy(wire, sp_wire, sizeof sp_wire); wire[0] = 0x0B; /* code byte: CRC recomputed below */
-  n = wire_from_cobs(wire, 9, 4, raw);
+  memcpy(wire, sp_wire, sizeof sp_wire); wire[0] = 0x0F; /* code byte: CRC recomputed below */
+  n = wire_from_cobs(wire, 13, 8, raw);
   expect_error("6 bad COBS", raw, n, PROTO_ERR_BAD_COBS);
   /* header len 5 while the frame carries 4 payload bytes */
   memcpy(raw, (const uint8_t[]){0x02, 0x01, 0x01, 0x05, 1, 2, 3, 4}, 8);
@@ -221,10 +224,10 @@ static void test_errors(void) {
     CHECK(feed(&d, v2_hello, sizeof v2_hello, &f, &results) == 1 && f.type == PROTO_MCU_HELLO &&
           f.u.mcu_hello.protocol_version == 2 && f.u.mcu_hello.pi_period_us == 30000 &&
           f.u.mcu_hello.counts_per_wheel_rev == 0 && f.u.mcu_hello.turn_sign == 0, "v2 McuHello parsed, version 2");
-    memcpy(raw, (const uint8_t[]){0x81, 0x00, 0x00, 21, 3}, 5);
+    memcpy(raw, (const uint8_t[]){0x81, 0x00, 0x00, 21, 4}, 5);
     memset(raw + 5, 1, 20);
     n = proto_frame_encode(raw, 25, wire);
-    expect_error("9 v3 McuHello of 21 bytes", wire, n, PROTO_ERR_BAD_PAYLOAD_LENGTH);
+    expect_error("9 v4 McuHello of 21 bytes", wire, n, PROTO_ERR_BAD_PAYLOAD_LENGTH);
     /* a v2 Telemetry (20 + 4n bytes) is not a v3 one */
     memset(raw, 0, sizeof raw);
     raw[0] = 0x82; raw[3] = 24; raw[4 + 19] = 1;
