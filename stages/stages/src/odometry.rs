@@ -47,8 +47,10 @@ struct LastFrame {
     lag_in_pose: Option<WheelTravel>,
 }
 
-/// What the counts say of a cycle's travel beyond its periods.
+/// What the counts say of a cycle's travel beyond its periods. A stack value made and used
+/// once per cycle: boxing the large variant would allocate on the per-cycle path.
 #[derive(Debug, Clone, Copy)]
+#[allow(clippy::large_enum_variant)]
 enum Counted {
     /// Nothing to measure with: the first frame, a link without counts, the cycle counter
     /// stepping back (a reboot) or jumping too far.
