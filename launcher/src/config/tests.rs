@@ -101,7 +101,7 @@ fn bad_launch_files_are_refused_with_key_and_line() {
                 "sim.time_scale",
                 "virtual-serial",
                 "115200 baud",
-                "at most 47",
+                "at most 46",
             ],
         ),
         (
