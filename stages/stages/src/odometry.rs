@@ -176,9 +176,18 @@ impl OdometryStage {
         for (m, w) in measured.iter_mut().zip(&t.measured[..n]) {
             *m = (*w).into();
         }
-        // With counts: restart from the pose after the previous frame's periods and integrate
-        // its lag and any missed cycles from them (replacing the lag update's estimate).
+        // Missed cycles, or travel the periods and lag do not explain (a stall): restart from
+        // the pose after the previous frame's periods and integrate its lag and the rest from
+        // the counts (replacing the lag update's estimate).
         let (start, bridged_cycles, marks) = match self.counted_before(t, n) {
+            // A consecutive cycle whose counts its periods and lag explain: the lag update's
+            // estimate stands (measuring that lag from the counts instead moves the paper's
+            // paths, and would give experiment 3, run without the lag update, the lag anyway).
+            Counted::Measured {
+                gap,
+                explained: true,
+                ..
+            } if gap.missed_cycles == 0 => (self.pose, 0, 0),
             Counted::Measured {
                 prev,
                 gap,
