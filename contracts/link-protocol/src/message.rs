@@ -37,8 +37,48 @@ pub const HOST_HELLO_PAYLOAD_LEN: usize = 1;
 /// Payload length of [`McuHello`] in this protocol version (9 bytes of version 2, then the
 /// 13 bytes of [`RobotFacts`]).
 pub const MCU_HELLO_PAYLOAD_LEN: usize = 22;
-/// Payload length of a Setpoint.
-pub const SETPOINT_PAYLOAD_LEN: usize = 4;
+/// Payload length of a Setpoint: the wheel speeds and the Telemetry cycle it answers.
+pub const SETPOINT_PAYLOAD_LEN: usize = 8;
+
+/// The oldest Setpoint the MCU latches: one latched at the start of cycle c must answer the
+/// Telemetry of cycle c − 1 or c − 2 (the second at fast cycles, where the Telemetry's wire time
+/// exceeds the lag). An older one waited somewhere (a stall, a buffer) and is refused
+/// (docs/protocol.md section 8).
+pub const MAX_SETPOINT_AGE_CYCLES: u32 = 2;
+
+/// How many cycles old a Setpoint answering the Telemetry of cycle `answers_cycle` is at the
+/// start of cycle `cycle` (wrapping u32 arithmetic, as [`cycle_gap`]).
+pub const fn setpoint_age(cycle: u32, answers_cycle: u32) -> u32 {
+    cycle.wrapping_sub(answers_cycle)
+}
+
+/// Whether the MCU latches, at the start of cycle `cycle`, a Setpoint that answers the
+/// Telemetry of `answers_cycle`: at most [`MAX_SETPOINT_AGE_CYCLES`] old (an answer to a
+/// cycle not yet reported, age 0 or "negative", is refused too).
+pub const fn setpoint_is_fresh(cycle: u32, answers_cycle: u32) -> bool {
+    let age = setpoint_age(cycle, answers_cycle);
+    age >= 1 && age <= MAX_SETPOINT_AGE_CYCLES
+}
+
+/// Host -> MCU: the wheel speeds to hold from the next cycle start, and the Telemetry they
+/// answer (protocol version 4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Setpoint {
+    /// Right and left wheel speeds.
+    pub speeds: WheelSpeeds,
+    /// The `cycle` of the Telemetry this Setpoint was computed from.
+    pub answers_cycle: u32,
+}
+
+impl Setpoint {
+    /// A Setpoint of `speeds` answering the Telemetry of `answers_cycle`.
+    pub const fn new(speeds: WheelSpeeds, answers_cycle: u32) -> Self {
+        Self {
+            speeds,
+            answers_cycle,
+        }
+    }
+}
 /// Payload length of Stop.
 pub const STOP_PAYLOAD_LEN: usize = 0;
 /// Telemetry payload length without the per-period entries (the last of these bytes is
@@ -456,6 +496,29 @@ pub const fn cycle_gap(prev: u32, now: u32) -> u32 {
     now.wrapping_sub(prev)
 }
 
+/// How far `tick_ms` may step from what the cycles explain before the host calls it a clock
+/// jump: 1 ms for each reading's resolution, 1 ms per cycle for the MCU's scheduling jitter
+/// (docs/protocol.md section 5.5).
+pub const CLOCK_SLACK_MS: u32 = 2;
+
+/// Whether the MCU clock's step between two Telemetry frames is what their cycles explain:
+/// `gap` cycles (see [`cycle_gap`]) of `prev_cycle_us` each (the earlier frame's
+/// `n_periods × pi_period_us + lag_us`), within [`CLOCK_SLACK_MS`] + 1 ms per cycle. A
+/// firmware stall (the loop hung, no cycle ran or the counter counted the stalled slots
+/// without their cycles) or an overrun makes the clock step further; the host then knows the
+/// counts cover more time than the cycles say.
+pub fn clock_step_explained(
+    prev_tick_ms: u32,
+    now_tick_ms: u32,
+    gap: u32,
+    prev_cycle_us: u32,
+) -> bool {
+    let step_ms = i64::from(now_tick_ms.wrapping_sub(prev_tick_ms));
+    let expected_ms = (i64::from(gap) * i64::from(prev_cycle_us) + 500) / 1000;
+    let slack_ms = i64::from(CLOCK_SLACK_MS) + i64::from(gap);
+    (step_ms - expected_ms).abs() <= slack_ms
+}
+
 /// MCU -> host telemetry, one per cycle. All times are MCU (robot) time.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Telemetry {
@@ -494,8 +557,8 @@ pub enum Direction {
 pub enum Message {
     /// Host -> MCU handshake request.
     HostHello(HostHello),
-    /// Host -> MCU setpoint; applied at the start of the MCU's next cycle.
-    Setpoint(WheelSpeeds),
+    /// Host -> MCU setpoint; applied at the start of the MCU's next cycle if fresh.
+    Setpoint(Setpoint),
     /// Host -> MCU explicit stop, applied immediately.
     Stop,
     /// MCU -> host Hello.
@@ -550,7 +613,10 @@ impl Message {
         let mut w = Writer { buf: out, pos: 0 };
         match self {
             Message::HostHello(h) => w.u8(h.protocol_version),
-            Message::Setpoint(s) => w.speeds(*s),
+            Message::Setpoint(s) => {
+                w.speeds(s.speeds);
+                w.u32(s.answers_cycle);
+            }
             Message::Stop => {}
             Message::McuHello(h) => {
                 w.u8(h.protocol_version);
@@ -599,7 +665,10 @@ impl Message {
                 if payload.len() != SETPOINT_PAYLOAD_LEN {
                     return Err(bad);
                 }
-                Message::Setpoint(r.speeds().ok_or(bad)?)
+                Message::Setpoint(Setpoint {
+                    speeds: r.speeds().ok_or(bad)?,
+                    answers_cycle: r.u32().ok_or(bad)?,
+                })
             }
             msg_type::STOP => {
                 if payload.len() != STOP_PAYLOAD_LEN {
@@ -809,6 +878,30 @@ mod tests {
         assert_eq!(cycle_gap(u32::MAX, 0), 1);
         assert_eq!(cycle_gap(u32::MAX - 1, 2), 4);
         assert_eq!(cycle_gap(7, 7), 0);
+        // 480 ms cycles: one cycle later 480 ms (± the slack), a stall of 1.4 s is a jump.
+        assert!(clock_step_explained(1000, 1480, 1, 480_000));
+        assert!(clock_step_explained(1000, 1483, 1, 480_000));
+        assert!(!clock_step_explained(1000, 1484, 1, 480_000));
+        assert!(!clock_step_explained(1000, 2920, 1, 480_000));
+        assert!(clock_step_explained(1000, 2920, 4, 480_000));
+        assert!(
+            clock_step_explained(u32::MAX - 100, 379, 1, 480_000),
+            "across the wrap"
+        );
+        assert!(!clock_step_explained(1000, 1000, 1, 480_000));
+        // A Setpoint latched at the start of cycle c answers c - 1 or c - 2 (fast cycles).
+        assert!(setpoint_is_fresh(25, 24) && setpoint_is_fresh(26, 24));
+        assert!(
+            !setpoint_is_fresh(27, 24),
+            "three cycles old: it waited somewhere"
+        );
+        assert!(!setpoint_is_fresh(29, 24));
+        assert!(
+            !setpoint_is_fresh(24, 24) && !setpoint_is_fresh(24, 25),
+            "not yet reported"
+        );
+        assert!(setpoint_is_fresh(1, u32::MAX), "across the wrap");
+        assert_eq!(setpoint_age(29, 24), 5);
     }
 
     #[test]
