@@ -180,14 +180,14 @@ impl OdometryStage {
         // the pose after the previous frame's periods and integrate its lag and the rest from
         // the counts (replacing the lag update's estimate).
         let (start, bridged_cycles, marks) = match self.counted_before(t, n) {
-            // Without the lag update (experiment 3) a consecutive cycle whose counts its
-            // periods and lag explain is integrated from its periods alone, as the paper's
-            // experiment means it; with it, the counts measure the lag.
+            // A consecutive cycle whose counts its periods and lag explain: the lag update's
+            // estimate stands (measuring that lag from the counts instead moves the paper's
+            // paths, and would give experiment 3, run without the lag update, the lag anyway).
             Counted::Measured {
                 gap,
                 explained: true,
                 ..
-            } if gap.missed_cycles == 0 && !self.config.lag_compensation => (self.pose, 0, 0),
+            } if gap.missed_cycles == 0 => (self.pose, 0, 0),
             Counted::Measured {
                 prev,
                 gap,
