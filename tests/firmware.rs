@@ -45,7 +45,7 @@ fn experiment_2_reaches_the_goal_with_the_real_firmware_in_the_loop() {
     // Scored on the emulated robot's true pose.
     assert!(s["goal_error_m"].as_f64().unwrap_or(9.0) < 0.3, "{s}");
     assert!(
-        s["min_centre_distance_m"].as_f64().unwrap_or(0.0) > 0.3,
+        s["min_clearance_m"].as_f64().unwrap_or(0.0) > 0.3,
         "{s}"
     );
     assert_eq!(s["robot_stopped"], true, "{s}");

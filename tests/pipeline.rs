@@ -82,7 +82,7 @@ fn assert_matches_in_process(s: &Value, o: &mission::Outcome) {
         (f(&s["final_pose"]["y_m"]) - o.final_pose.y_m).abs() < 1e-3,
         "{s}\n{o:?}"
     );
-    assert!((f(&s["min_centre_distance_m"]) - o.min_centre_distance_m).abs() < 1e-6);
+    assert!((f(&s["min_clearance_m"]) - o.min_clearance_m).abs() < 1e-6);
 }
 
 #[test]
@@ -105,7 +105,7 @@ fn experiment_2_reaches_the_goal_through_the_pipeline() {
     let (_, s) = run("exp2", &[LOCKSTEP]);
     assert_eq!(s["reached"], true);
     assert_eq!(s["end_reason"], "goal_reached");
-    assert!(f(&s["min_centre_distance_m"]) > 0.3, "{s}");
+    assert!(f(&s["min_clearance_m"]) > 0.3, "{s}");
     assert_eq!(s["robot_stopped"], true);
     assert_matches_in_process(&s, &in_process(&mission::MissionOptions::EXPERIMENT_2));
     // Every cycle's latency was accounted.
@@ -289,7 +289,7 @@ fn experiment_2_reaches_the_goal_over_the_virtual_serial_link() {
     assert_eq!(s["config"]["link"], "virtual-serial");
     // Scored on the microcontroller's true pose, not on odometry.
     assert!(f(&s["goal_error_m"]) < 0.3, "{s}");
-    assert!(f(&s["min_centre_distance_m"]) > 0.3, "{s}");
+    assert!(f(&s["min_clearance_m"]) > 0.3, "{s}");
     assert_eq!(s["robot_stopped"], true, "{s}");
     // The wire time of the frames is part of every cycle's end-to-end latency.
     assert!(f(&s["latency_us"]["e2e"]["p50"]) > 7_000.0, "{s}");

@@ -501,13 +501,12 @@ fn simulate_command(
         };
         let (o, _) = simulate(&scenario, &opts);
         let mut line = format!(
-            "experiment {n} ({what}): {} after {} cycles ({:.1} s robot time); final pose ({:.3}, {:.3}); goal error {:.3} m; closest obstacle centre {:.3} m",
+            "experiment {n} ({what}): {} after {} cycles ({:.1} s robot time); final true pose ({:.3}, {:.3}); {}; min clearance {:.3} m",
             o.end_reason.name(), o.cycles, o.duration_s, o.final_pose.x_m, o.final_pose.y_m,
-            o.goal_error_m, o.min_centre_distance_m
+            o.estimate_and_truth(), o.min_clearance_m
         );
-        // Walls, circles and polygons: the clearance differs from the centre distance.
-        if scenario.has_shapes() {
-            line += &format!("; min clearance {:.3} m", o.min_clearance_m);
+        if !o.disagreement_note().is_empty() {
+            line += &format!(" ({})", o.disagreement_note());
         }
         if let Some(c) = o.collision {
             line += &format!(

@@ -168,16 +168,20 @@ pub fn report(s: &Summary) -> String {
     // As JSON has it: a non-finite figure is null in summary.json and shown as NaN.
     let finite = |x: f64| if x.is_finite() { x } else { f64::NAN };
     format!(
-        "\n{}\nend: {}  reached: {}  goal error {:.3} m  min clearance {:.3} m  cycles {}  deadline misses {}  robot stopped: {}{}\n",
+        "\n{}\nend: {}  reached: {} (the robot's verdict)  {}  min clearance {:.3} m  cycles {}  deadline misses {}  robot stopped: {}{}\n{}",
         crate::latency_table(&s.latency_us, s.budget_us, s.deadline_misses),
         o.end_reason.name(),
         o.reached,
-        finite(o.goal_error_m),
+        o.estimate_and_truth(),
         finite(o.min_clearance_m),
         o.cycles,
         s.deadline_misses,
         s.robot_stopped,
         o.pose_source.note(),
+        match o.disagreement_note() {
+            "" => String::new(),
+            note => format!("note: {note}\n"),
+        },
     ) + &s
         .events
         .iter()

@@ -14,7 +14,8 @@ pub use check::SampleError;
 pub use header::{Header, Stamp, Stamps, SPANS, STAGE_SPAN_COUNT, STAMP_COUNT};
 pub use samples::{
     Command, CommandKind, CycleReport, PoseEstimate, PoseSample, Sample, ScanSample,
-    SetpointSample, Telemetry, WheelPair, MAX_PI_PERIODS, MAX_SCAN_BEAMS, SCAN_NO_RETURN,
+    SetpointSample, Telemetry, WheelPair, MAX_PI_PERIODS, MAX_SCAN_BEAMS, NO_CLEARANCE_M,
+    SCAN_NO_RETURN,
     STATUS_COLLISION, STATUS_FAULT, STATUS_SIMULATED, STATUS_STOPPED, STATUS_WATCHDOG,
 };
 pub use scenario::MissionState;

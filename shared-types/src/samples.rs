@@ -77,11 +77,11 @@ impl From<PoseSample> for Pose2 {
 
 /// One cycle of the robot, as reported by the link (serial-io or sim-robot): service `telemetry`.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(
     feature = "iceoryx2",
     derive(ZeroCopySend),
-    type_name("apfnav.Telemetry.v2")
+    type_name("apfnav.Telemetry.v3")
 )]
 pub struct Telemetry {
     pub header: Header,
@@ -116,6 +116,43 @@ pub struct Telemetry {
     pub counts_per_wheel_rev: u32,
     /// The simulated robot's true pose at the end of the cycle (meaningful with STATUS_SIMULATED).
     pub true_pose: PoseSample,
+    /// The simulated robot's smallest clearance over the path it drove in this cycle: the
+    /// distance from its centre to the nearest obstacle surface, over every integration step's
+    /// segment (not only at the cycle's end). Meaningful with STATUS_SIMULATED;
+    /// [`NO_CLEARANCE_M`] when nothing was measured (no obstacle, a real robot, recordings made
+    /// before Telemetry.v3).
+    #[serde(default = "no_clearance_m")]
+    pub true_min_clearance_m: f64,
+}
+
+/// `Telemetry::true_min_clearance_m` when there is nothing to measure it to: the largest
+/// finite number (JSON has no infinity), read as "no obstacle near".
+pub const NO_CLEARANCE_M: f64 = f64::MAX;
+
+fn no_clearance_m() -> f64 {
+    NO_CLEARANCE_M
+}
+
+impl Default for Telemetry {
+    fn default() -> Self {
+        Self {
+            header: Header::default(),
+            n_periods: 0,
+            status: 0,
+            pi_period_s: 0.0,
+            lag_s: 0.0,
+            measured: [WheelPair::default(); MAX_PI_PERIODS],
+            setpoint_in_force: WheelPair::default(),
+            setpoint_next: WheelPair::default(),
+            last_setpoint_seq: 0,
+            count_right: 0,
+            count_left: 0,
+            mcu_cycle: 0,
+            counts_per_wheel_rev: 0,
+            true_pose: PoseSample::default(),
+            true_min_clearance_m: NO_CLEARANCE_M,
+        }
+    }
 }
 
 /// The odometry estimate after a cycle: service `pose`.
@@ -349,13 +386,14 @@ mod layout {
     use core::mem::{align_of, offset_of, size_of};
 
     /// The sizes of the versioned samples: a change here must bump the version in the type
-    /// name (`apfnav.Telemetry.v2`, `apfnav.PoseEstimate.v2`).
+    /// name (`apfnav.Telemetry.v3`, `apfnav.PoseEstimate.v2`).
     #[test]
     fn sample_layouts_are_pinned() {
         assert_eq!(size_of::<Header>(), 80);
-        assert_eq!(size_of::<Telemetry>(), 440);
+        assert_eq!(size_of::<Telemetry>(), 448);
         assert_eq!(offset_of!(Telemetry, count_right), 400);
         assert_eq!(offset_of!(Telemetry, true_pose), 416);
+        assert_eq!(offset_of!(Telemetry, true_min_clearance_m), 440);
         assert_eq!(size_of::<PoseEstimate>(), 144);
         assert_eq!(offset_of!(PoseEstimate, bridged_cycles), 136);
         assert_eq!(align_of::<Telemetry>(), 8);

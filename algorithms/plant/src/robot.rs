@@ -47,20 +47,24 @@ pub struct CycleResult {
     pub measured: [WheelSpeeds; MAX_PI_PERIODS],
     pub true_pose: Pose2,
     pub saturated: bool,
+    /// The smallest distance from the robot's centre to the world's nearest surface over the
+    /// path it drove in this cycle (the first cycle includes the start), every integration
+    /// step's segment measured exactly; +infinity for an empty world.
+    pub min_clearance_m: f64,
     /// The robot's collision, if it has collided (in this cycle or before).
     pub collision: Option<Collision>,
 }
 
-/// Where the true robot touched an obstacle: the first integration step at which its position
-/// came closer to the world than its body radius.
+/// Where the true robot touched an obstacle: the first point of its path at which its body (a
+/// disc of the body radius) touched the world.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Collision {
-    /// The true pose at that step (where the robot then stays).
+    /// The true pose at first contact (where the robot then stays).
     pub pose: Pose2,
-    /// The signed distance from the robot's centre to the nearest obstacle then, below the
-    /// body radius (by at most one step's travel, well under a millimetre at 1 ms).
+    /// The signed distance from the robot's centre to the nearest obstacle then: the body
+    /// radius, to rounding (the body touches, it does not overlap).
     pub distance_m: f64,
-    /// Robot time since the start of the run.
+    /// Robot time since the start of the run, at contact within the integration step.
     pub time_s: f64,
 }
 
@@ -78,6 +82,9 @@ pub struct SimRobot {
     time_s: f64,
     /// Set once the robot touches an obstacle; from then on its wheels are blocked.
     collision: Option<Collision>,
+    /// The smallest distance from the robot's centre to the world over the path driven in the
+    /// current cycle (every step's segment, not only its end points).
+    cycle_clearance_m: f64,
 }
 
 impl SimRobot {
@@ -100,6 +107,9 @@ impl SimRobot {
             period_end_counts: (0, 0),
             time_s: 0.0,
             collision: None,
+            cycle_clearance_m: config
+                .world
+                .signed_distance_m(Point2::new(config.start.x_m, config.start.y_m)),
             config,
         }
     }
@@ -124,13 +134,16 @@ impl SimRobot {
     }
 
     /// Integrates the true pose for `dt_s` with the wheels' current PWM (midpoint rule), then
-    /// checks the new position against the world: closer to an obstacle than the body radius
-    /// is a collision. A collided robot is held where it touched: its wheels are blocked (no
-    /// motion, no encoder counts) for the rest of the run, whatever the PWM; the PI loops keep
-    /// running against the stalled wheels, as a real firmware's would.
+    /// checks the body's sweep over the step against the world: the disc of the body radius
+    /// moving along the step's segment, tested exactly (a ray cast against every shape grown
+    /// by the radius), so a collision is found at its first contact however long the step and
+    /// however thin the obstacle. The robot is put back to the point of contact, at the time
+    /// of contact within the step. A collided robot is held where it touched: its wheels are
+    /// blocked (no motion, no encoder counts) for the rest of the run, whatever the PWM; the
+    /// PI loops keep running against the stalled wheels, as a real firmware's would.
     fn advance(&mut self, dt_s: f64) {
-        self.time_s += dt_s;
         if self.collision.is_some() {
+            self.time_s += dt_s;
             self.right.hold();
             self.left.hold();
             return;
@@ -138,28 +151,63 @@ impl SimRobot {
         let wheels = WheelSpeeds::new(self.right.advance(dt_s), self.left.advance(dt_s));
         let v = body_velocity_from_wheels(&self.geometry, wheels);
         let mid = self.pose.theta_rad + 0.5 * v.angular_rad_s * dt_s;
-        self.pose.x_m += v.linear_m_s * dt_s * mid.cos();
-        self.pose.y_m += v.linear_m_s * dt_s * mid.sin();
-        self.pose.theta_rad =
-            kinematics::wrap_angle_rad(self.pose.theta_rad + v.angular_rad_s * dt_s);
-        self.check_collision();
-    }
-
-    fn check_collision(&mut self) {
-        let world = &self.config.world;
-        if world.is_empty() {
-            return;
-        }
-        let d = world.signed_distance_m(Point2::new(self.pose.x_m, self.pose.y_m));
-        if d < self.config.robot.body_radius_m {
+        let from = self.pose;
+        let mut to = from;
+        to.x_m += v.linear_m_s * dt_s * mid.cos();
+        to.y_m += v.linear_m_s * dt_s * mid.sin();
+        to.theta_rad = from.theta_rad + v.angular_rad_s * dt_s;
+        let fraction = self.first_contact_fraction(from, to);
+        let f = fraction.unwrap_or(1.0);
+        self.pose = match fraction {
+            None => Pose2::new(to.x_m, to.y_m, kinematics::wrap_angle_rad(to.theta_rad)),
+            Some(f) => Pose2::new(
+                from.x_m + f * (to.x_m - from.x_m),
+                from.y_m + f * (to.y_m - from.y_m),
+                kinematics::wrap_angle_rad(from.theta_rad + f * (to.theta_rad - from.theta_rad)),
+            ),
+        };
+        self.time_s += f * dt_s;
+        self.observe_path(from);
+        if fraction.is_some() {
             self.collision = Some(Collision {
                 pose: self.pose,
-                distance_m: d,
+                distance_m: self
+                    .config
+                    .world
+                    .signed_distance_m(Point2::new(self.pose.x_m, self.pose.y_m)),
                 time_s: self.time_s,
             });
             self.right.hold();
             self.left.hold();
+            // The rest of the step passes with the robot held.
+            self.time_s += (1.0 - f) * dt_s;
         }
+    }
+
+    /// Takes the step just driven, from `from` to the current pose, into the cycle's clearance.
+    fn observe_path(&mut self, from: Pose2) {
+        let d = self.config.world.segment_signed_distance_m(
+            Point2::new(from.x_m, from.y_m),
+            Point2::new(self.pose.x_m, self.pose.y_m),
+        );
+        self.cycle_clearance_m = self.cycle_clearance_m.min(d);
+    }
+
+    /// The fraction of the step `from`-`to` after which the body first touches the world, if
+    /// it does within the step.
+    fn first_contact_fraction(&self, from: Pose2, to: Pose2) -> Option<f64> {
+        let world = &self.config.world;
+        if world.is_empty() {
+            return None;
+        }
+        let (a, b) = (Point2::new(from.x_m, from.y_m), Point2::new(to.x_m, to.y_m));
+        let t_m = world.first_contact_m(a, b, self.config.robot.body_radius_m)?;
+        let len_m = a.distance_m(b);
+        Some(if len_m > 0.0 {
+            (t_m / len_m).clamp(0.0, 1.0)
+        } else {
+            0.0
+        })
     }
 
     fn advance_for(&mut self, duration_s: f64) {
@@ -203,11 +251,18 @@ impl SimRobot {
         }
         self.right.encoder.discard();
         self.left.encoder.discard();
+        let min_clearance_m = self.cycle_clearance_m;
+        // The next cycle's path starts where this one ended.
+        self.cycle_clearance_m = self
+            .config
+            .world
+            .signed_distance_m(Point2::new(self.pose.x_m, self.pose.y_m));
         CycleResult {
             n_periods: n,
             measured,
             true_pose: self.pose,
             saturated,
+            min_clearance_m,
             collision: self.collision,
         }
     }
@@ -252,8 +307,9 @@ mod tests {
         assert!(p.y_m.abs() < 0.05 && p.theta_rad.abs() < 0.05, "{p:?}");
     }
 
-    /// Driving straight at a wall: the collision is found on the 1 ms step the body first
-    /// touches the wall's face, and the robot stays there with its wheels blocked.
+    /// Driving straight at a wall: the collision is found where the body first touches the
+    /// wall's face (not one step later, inside it), and the robot stays there with its wheels
+    /// blocked.
     #[test]
     fn a_robot_driving_into_a_wall_stops_where_it_touches() {
         let mut config = SimRobotConfig::paper(Pose2::default());
@@ -274,9 +330,9 @@ mod tests {
         let (cycle, c) = hit.expect("collided");
         let k = c.collision.expect("collision");
         assert!(cycle >= 1, "not at once: cycle {cycle}");
-        // Within one 1 ms step (at most 0.34 mm at 10 rad/s) of the touching point.
-        assert!(k.pose.x_m > face_x && k.pose.x_m < face_x + 0.001, "{k:?}");
-        assert!(k.distance_m < 0.1 && k.distance_m > 0.1 - 0.001, "{k:?}");
+        // At the touching point: the body touches the face, it does not overlap it.
+        assert!((k.pose.x_m - face_x).abs() < 1e-9, "{k:?}");
+        assert!((k.distance_m - 0.1).abs() < 1e-9, "{k:?}");
         assert!(k.time_s > 0.0 && k.time_s < 10.0 * 0.48);
         // Held there: the true pose no longer moves, the encoders read zero.
         assert_eq!(r.true_pose(), k.pose);
@@ -286,6 +342,84 @@ mod tests {
             .iter()
             .all(|m| *m == WheelSpeeds::ZERO));
         assert_eq!(later.collision, Some(k));
+    }
+
+    /// A robot of `wheel_radius_m` wheels and `body_radius_m` body driving at 8 rad/s
+    /// straight at a wall of `thickness_m` across its way at x = 2; the collision it reports.
+    fn drive_at_thin_wall(wheel_radius_m: f64, body_radius_m: f64, thickness_m: f64) -> Collision {
+        let mut config = SimRobotConfig::paper(Pose2::default());
+        config.robot.wheel_radius_m = wheel_radius_m;
+        config.robot.body_radius_m = body_radius_m;
+        // Equal wheels drive straight, so the face is met square.
+        config.robot.pi_left = config.robot.pi_right;
+        config.world.walls.push(world::Wall::new(
+            Point2::new(2.0, -1.0e3),
+            Point2::new(2.0, 1.0e3),
+            thickness_m,
+        ));
+        let mut r = SimRobot::new(config);
+        for _ in 0..20 {
+            if let Some(k) = r.run_cycle(WheelSpeeds::new(8.0, 8.0)).collision {
+                return k;
+            }
+        }
+        panic!(
+            "no collision: wheels {wheel_radius_m} m, body {body_radius_m} m, wall \
+             {thickness_m} m; the robot is at {:?}",
+            r.true_pose()
+        );
+    }
+
+    /// The body's sweep over each step is checked, not its end point: a step of several
+    /// centimetres (wheels of metres, a body of millimetres) cannot jump a wall thinner than
+    /// the step, and the robot stops at first contact with at most 1 mm of penetration.
+    #[test]
+    fn a_wall_thinner_than_one_step_is_hit_at_its_face_at_any_speed() {
+        for (wheel_radius_m, body_radius_m, thickness_m) in [
+            (0.034, 0.10, 0.05),
+            (2.0, 0.005, 0.005),
+            (5.0, 0.001, 0.0),
+            (10.0, 0.002, 0.001),
+        ] {
+            let k = drive_at_thin_wall(wheel_radius_m, body_radius_m, thickness_m);
+            let face_x = 2.0 - 0.5 * thickness_m - body_radius_m;
+            assert!(
+                k.pose.x_m <= face_x + 1e-3 && k.pose.x_m > face_x - 1e-3,
+                "wheels {wheel_radius_m} m: contact at {:?}, the face is at x = {face_x}",
+                k.pose
+            );
+            assert!(
+                k.distance_m > body_radius_m - 1e-3,
+                "penetration {} m",
+                body_radius_m - k.distance_m
+            );
+        }
+    }
+
+    /// The cycle's clearance is the minimum over the path it drove, not at its end: passing a
+    /// post within a cycle reports the closest approach.
+    #[test]
+    fn the_cycle_clearance_is_the_closest_approach_along_the_path() {
+        let mut config = SimRobotConfig::paper(Pose2::default());
+        config.robot.pi_left = config.robot.pi_right;
+        // A post 0.3 m beside the straight path, level with x = 0.3.
+        config
+            .world
+            .circles
+            .push(world::Circle::new(Point2::new(0.3, 0.3), 0.0));
+        let mut r = SimRobot::new(config);
+        let mut path: f64 = f64::INFINITY;
+        let mut ends: f64 = f64::INFINITY;
+        for _ in 0..10 {
+            let c = r.run_cycle(WheelSpeeds::new(5.0, 5.0));
+            let end = (c.true_pose.x_m - 0.3).hypot(c.true_pose.y_m - 0.3);
+            assert!(c.min_clearance_m <= end, "{} > {end}", c.min_clearance_m);
+            path = path.min(c.min_clearance_m);
+            ends = ends.min(end);
+        }
+        assert!(r.true_pose().x_m > 0.6 && r.true_pose().y_m.abs() < 1e-9);
+        assert!((path - 0.3).abs() < 1e-9, "path {path} m, cycle ends {ends} m");
+        assert!(ends > 0.3 + 1e-6, "cycle ends {ends} m");
     }
 
     #[test]

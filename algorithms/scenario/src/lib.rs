@@ -176,25 +176,6 @@ impl Scenario {
             .chain(polygons)
             .fold(f64::INFINITY, f64::min)
     }
-
-    /// Distance from a point to the closest obstacle centre (of `obstacles` and `circles`);
-    /// walls and polygons have no centre, so for them it is the distance to their nearest
-    /// face, as in [`clearance_m`](Self::clearance_m). Infinity without obstacles.
-    pub fn centre_distance_m(&self, x_m: f64, y_m: f64) -> f64 {
-        let p = Point2::new(x_m, y_m);
-        let obstacles = self
-            .obstacles
-            .iter()
-            .map(|o| (x_m - o.x_m).hypot(y_m - o.y_m));
-        let circles = self.circles.iter().map(|c| c.centre.distance_m(p));
-        let walls = self.walls.iter().map(|w| w.distance_m(p));
-        let polygons = self.polygons.iter().map(|g| g.distance_m(p));
-        obstacles
-            .chain(circles)
-            .chain(walls)
-            .chain(polygons)
-            .fold(f64::INFINITY, f64::min)
-    }
 }
 
 #[cfg(test)]

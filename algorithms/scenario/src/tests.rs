@@ -98,7 +98,6 @@ fn clearance_uses_the_body_radius() {
     let text = format!("{MINIMAL}[[obstacles]]\nx_m = 3.0\ny_m = 0.0\nradius_m = 0.5\n");
     let (s, _) = Scenario::parse(&text, "c.toml").expect("valid");
     assert!((s.clearance_m(0.0, 0.0) - 2.5).abs() < 1e-12);
-    assert!((s.centre_distance_m(0.0, 0.0) - 3.0).abs() < 1e-12);
 }
 
 const ROOM: &str = "[start]\nx_m = 0.0\ny_m = 0.0\n[goal]\nx_m = 2.0\ny_m = 0.0\n";
@@ -130,7 +129,6 @@ fn the_world_holds_walls_circles_polygons_and_the_obstacles() {
     assert!((s.clearance_m(0.0, 0.0) - (1.25f64.sqrt() - 0.2)).abs() < 1e-12);
     assert!((s.clearance_m(-0.9, -0.5) - 0.45).abs() < 1e-12);
     assert!((s.clearance_m(1.0, 0.0) - 0.3).abs() < 1e-12);
-    assert!((s.centre_distance_m(1.0, 0.0) - 0.5).abs() < 1e-12);
     // The paper's file: known obstacles, its points only, the default body radius.
     let paper = Scenario::paper();
     assert_eq!(paper.perception, Perception::Known);

@@ -107,6 +107,23 @@ impl Ray {
     pub fn at(&self, t_m: f64) -> Point2 {
         self.origin.offset(self.dir_x * t_m, self.dir_y * t_m)
     }
+
+    /// The ray from `from` through `to`, with the distance between them; `None` when they are
+    /// the same point (no direction).
+    pub fn through(from: Point2, to: Point2) -> Option<(Self, f64)> {
+        let (dx, dy) = to.sub(from);
+        let len_m = dx.hypot(dy);
+        (len_m > 0.0 && len_m.is_finite()).then(|| {
+            (
+                Self {
+                    origin: from,
+                    dir_x: dx / len_m,
+                    dir_y: dy / len_m,
+                },
+                len_m,
+            )
+        })
+    }
 }
 
 /// What every shape answers.
@@ -120,6 +137,17 @@ pub trait Shape {
     /// Distance along the ray to its first meeting with the shape (0 when the ray starts
     /// inside or on it), or `None` when it never meets it.
     fn ray_cast_m(&self, ray: &Ray) -> Option<f64>;
+
+    /// Distance along the ray at which a disc of `radius_m` centred on the ray first touches
+    /// the shape (0 when it already touches or overlaps it at the origin), or `None` when it
+    /// never does: a ray cast against the shape grown by the radius, so a disc moving along a
+    /// segment is found at its first contact whatever the segment's length.
+    fn disc_contact_m(&self, ray: &Ray, radius_m: f64) -> Option<f64>;
+
+    /// The smallest signed distance from a point of segment `a`-`b` to the shape: how close a
+    /// centre moving along the segment comes to it (exact for walls and circles; for a polygon
+    /// the segment enters, minus the depth of the deeper end, 0 at least).
+    fn segment_signed_distance_m(&self, a: Point2, b: Point2) -> f64;
 
     /// Distance from `p` to the shape as a filled set: 0 inside.
     fn distance_m(&self, p: Point2) -> f64 {
@@ -184,6 +212,30 @@ impl World {
             signed_distance_m,
             point: s.closest_point(p),
         })
+    }
+
+    /// How far a disc of `radius_m` moving straight from `from` to `to` gets before it first
+    /// touches a shape: the distance from `from` (0 when it touches there already), or `None`
+    /// when it reaches `to` without touching. Exact at any length of the move (no sampling),
+    /// so no shape is jumped over however thin or fast. A move of zero length checks `from`.
+    pub fn first_contact_m(&self, from: Point2, to: Point2, radius_m: f64) -> Option<f64> {
+        let Some((ray, len_m)) = Ray::through(from, to) else {
+            return (self.signed_distance_m(from) <= radius_m).then_some(0.0);
+        };
+        self.shapes()
+            .filter_map(|s| s.disc_contact_m(&ray, radius_m))
+            .fold(None, |best: Option<f64>, t| {
+                Some(best.map_or(t, |b| b.min(t)))
+            })
+            .filter(|t| *t <= len_m)
+    }
+
+    /// The smallest signed distance from any point of segment `a`-`b` to the world (the
+    /// clearance of a centre moving along it); +infinity for an empty world.
+    pub fn segment_signed_distance_m(&self, a: Point2, b: Point2) -> f64 {
+        self.shapes()
+            .map(|s| s.segment_signed_distance_m(a, b))
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// Distance along the ray to the first shape it meets within `max_range_m`, or `None`.

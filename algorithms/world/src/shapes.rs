@@ -43,6 +43,31 @@ fn ray_segment_m(ray: &Ray, a: Point2, b: Point2) -> Option<f64> {
     (t >= 0.0 && (0.0..=1.0).contains(&s)).then_some(t)
 }
 
+/// Whether segments a-b and c-d cross or touch.
+fn segments_meet(a: Point2, b: Point2, c: Point2, d: Point2) -> bool {
+    let side = |p: Point2, q: Point2, r: Point2| cross(q.sub(p), r.sub(p));
+    let (d1, d2) = (side(c, d, a), side(c, d, b));
+    let (d3, d4) = (side(a, b, c), side(a, b, d));
+    if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0))
+        && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
+    {
+        return true;
+    }
+    // Collinear or touching cases: an end on the other segment.
+    let on = |p: Point2, q: Point2, r: Point2| p.distance_m(closest_on_segment(p, q, r)) == 0.0;
+    on(a, c, d) || on(b, c, d) || on(c, a, b) || on(d, a, b)
+}
+
+/// The smallest distance between a point of segment a-b and a point of segment c-d.
+fn segment_segment_distance_m(a: Point2, b: Point2, c: Point2, d: Point2) -> f64 {
+    if segments_meet(a, b, c, d) {
+        return 0.0;
+    }
+    let to_cd = |p: Point2| p.distance_m(closest_on_segment(p, c, d));
+    let to_ab = |p: Point2| p.distance_m(closest_on_segment(p, a, b));
+    to_cd(a).min(to_cd(b)).min(to_ab(c)).min(to_ab(d))
+}
+
 /// Distance along the ray to the circle's boundary (0 from inside), if it meets it.
 fn ray_circle_m(ray: &Ray, centre: Point2, radius_m: f64) -> Option<f64> {
     let f = ray.origin.sub(centre);
@@ -190,6 +215,14 @@ impl Shape for Wall {
             Some(best.map_or(t, |b| b.min(t)))
         })
     }
+
+    fn disc_contact_m(&self, ray: &Ray, radius_m: f64) -> Option<f64> {
+        Wall::new(self.from, self.to, self.thickness_m + 2.0 * radius_m).ray_cast_m(ray)
+    }
+
+    fn segment_signed_distance_m(&self, a: Point2, b: Point2) -> f64 {
+        segment_segment_distance_m(a, b, self.from, self.to) - self.half_thickness_m()
+    }
 }
 
 /// A solid disc.
@@ -229,8 +262,23 @@ impl Shape for Circle {
             .offset(dx * self.radius_m / d, dy * self.radius_m / d)
     }
 
+    /// A point obstacle (radius 0) has no extent: no ray meets it, even one aimed exactly at
+    /// it (only the body, which has a radius, collides with it).
     fn ray_cast_m(&self, ray: &Ray) -> Option<f64> {
+        if self.radius_m <= 0.0 {
+            return None;
+        }
         ray_circle_m(ray, self.centre, self.radius_m)
+    }
+
+    fn disc_contact_m(&self, ray: &Ray, radius_m: f64) -> Option<f64> {
+        ray_circle_m(ray, self.centre, self.radius_m + radius_m)
+    }
+
+    fn segment_signed_distance_m(&self, a: Point2, b: Point2) -> f64 {
+        self.centre
+            .distance_m(closest_on_segment(self.centre, a, b))
+            - self.radius_m
     }
 }
 
@@ -338,5 +386,28 @@ impl Shape for Polygon {
             .fold(None, |best: Option<f64>, t| {
                 Some(best.map_or(t, |b| b.min(t)))
             })
+    }
+
+    fn disc_contact_m(&self, ray: &Ray, radius_m: f64) -> Option<f64> {
+        if self.contains(ray.origin) {
+            return Some(0.0);
+        }
+        // Outside, the polygon grown by the radius is the union of its edges grown into
+        // capsules (the inside is only reached through them).
+        self.edges()
+            .filter_map(|(a, b)| Wall::new(a, b, 2.0 * radius_m).ray_cast_m(ray))
+            .fold(None, |best: Option<f64>, t| {
+                Some(best.map_or(t, |b| b.min(t)))
+            })
+    }
+
+    fn segment_signed_distance_m(&self, a: Point2, b: Point2) -> f64 {
+        let ends = self.signed_distance_m(a).min(self.signed_distance_m(b));
+        if ends <= 0.0 {
+            return ends;
+        }
+        self.edges()
+            .map(|(c, d)| segment_segment_distance_m(a, b, c, d))
+            .fold(f64::INFINITY, f64::min)
     }
 }

@@ -276,3 +276,122 @@ fn sensor_beams_spread_over_the_field_of_view() {
         "noise_std_m"
     );
 }
+
+/// A disc moving along a segment is found at its first contact with each kind of shape, a
+/// segment longer than the shape is thick included.
+#[test]
+fn a_moving_disc_touches_each_shape_at_its_first_contact() {
+    let r = 0.01;
+    let thin = World {
+        walls: vec![Wall::new(p(1.0, -1.0), p(1.0, 1.0), 0.001)],
+        ..World::default()
+    };
+    // One move from x = 0 to x = 5: the end point is far beyond the wall.
+    let t = thin.first_contact_m(p(0.0, 0.0), p(5.0, 0.0), r);
+    assert!((t.expect("touches") - (1.0 - 0.0005 - r)).abs() < TOL, "{t:?}");
+    assert!(thin.signed_distance_m(p(5.0, 0.0)) > r, "the end alone sees nothing");
+    // Short of the wall, and past its end: no contact.
+    assert_eq!(thin.first_contact_m(p(0.0, 0.0), p(0.5, 0.0), r), None);
+    assert_eq!(thin.first_contact_m(p(0.0, 1.2), p(5.0, 1.2), r), None);
+    // Grazing its rounded end: the disc meets the end cap off its axis.
+    let t = thin.first_contact_m(p(0.0, 1.0 + r), p(5.0, 1.0 + r), r);
+    let expected = 1.0 - ((0.0005 + r).powi(2) - r * r).sqrt();
+    assert!((t.expect("grazes") - expected).abs() < TOL, "{t:?}");
+
+    let post = World {
+        circles: vec![Circle::new(p(2.0, 0.0), 0.0)],
+        ..World::default()
+    };
+    let t = post.first_contact_m(p(0.0, 0.0), p(4.0, 0.0), 0.1);
+    assert!((t.expect("touches") - 1.9).abs() < TOL, "{t:?}");
+    assert_eq!(post.first_contact_m(p(0.0, 0.2), p(4.0, 0.2), 0.1), None);
+
+    let tri = World {
+        polygons: vec![Polygon::new(vec![p(1.0, -0.5), p(1.2, 0.5), p(1.4, -0.5)])],
+        ..World::default()
+    };
+    // Straight up through the triangle's base at x = 1.2: the base is at y = -0.5.
+    let t = tri.first_contact_m(p(1.2, -2.0), p(1.2, 3.0), r);
+    assert!((t.expect("touches") - (1.5 - r)).abs() < TOL, "{t:?}");
+    // Just over its apex: the disc meets the corner, rounded by its radius.
+    let t = tri.first_contact_m(p(0.0, 0.5 + 0.5 * r), p(3.0, 0.5 + 0.5 * r), r);
+    let expected = 1.2 - (r * r - 0.25 * r * r).sqrt();
+    assert!((t.expect("grazes") - expected).abs() < TOL, "{t:?}");
+    // Starting in contact, and not moving.
+    assert_eq!(tri.first_contact_m(p(1.2, 0.0), p(3.0, 0.0), r), Some(0.0));
+    assert_eq!(tri.first_contact_m(p(1.2, 0.0), p(1.2, 0.0), r), Some(0.0));
+    assert_eq!(tri.first_contact_m(p(0.0, 0.0), p(0.0, 0.0), r), None);
+    assert_eq!(World::default().first_contact_m(p(0.0, 0.0), p(9.0, 0.0), r), None);
+}
+
+#[test]
+fn a_segment_clearance_is_its_closest_approach() {
+    let world = World {
+        walls: vec![Wall::new(p(3.0, -1.0), p(3.0, 1.0), 0.2)],
+        circles: vec![Circle::new(p(1.0, 1.0), 0.0)],
+        polygons: vec![square()],
+    };
+    let post = &world.circles[0];
+    // Passing under the post at y = 0.7: 0.3 m, though both ends are farther.
+    assert!((post.segment_signed_distance_m(p(0.0, 0.7), p(2.0, 0.7)) - 0.3).abs() < TOL);
+    let wall = &world.walls[0];
+    assert!((wall.segment_signed_distance_m(p(2.0, 2.0), p(4.0, 2.0)) - 0.9).abs() < TOL);
+    assert!((wall.segment_signed_distance_m(p(2.0, 0.0), p(4.0, 0.0)) + 0.1).abs() < TOL);
+    let sq = &world.polygons[0];
+    assert!((sq.segment_signed_distance_m(p(2.0, 0.5), p(1.5, 0.5)) - 0.5).abs() < TOL);
+    assert_eq!(sq.segment_signed_distance_m(p(-1.0, 0.5), p(2.0, 0.5)), 0.0);
+    assert!((sq.segment_signed_distance_m(p(0.5, 0.25), p(2.0, 0.5)) + 0.25).abs() < TOL);
+    assert_eq!(
+        World::default().segment_signed_distance_m(p(0.0, 0.0), p(1.0, 0.0)),
+        f64::INFINITY
+    );
+}
+
+proptest! {
+    /// The contact a moving disc reports is where its centre is one radius from the world,
+    /// and no sample of the move before it is closer.
+    #[test]
+    fn the_first_contact_is_at_the_radius_and_nothing_earlier_touches(
+        world in shape_strategy(),
+        ox in -6.0..6.0f64, oy in -6.0..6.0f64, angle in -PI..PI, len in 0.01..12.0f64,
+        r in 0.001..0.3f64,
+    ) {
+        let a = p(ox, oy);
+        prop_assume!(world.signed_distance_m(a) > r + 1e-6);
+        let b = Ray::new(a, angle).at(len);
+        let (ray, _) = Ray::through(a, b).expect("a move");
+        let hit = world.first_contact_m(a, b, r);
+        let until = hit.unwrap_or(len);
+        for k in 0..400 {
+            let q = ray.at(until * k as f64 / 400.0);
+            prop_assert!(world.signed_distance_m(q) > r - 1e-9, "{q:?} overlaps before {until}");
+        }
+        match hit {
+            Some(t) => prop_assert!((world.signed_distance_m(ray.at(t)) - r).abs() < 1e-7),
+            None => prop_assert!(world.segment_signed_distance_m(a, b) > r - 1e-9),
+        }
+    }
+
+    /// Outside the shapes the segment clearance is the closest sampled point's distance (to
+    /// the sampling's spacing), never above it; a segment that enters a shape has none.
+    #[test]
+    fn the_segment_clearance_bounds_every_point_of_it(
+        world in shape_strategy(),
+        ax in -6.0..6.0f64, ay in -6.0..6.0f64, bx in -6.0..6.0f64, by in -6.0..6.0f64,
+    ) {
+        let (a, b) = (p(ax, ay), p(bx, by));
+        let d = world.segment_signed_distance_m(a, b);
+        let mut sampled = f64::INFINITY;
+        for k in 0..=1000 {
+            let s = k as f64 / 1000.0;
+            let q = p(ax + s * (bx - ax), ay + s * (by - ay));
+            sampled = sampled.min(world.signed_distance_m(q));
+        }
+        if sampled > 0.0 {
+            prop_assert!(d <= sampled + 1e-9, "{d} above sampled {sampled}");
+            prop_assert!(sampled - d < 0.02, "{d} vs sampled {sampled}");
+        } else {
+            prop_assert!(d <= 1e-9, "{d}: the segment enters a shape");
+        }
+    }
+}

@@ -74,13 +74,16 @@ pub fn write_live(
 
 /// At the end: the verdict line, no events.
 pub fn write_final(run_dir: &Path, summary: &Summary, procs: &[Managed], namespace: &str) {
-    let error = summary.outcome.goal_error_m;
-    let line = format!(
-        "finished: {} after {} cycles, goal error {:.3} m{}",
-        summary.outcome.end_reason.name(),
-        summary.outcome.cycles,
-        if error.is_finite() { error } else { f64::NAN },
-        summary.outcome.pose_source.note(),
+    let o = &summary.outcome;
+    let mut line = format!(
+        "finished: {} after {} cycles; {}{}",
+        o.end_reason.name(),
+        o.cycles,
+        o.estimate_and_truth(),
+        o.pose_source.note(),
     );
+    if !o.disagreement_note().is_empty() {
+        line += &format!(" ({})", o.disagreement_note());
+    }
     write(run_dir, line, procs, namespace, &[], true);
 }

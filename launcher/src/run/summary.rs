@@ -86,10 +86,21 @@ fn read_facts(path: &Path) -> serde_json::Value {
         .unwrap_or(serde_json::Value::Null)
 }
 
-/// The true poses a virtual microcontroller wrote, if any.
-fn read_truth(path: &Path) -> Option<Vec<(f64, f64, f64)>> {
+/// One line of a virtual microcontroller's truth file: the true pose at the end of a cycle and
+/// the cycle's smallest clearance over its path (infinity when none was written).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct TruthLine {
+    x_m: f64,
+    y_m: f64,
+    theta_rad: f64,
+    min_clearance_m: f64,
+}
+
+/// The true poses a virtual microcontroller wrote, if any: `cycle x y theta [clearance]` per
+/// line (files written before the clearance column end at theta).
+fn read_truth(path: &Path) -> Option<Vec<TruthLine>> {
     let text = std::fs::read_to_string(path).ok()?;
-    let poses: Vec<(f64, f64, f64)> = text
+    let lines: Vec<TruthLine> = text
         .lines()
         .filter_map(|l| {
             let v: Vec<f64> = l
@@ -97,33 +108,41 @@ fn read_truth(path: &Path) -> Option<Vec<(f64, f64, f64)>> {
                 .skip(1)
                 .filter_map(|x| x.parse().ok())
                 .collect();
-            (v.len() == 3 && v.iter().all(|x| x.is_finite())).then(|| (v[0], v[1], v[2]))
+            let pose_ok = v.len() >= 3 && v[..3].iter().all(|x| x.is_finite());
+            (pose_ok && v.len() <= 4).then(|| TruthLine {
+                x_m: v[0],
+                y_m: v[1],
+                theta_rad: v[2],
+                min_clearance_m: v.get(3).copied().unwrap_or(f64::INFINITY),
+            })
         })
         .collect();
-    (!poses.is_empty()).then_some(poses)
+    (!lines.is_empty()).then_some(lines)
 }
 
 /// Scores the run on the true poses instead of odometry.
-fn apply_truth(outcome: &mut mission::Outcome, truth: &[(f64, f64, f64)], scenario: &Scenario) {
-    if let Some(&(x, y, th)) = truth.last() {
+fn apply_truth(outcome: &mut mission::Outcome, truth: &[TruthLine], scenario: &Scenario) {
+    if let Some(last) = truth.last() {
         outcome.final_pose = mission::PoseJson {
-            x_m: x,
-            y_m: y,
-            theta_rad: th,
+            x_m: last.x_m,
+            y_m: last.y_m,
+            theta_rad: last.theta_rad,
         };
-        outcome.goal_error_m = (x - scenario.goal.x_m).hypot(y - scenario.goal.y_m);
+        outcome.goal_error_m = (last.x_m - scenario.goal.x_m).hypot(last.y_m - scenario.goal.y_m);
         outcome.pose_source = mission::PoseSource::Truth;
+        outcome.truth = Some(mission::EndPose::new(
+            kinematics::Pose2::new(last.x_m, last.y_m, last.theta_rad),
+            scenario,
+        ));
     }
     let start = scenario.start_pose();
-    let points =
-        std::iter::once((start.x_m, start.y_m)).chain(truth.iter().map(|&(x, y, _)| (x, y)));
-    let (mut clearance, mut centre) = (f64::INFINITY, f64::INFINITY);
-    for (x, y) in points {
-        clearance = clearance.min(scenario.clearance_m(x, y));
-        centre = centre.min(scenario.centre_distance_m(x, y));
+    let mut clearance = scenario.clearance_m(start.x_m, start.y_m);
+    for l in truth {
+        clearance = clearance
+            .min(scenario.clearance_m(l.x_m, l.y_m))
+            .min(l.min_clearance_m);
     }
     outcome.min_clearance_m = clearance;
-    outcome.min_centre_distance_m = centre;
 }
 
 /// The summary of a stopped run (`leftover_resources` is filled once the namespace is

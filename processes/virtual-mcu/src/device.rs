@@ -86,11 +86,20 @@ impl Device {
         }
         if let Some(w) = self.truth.as_mut() {
             let p = t.true_pose;
-            writeln!(
+            // The fourth column: the cycle's smallest clearance over its path ("inf": none).
+            let clearance_m = t.true_min_clearance_m;
+            let line = write!(
                 w,
-                "{} {:.9} {:.9} {:.9}",
+                "{} {:.9} {:.9} {:.9} ",
                 t.header.cycle, p.x_m, p.y_m, p.theta_rad
-            )
+            );
+            line.and_then(|_| {
+                if clearance_m < shared_types::NO_CLEARANCE_M {
+                    writeln!(w, "{clearance_m:.9}")
+                } else {
+                    writeln!(w, "inf")
+                }
+            })
             .and_then(|_| w.flush())
             .map_err(|e| format!("virtual-mcu: writing the truth file: {e}"))?;
         }

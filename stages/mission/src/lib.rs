@@ -8,4 +8,6 @@ mod outcome;
 
 pub use closed_loop::{simulate, CycleRecord, Simulation};
 pub use options::MissionOptions;
-pub use outcome::{CollisionJson, EndReason, Outcome, OutcomeTracker, PoseJson, PoseSource};
+pub use outcome::{
+    CollisionJson, EndPose, EndReason, Outcome, OutcomeTracker, PoseJson, PoseSource,
+};

@@ -2,8 +2,8 @@ use kinematics::Pose2;
 use scenario::Scenario;
 use serde::Serialize;
 use shared_types::{
-    MissionState, PoseEstimate, SetpointSample, Telemetry, WheelPair, STATUS_COLLISION,
-    STATUS_SIMULATED,
+    MissionState, PoseEstimate, SetpointSample, Telemetry, WheelPair, NO_CLEARANCE_M,
+    STATUS_COLLISION, STATUS_SIMULATED,
 };
 
 /// Why a run ended.
@@ -103,23 +103,55 @@ pub struct CollisionJson {
     pub cycle: u64,
 }
 
+/// Where one account of the robot's pose ended, against the goal: `estimate` and `truth` in
+/// the outcome's JSON.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EndPose {
+    pub pose: PoseJson,
+    /// Distance from `pose` to the goal.
+    pub goal_error_m: f64,
+    /// `goal_error_m` is within the scenario's `goal.precision_radius_m`.
+    pub inside_precision_circle: bool,
+}
+
+impl EndPose {
+    pub fn new(pose: Pose2, scenario: &Scenario) -> Self {
+        let goal_error_m = pose.distance_to_m(scenario.goal.x_m, scenario.goal.y_m);
+        Self {
+            pose: pose.into(),
+            goal_error_m,
+            inside_precision_circle: goal_error_m <= scenario.goal.precision_radius_m,
+        }
+    }
+}
+
 /// What every run reports (the mission part of `summary.json`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Outcome {
+    /// The verdict: `end_reason` is `goal_reached`. The robot's own, taken by the planner on
+    /// odometry's estimate, as on a real robot (the true pose may be elsewhere: see `truth`).
     pub reached: bool,
     pub end_reason: EndReason,
-    /// The true pose when simulated, else the odometry pose.
+    /// Odometry's last pose and its goal error: what the robot believed at the end.
+    pub estimate: EndPose,
+    /// The simulated robot's true last pose and its goal error; absent on links that have no
+    /// true pose (then only the estimate is known).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub truth: Option<EndPose>,
+    /// The best known pose: `truth.pose` when there is one, else `estimate.pose`
+    /// (`pose_source` says which).
     pub final_pose: PoseJson,
+    /// Odometry's last pose (`estimate.pose`).
     pub odometry_pose: PoseJson,
     /// Distance from `final_pose` to the goal.
     pub goal_error_m: f64,
     /// Whether `reached`, `final_pose` and `goal_error_m` are measured on the true pose or are
     /// odometry's estimate.
     pub pose_source: PoseSource,
-    /// Smallest distance from the robot to an obstacle's surface over the run.
+    /// Smallest distance from the robot's centre to an obstacle's surface over the run: over
+    /// the whole path when the simulated robot measured it (every integration step), else at
+    /// the poses the run reported (once a cycle). A point obstacle's surface is its centre.
     pub min_clearance_m: f64,
-    /// Smallest distance from the robot to an obstacle's centre over the run.
-    pub min_centre_distance_m: f64,
     /// Robot time until the planner's final verdict (or the end of the run).
     pub duration_s: f64,
     /// Cycles until the planner's final verdict (or the end of the run).
@@ -131,6 +163,41 @@ pub struct Outcome {
     pub collision: Option<CollisionJson>,
 }
 
+impl Outcome {
+    /// The truth disagrees with the verdict: the robot reports the goal reached while its true
+    /// pose is outside the precision circle, or the other way round.
+    pub fn truth_disagrees(&self) -> bool {
+        self.truth
+            .is_some_and(|t| t.inside_precision_circle != self.reached)
+    }
+
+    /// Estimate and truth side by side, for a console line: `estimate: goal error 0.091 m
+    /// (inside the circle); truth: goal error 0.202 m (outside)`; only the estimate on a link
+    /// without a true pose.
+    pub fn estimate_and_truth(&self) -> String {
+        let side = |e: &EndPose| if e.inside_precision_circle { "inside" } else { "outside" };
+        let mut s = format!(
+            "estimate: goal error {:.3} m ({} the precision circle)",
+            self.estimate.goal_error_m,
+            side(&self.estimate)
+        );
+        if let Some(t) = &self.truth {
+            s += &format!("; truth: goal error {:.3} m ({})", t.goal_error_m, side(t));
+        }
+        s
+    }
+
+    /// What to say when the truth disagrees with the verdict (empty when it agrees or is
+    /// unknown).
+    pub fn disagreement_note(&self) -> &'static str {
+        match (self.truth_disagrees(), self.reached) {
+            (false, _) => "",
+            (true, true) => "the true pose ended outside the precision circle: the verdict is the robot's own, from its estimate",
+            (true, false) => "the true pose ended inside the precision circle: the verdict is the robot's own, from its estimate",
+        }
+    }
+}
+
 /// Follows a run from its samples, in-process or across processes alike.
 #[derive(Debug, Clone)]
 pub struct OutcomeTracker {
@@ -139,7 +206,6 @@ pub struct OutcomeTracker {
     true_pose: Option<Pose2>,
     odometry_pose: Pose2,
     min_clearance_m: f64,
-    min_centre_distance_m: f64,
     cycles: u64,
     vortex_cycles: u64,
     state: MissionState,
@@ -160,7 +226,6 @@ impl OutcomeTracker {
             true_pose: None,
             odometry_pose: start,
             min_clearance_m: scenario.clearance_m(start.x_m, start.y_m),
-            min_centre_distance_m: scenario.centre_distance_m(start.x_m, start.y_m),
             cycles: 0,
             vortex_cycles: 0,
             state: MissionState::Driving,
@@ -181,6 +246,10 @@ impl OutcomeTracker {
         {
             let p: Pose2 = t.true_pose.into();
             self.observe_position(p);
+            // The path between the cycles' end points, as the simulated robot measured it.
+            if t.true_min_clearance_m < NO_CLEARANCE_M {
+                self.min_clearance_m = self.min_clearance_m.min(t.true_min_clearance_m);
+            }
             self.true_pose = Some(p);
         }
         if t.status & STATUS_COLLISION != 0 && self.collision.is_none() && !self.state.is_final() {
@@ -225,9 +294,6 @@ impl OutcomeTracker {
         self.min_clearance_m = self
             .min_clearance_m
             .min(self.scenario.clearance_m(p.x_m, p.y_m));
-        self.min_centre_distance_m = self
-            .min_centre_distance_m
-            .min(self.scenario.centre_distance_m(p.x_m, p.y_m));
     }
 
     /// The planner's verdict (a collision is not one: see [`ended`](Self::ended)).
@@ -300,12 +366,13 @@ impl OutcomeTracker {
         Outcome {
             reached: end_reason == EndReason::GoalReached,
             end_reason,
+            estimate: EndPose::new(self.odometry_pose, &self.scenario),
+            truth: self.true_pose.map(|p| EndPose::new(p, &self.scenario)),
             final_pose: final_pose.into(),
             odometry_pose: self.odometry_pose.into(),
             goal_error_m: self.distance_to_goal_m(),
             pose_source: self.pose_source(),
             min_clearance_m: self.min_clearance_m,
-            min_centre_distance_m: self.min_centre_distance_m,
             duration_s: mission_cycles.unwrap_or(self.cycles) as f64 * self.cycle_s,
             cycles: mission_cycles.unwrap_or(self.cycles),
             vortex_cycles: self.vortex_cycles,

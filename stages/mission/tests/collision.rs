@@ -36,7 +36,7 @@ fn driving_into_a_wall_ends_as_a_collision_at_the_wall_face() {
     let body = s.robot.body_radius_m;
     let gap = face_x - c.x_m;
     assert!(
-        gap <= body && gap > body - 0.005,
+        gap <= body + 1e-9 && gap > body - 0.001,
         "centre {gap} m from the face, body radius {body} m: {c:?}"
     );
     assert!(c.y_m.abs() < 0.1, "{c:?}");
@@ -54,8 +54,12 @@ fn driving_into_a_wall_ends_as_a_collision_at_the_wall_face() {
         assert_eq!(r.telemetry.true_pose.x_m, c.x_m);
         assert_eq!(r.telemetry.true_pose.y_m, c.y_m);
     }
-    // The clearance went below the body radius (the distance is measured from the centre).
-    assert!(o.min_clearance_m < body, "{o:?}");
+    // The clearance came down to the body radius (it is measured from the centre), and no
+    // further: the run stops at first contact, at most 1 mm deep.
+    assert!(
+        o.min_clearance_m <= body + 1e-9 && o.min_clearance_m > body - 0.001,
+        "{o:?}"
+    );
 
     let json = serde_json::to_value(&o).expect("json");
     assert_eq!(json["end_reason"], "collision");
@@ -76,7 +80,7 @@ fn the_papers_experiments_do_not_collide() {
         let (o, _) = simulate(&s, &opts);
         assert_ne!(o.end_reason, EndReason::Collision, "{o:?}");
         assert!(o.collision.is_none());
-        assert!(o.min_centre_distance_m > s.robot.body_radius_m, "{o:?}");
+        assert!(o.min_clearance_m > s.robot.body_radius_m, "{o:?}");
         let json = serde_json::to_value(&o).expect("json");
         assert!(json.get("collision").is_none(), "{json}");
     }
@@ -94,5 +98,5 @@ fn a_point_obstacle_collides_at_the_body_radius() {
     assert_eq!(o.end_reason, EndReason::Collision, "{o:?}");
     let c = o.collision.expect("collision");
     let d = (c.x_m - 1.0).hypot(c.y_m);
-    assert!(d < 0.1 && d > 0.1 - 0.005, "{d} m from the post: {c:?}");
+    assert!(d <= 0.1 + 1e-9 && d > 0.1 - 0.001, "{d} m from the post: {c:?}");
 }

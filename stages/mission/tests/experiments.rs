@@ -20,7 +20,7 @@ fn experiment_2_reaches_the_goal_around_the_obstacles() {
     let (o, records) = simulate(&Scenario::paper(), &MissionOptions::EXPERIMENT_2);
     assert!(o.reached, "{o:?}");
     assert_eq!(o.end_reason, EndReason::GoalReached);
-    assert!(o.min_centre_distance_m > 0.3, "{o:?}");
+    assert!(o.min_clearance_m > 0.3, "{o:?}");
     assert!(o.vortex_cycles > 0, "the vortex field never acted: {o:?}");
     // The odometry pose the planner stopped on is inside the precision circle.
     let s = Scenario::paper();

@@ -1,8 +1,8 @@
 use kinematics::WheelSpeeds;
 use plant::{SetpointLatch, SimRobot, SimRobotConfig};
 use shared_types::{
-    Header, SampleError, SetpointSample, Telemetry, WheelPair, STATUS_COLLISION, STATUS_SIMULATED,
-    STATUS_STOPPED, STATUS_WATCHDOG,
+    Header, SampleError, SetpointSample, Telemetry, WheelPair, NO_CLEARANCE_M, STATUS_COLLISION,
+    STATUS_SIMULATED, STATUS_STOPPED, STATUS_WATCHDOG,
 };
 
 /// The simulated microcontroller as the host sees it: one call per cycle produces the cycle's
@@ -55,6 +55,11 @@ impl SimMicrocontroller {
             setpoint_in_force: in_force.into(),
             setpoint_next: self.latch.next().into(),
             true_pose: result.true_pose.into(),
+            true_min_clearance_m: if result.min_clearance_m.is_finite() {
+                result.min_clearance_m
+            } else {
+                NO_CLEARANCE_M
+            },
             // The encoder model's counters, as the microcontroller sends them: the low 32 bits,
             // wrapping; its cycle counter likewise (docs/protocol.md section 5.5).
             count_right: self.robot.period_end_counts().0 as i32,

@@ -143,12 +143,19 @@ pub struct Row {
     pub noise_std_rad_s: f64,
     pub xi: f64,
     pub eta: f64,
-    /// `goal_reached`, `stalled`, `timeout` or `fault`.
+    /// `goal_reached`, `stalled`, `timeout`, `fault` or `collision`.
     pub outcome: &'static str,
+    /// The verdict: the planner reported the goal reached, on odometry's estimate.
     pub reached: bool,
+    /// The true final pose is inside the goal's precision circle (what happened, whatever the
+    /// verdict).
+    pub true_reached: bool,
     /// Distance from the true final pose to the goal.
     pub goal_error_m: f64,
-    /// Smallest distance from the true pose (sampled once a cycle) to an obstacle's surface.
+    /// Distance from odometry's final estimate to the goal.
+    pub estimate_goal_error_m: f64,
+    /// Smallest distance from the robot's centre to an obstacle's surface over the true path
+    /// (every integration step's segment, as the simulated robot measured it).
     pub min_clearance_m: f64,
     /// Length of the true path, cycle to cycle.
     pub path_length_m: f64,
@@ -156,7 +163,7 @@ pub struct Row {
     pub time_s: f64,
     pub cycles: u64,
     pub vortex_cycles: u64,
-    /// The true path came within [`BODY_RADIUS_M`] of an obstacle's surface.
+    /// The simulated body touched an obstacle (the run ended as `collision`).
     pub collided: bool,
 }
 
@@ -212,13 +219,15 @@ pub fn run_job(spec: &SweepSpec, job: &Job) -> Row {
         eta: job.params.eta,
         outcome: o.end_reason.name(),
         reached: o.reached,
+        true_reached: o.truth.is_some_and(|t| t.inside_precision_circle),
         goal_error_m: o.goal_error_m,
+        estimate_goal_error_m: o.estimate.goal_error_m,
         min_clearance_m: o.min_clearance_m,
         path_length_m,
         time_s: o.duration_s,
         cycles: o.cycles,
         vortex_cycles: o.vortex_cycles,
-        collided: o.min_clearance_m < BODY_RADIUS_M,
+        collided: o.collision.is_some(),
     }
 }
 
@@ -236,7 +245,7 @@ pub fn run_sweep(spec: &SweepSpec, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
 }
 
 /// The CSV columns, in the order of [`Row`]'s fields.
-pub const CSV_HEADER: &str = "field_seed,density,n_obstacles,variant,cycle_s,pi_periods,pi_period_s,noise_std_rad_s,xi,eta,outcome,reached,goal_error_m,min_clearance_m,path_length_m,time_s,cycles,vortex_cycles,collided";
+pub const CSV_HEADER: &str = "field_seed,density,n_obstacles,variant,cycle_s,pi_periods,pi_period_s,noise_std_rad_s,xi,eta,outcome,reached,true_reached,goal_error_m,estimate_goal_error_m,min_clearance_m,path_length_m,time_s,cycles,vortex_cycles,collided";
 
 /// `sweep.csv`: a header and one line per row (an empty density for a given scenario).
 pub fn to_csv(rows: &[Row]) -> String {
@@ -244,7 +253,7 @@ pub fn to_csv(rows: &[Row]) -> String {
     out.push('\n');
     for r in rows {
         out.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.field_seed,
             r.density.map_or(String::new(), |d| d.to_string()),
             r.n_obstacles,
@@ -257,7 +266,9 @@ pub fn to_csv(rows: &[Row]) -> String {
             r.eta,
             r.outcome,
             r.reached,
+            r.true_reached,
             r.goal_error_m,
+            r.estimate_goal_error_m,
             r.min_clearance_m,
             r.path_length_m,
             r.time_s,
@@ -285,9 +296,13 @@ pub struct Summary {
     pub eta: f64,
     pub density: Option<f64>,
     pub runs: usize,
+    /// Runs the planner reported the goal reached (the verdict, on its estimate).
     pub reached: usize,
+    /// Runs whose true final pose is inside the precision circle.
+    pub true_reached: usize,
+    /// `reached` over `runs`: the verdict's success rate.
     pub success_rate: f64,
-    /// Means over the group's reached runs (NaN if none).
+    /// Means over the group's reached runs (NaN if none); the goal error is the true one.
     pub mean_goal_error_m: f64,
     pub mean_path_length_m: f64,
     pub mean_time_s: f64,
@@ -371,6 +386,7 @@ pub fn summarize(rows: &[Row], by_density: bool, common_successes: bool) -> Vec<
                 density: if by_density { first.density } else { None },
                 runs: g.len(),
                 reached,
+                true_reached: g.iter().filter(|r| r.true_reached).count(),
                 success_rate: reached as f64 / g.len() as f64,
                 mean_goal_error_m: mean(counted().map(|r| r.goal_error_m)),
                 mean_path_length_m: mean(counted().map(|r| r.path_length_m)),
@@ -389,11 +405,11 @@ pub fn summarize(rows: &[Row], by_density: bool, common_successes: bool) -> Vec<
 /// The final table, as text.
 pub fn summary_table(summaries: &[Summary]) -> String {
     let mut out = String::from(
-        "variant  cycle_ms  noise  xi    eta   density  runs  reached  success  goal_err_m  path_m  time_s  mean_clear_m  min_clear_m  collisions\n",
+        "variant  cycle_ms  noise  xi    eta   density  runs  reached  true_reached  success  goal_err_m  path_m  time_s  mean_clear_m  min_clear_m  collisions\n",
     );
     for s in summaries {
         out.push_str(&format!(
-            "{:<8} {:>8.0}  {:>5.2}  {:<4}  {:<4}  {:>7}  {:>4}  {:>7}  {:>6.1}%  {:>10.3}  {:>6.2}  {:>6.1}  {:>12.3}  {:>11.3}  {:>10}\n",
+            "{:<8} {:>8.0}  {:>5.2}  {:<4}  {:<4}  {:>7}  {:>4}  {:>7}  {:>12}  {:>6.1}%  {:>10.3}  {:>6.2}  {:>6.1}  {:>12.3}  {:>11.3}  {:>10}\n",
             s.variant,
             s.cycle_s * 1000.0,
             s.noise_std_rad_s,
@@ -402,6 +418,7 @@ pub fn summary_table(summaries: &[Summary]) -> String {
             s.density.map_or("-".to_string(), |d| format!("{d}")),
             s.runs,
             s.reached,
+            s.true_reached,
             100.0 * s.success_rate,
             s.mean_goal_error_m,
             s.mean_path_length_m,
