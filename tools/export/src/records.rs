@@ -118,6 +118,13 @@ pub struct TelemetryRow {
     mcu_cycle: u32,
     #[serde(default)]
     counts_per_wheel_rev: u32,
+    // Telemetry.v3; absent in older logs (nothing measured).
+    #[serde(default = "no_clearance_m", deserialize_with = "f64_or_null")]
+    true_min_clearance_m: f64,
+}
+
+fn no_clearance_m() -> f64 {
+    shared_types::NO_CLEARANCE_M
 }
 
 impl From<TelemetryRow> for Telemetry {
@@ -137,6 +144,7 @@ impl From<TelemetryRow> for Telemetry {
             count_left: t.count_left,
             mcu_cycle: t.mcu_cycle,
             counts_per_wheel_rev: t.counts_per_wheel_rev,
+            true_min_clearance_m: t.true_min_clearance_m,
         }
     }
 }
