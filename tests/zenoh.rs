@@ -257,12 +257,12 @@ fn telemetry_reaches_an_independent_zenoh_client_during_a_run() {
     }
     let got = received.lock().expect("lock").clone();
     // Decoded here from the documented layout (docs/zenoh.md), not by the bridge's codec:
-    // 440 bytes, the header's cycle a u64 LE at offset 0, n_periods a u32 at offset 80.
+    // 448 bytes, the header's cycle a u64 LE at offset 0, n_periods a u32 at offset 80.
     let mut cycles_seen = Vec::new();
     for (key, encoding, bytes) in &got {
         assert_eq!(key, &format!("{}/telemetry", keys.0));
-        assert_eq!(encoding, "application/octet-stream;apfnav.Telemetry.v2");
-        assert_eq!(bytes.len(), 440);
+        assert_eq!(encoding, "application/octet-stream;apfnav.Telemetry.v3");
+        assert_eq!(bytes.len(), 448);
         let cycle = u64::from_le_bytes(bytes[0..8].try_into().expect("8 bytes"));
         let n_periods = u32::from_le_bytes(bytes[80..84].try_into().expect("4 bytes"));
         assert_eq!(n_periods, 13, "the paper's 13 PI periods per cycle");

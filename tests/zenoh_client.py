@@ -22,8 +22,8 @@ import time
 
 import zenoh
 
-TELEMETRY_SCHEMA = "apfnav.Telemetry.v2"
-TELEMETRY_BYTES = 440
+TELEMETRY_SCHEMA = "apfnav.Telemetry.v3"
+TELEMETRY_BYTES = 448
 
 
 def fail(why):

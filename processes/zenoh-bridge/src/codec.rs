@@ -12,7 +12,7 @@ use serde::de::{self, DeserializeSeed, SeqAccess, Visitor};
 use serde::ser::{self, Serialize};
 use shared_types::Sample;
 
-/// The largest sample (`Telemetry`, 440 bytes) fits.
+/// The largest sample (`Telemetry`, 448 bytes) fits.
 pub const MAX_WIRE_BYTES: usize = 512;
 
 /// A sample that cannot be encoded or decoded.
@@ -348,6 +348,7 @@ mod tests {
                 y_m: -0.2,
                 theta_rad: 3.0,
             },
+            true_min_clearance_m: 0.25,
             ..Default::default()
         };
         for (i, m) in t.measured.iter_mut().enumerate() {
@@ -399,7 +400,7 @@ mod tests {
                 "the memory comparison needs LE"
             )
         };
-        roundtrip(&telemetry(), 440);
+        roundtrip(&telemetry(), 448);
         let pose = PoseEstimate {
             header: header(3),
             pose: PoseSample {
@@ -460,6 +461,7 @@ mod tests {
         assert_eq!(offset_of!(Telemetry, last_setpoint_seq), 392);
         assert_eq!(offset_of!(Telemetry, mcu_cycle), 408);
         assert_eq!(offset_of!(Telemetry, true_pose), 416);
+        assert_eq!(offset_of!(Telemetry, true_min_clearance_m), 440);
         assert_eq!(offset_of!(PoseEstimate, predicted), 104);
         assert_eq!(offset_of!(PoseEstimate, use_predicted), 128);
         assert_eq!(offset_of!(SetpointSample, wheels), 80);
@@ -475,7 +477,7 @@ mod tests {
             size_of::<CycleReport>(),
             size_of::<Command>(),
         ];
-        assert_eq!(sizes, [440, 144, 152, 96, 88]);
+        assert_eq!(sizes, [448, 144, 152, 96, 88]);
     }
 
     #[test]

@@ -61,10 +61,10 @@ impl Service {
     }
 
     /// The sample's versioned type name, the same as its iceoryx2 `type_name`: the schema of
-    /// the Zenoh encoding (`application/octet-stream;apfnav.Telemetry.v2`).
+    /// the Zenoh encoding (`application/octet-stream;apfnav.Telemetry.v3`).
     pub fn schema(self) -> &'static str {
         match self {
-            Self::Telemetry => "apfnav.Telemetry.v2",
+            Self::Telemetry => "apfnav.Telemetry.v3",
             Self::Pose => "apfnav.PoseEstimate.v2",
             Self::Setpoint => "apfnav.SetpointSample.v1",
             Self::CycleReport => "apfnav.CycleReport.v1",

@@ -62,3 +62,29 @@ fn runs_are_deterministic() {
     let (b, _) = simulate(&Scenario::paper(), &opts);
     assert_eq!(a, b);
 }
+
+/// The verdict is the robot's own, from odometry's estimate; the truth is reported beside it
+/// under its own name. Experiment 2: the planner reports the goal reached with its estimate
+/// 0.091 m from the goal, inside the 0.10 m circle, while the true pose is 0.202 m away.
+#[test]
+fn truth_and_estimate_are_reported_side_by_side() {
+    let s = Scenario::paper();
+    let (o, _) = simulate(&s, &MissionOptions::EXPERIMENT_2);
+    assert!(o.reached && o.end_reason == EndReason::GoalReached, "{o:?}");
+    let truth = o.truth.expect("the simulator knows the truth");
+    assert!(o.estimate.inside_precision_circle, "{o:?}");
+    assert!(!truth.inside_precision_circle, "{o:?}");
+    assert!((truth.goal_error_m - 0.202).abs() < 0.001, "{o:?}");
+    assert!((o.estimate.goal_error_m - 0.091).abs() < 0.001, "{o:?}");
+    assert!(o.truth_disagrees());
+    assert!(o.disagreement_note().contains("outside the precision circle"));
+    assert!(o.estimate_and_truth().contains("truth: goal error 0.202 m (outside)"));
+    let json = serde_json::to_value(&o).expect("json");
+    assert_eq!(json["reached"], true);
+    assert_eq!(json["truth"]["inside_precision_circle"], false);
+    assert_eq!(json["estimate"]["inside_precision_circle"], true);
+    assert!(json["truth"]["goal_error_m"].is_f64() && json["estimate"]["goal_error_m"].is_f64());
+    // Experiment 1 stalls and its truth agrees: nothing to note.
+    let (o, _) = simulate(&s, &MissionOptions::EXPERIMENT_1);
+    assert!(!o.truth_disagrees() && o.disagreement_note().is_empty(), "{o:?}");
+}

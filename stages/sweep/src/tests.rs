@@ -83,4 +83,15 @@ fn the_paper_scenario_through_the_sweep_is_simulate() {
     assert_eq!(rows.len(), 1);
     assert_eq!(rows[0].goal_error_m, o.goal_error_m);
     assert_eq!(rows[0].cycles, o.cycles);
+    assert_eq!(rows[0].min_clearance_m, o.min_clearance_m);
+    // The verdict says reached; the true pose ended outside the 0.10 m circle (0.202 m).
+    assert!(rows[0].reached && !rows[0].true_reached, "{:?}", rows[0]);
+    assert_eq!(rows[0].estimate_goal_error_m, o.estimate.goal_error_m);
+    let csv = to_csv(&rows);
+    let header: Vec<&str> = CSV_HEADER.split(',').collect();
+    let line: Vec<&str> = csv.lines().nth(1).expect("a row").split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).expect(name);
+    assert_eq!(line[col("reached")], "true");
+    assert_eq!(line[col("true_reached")], "false");
+    assert_eq!(header.len(), line.len());
 }

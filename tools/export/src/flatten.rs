@@ -353,7 +353,11 @@ mod tests {
         assert!(names.contains(&"measured_0_right_rad_s".to_string()));
         assert!(names.contains(&"measured_15_left_rad_s".to_string()));
         assert!(names.contains(&"setpoint_next_left_rad_s".to_string()));
-        assert_eq!(names.last().map(String::as_str), Some("true_theta_rad"));
+        assert!(names.contains(&"true_theta_rad".to_string()));
+        assert_eq!(
+            names.last().map(String::as_str),
+            Some("true_min_clearance_m")
+        );
         let mut sorted = names.clone();
         sorted.sort();
         sorted.dedup();

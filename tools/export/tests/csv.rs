@@ -196,12 +196,20 @@ fn every_channel_becomes_a_csv_with_flat_columns_and_exact_values() {
     expected_start.extend(["measured_0_right_rad_s", "measured_0_left_rad_s"].map(String::from));
     assert_eq!(h[..expected_start.len()], expected_start[..]);
     assert_eq!(
-        h[h.len() - 5..],
-        ["true_x_m", "true_y_m", "true_theta_rad", "log_ns", "t_s"].map(String::from)
+        h[h.len() - 6..],
+        [
+            "true_x_m",
+            "true_y_m",
+            "true_theta_rad",
+            "true_min_clearance_m",
+            "log_ns",
+            "t_s"
+        ]
+        .map(String::from)
     );
     // 2 + 8 stamps + 4 + 16 * 2 measured + 2 * 2 setpoints + 1 + 4 counts and cycle counter
-    // (Telemetry.v2) + 3 true pose + log_ns + t_s
-    assert_eq!(h.len(), 2 + 8 + 4 + 32 + 4 + 1 + 4 + 3 + 1 + 1);
+    // (Telemetry.v2) + 3 true pose + the path's clearance (Telemetry.v3) + log_ns + t_s
+    assert_eq!(h.len(), 2 + 8 + 4 + 32 + 4 + 1 + 4 + 3 + 1 + 1 + 1);
     assert_eq!(rows.len() as u64, CYCLES, "the cut last line is skipped");
     for (c, row) in (0..CYCLES).zip(&rows) {
         let t = telemetry(c);

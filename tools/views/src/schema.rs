@@ -91,7 +91,7 @@ fn object(title: &str, description: &str, properties: Value) -> Value {
 pub fn for_service(service: &str) -> Option<(&'static str, Value)> {
     Some(match service {
         services::TELEMETRY => (
-            "apfnav.Telemetry.v2",
+            "apfnav.Telemetry.v3",
             object(
                 "Telemetry",
                 "one cycle of the robot, as reported by the link",
@@ -115,6 +115,7 @@ pub fn for_service(service: &str) -> Option<(&'static str, Value)> {
                     "count_left": signed_integer("left wheel's cumulative encoder count at the end of the cycle's last PI period (wrapping i32)"),
                     "mcu_cycle": integer("the microcontroller's own cycle counter (wrapping u32; counts cycles whose telemetry was lost too)"),
                     "counts_per_wheel_rev": integer("encoder counts per wheel revolution; 0 = the link reports no counts"),
+                    "true_min_clearance_m": number("simulated robot's smallest distance from its centre to an obstacle surface over the path driven in this cycle, every integration step (meaningful with status bit 8); 1.7976931348623157e308 = nothing measured"),
                 }),
             ),
         ),
