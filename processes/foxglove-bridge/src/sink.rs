@@ -130,6 +130,8 @@ impl SampleSink for BridgeSink {
         now_ns: u64,
     ) -> Result<(), Box<dyn Error>> {
         let unix_ns = self.unix_ns(now_ns);
+        // The derived messages carry the time of their cycle's data, not of their receipt.
+        let data_unix_ns = self.unix_ns(views::derived::data_time_ns(sample as &dyn Any, now_ns));
         let Self {
             services,
             views,
@@ -152,12 +154,12 @@ impl SampleSink for BridgeSink {
         }
         service.last_seq = Some(seq);
         send(&mut service.out, buf, unsubscribed, unix_ns, sample)?;
-        derived.on_sample(sample as &dyn Any, unix_ns, &mut |view, message| {
+        derived.on_sample(sample as &dyn Any, data_unix_ns, &mut |view, message| {
             let at = View::ALL
                 .iter()
                 .position(|v| *v == view)
                 .ok_or_else(|| format!("no channel for {}", view.topic()))?;
-            send(&mut views[at], buf, unsubscribed, unix_ns, message)
+            send(&mut views[at], buf, unsubscribed, data_unix_ns, message)
         })?;
         Ok(())
     }

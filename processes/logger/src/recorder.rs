@@ -77,13 +77,14 @@ impl Recorder {
         )
     }
 
-    /// The Foxglove messages of a sample (see `views::derived`).
+    /// The Foxglove messages of a sample (see `views::derived`), logged at its data's time.
     fn foxglove_poses(&mut self, sample: &dyn Any, log_ns: u64) -> Result<(), String> {
-        let unix_ns = self.mcap.unix_ns(log_ns);
+        let data_ns = views::derived::data_time_ns(sample, log_ns);
+        let unix_ns = self.mcap.unix_ns(data_ns);
         let (mcap, views) = (&mut self.mcap, &mut self.views);
         self.derived
             .on_sample(sample, unix_ns, &mut |view, message| {
-                Self::write_view(mcap, views, view, message, log_ns)
+                Self::write_view(mcap, views, view, message, data_ns)
             })
     }
 }

@@ -326,6 +326,44 @@ fn every_sample_lands_in_run_mcap_with_its_schema_and_times() {
         assert_eq!(m.publish_time, expected, "{}", m.channel.topic);
     }
 
+    // The derived messages of a cycle (poses, frames, scan) are logged and stamped at the
+    // cycle's telemetry time, not at their receipt: they sort together, cycle by cycle.
+    let mut derived_per_cycle: BTreeMap<u64, Vec<String>> = BTreeMap::new();
+    for m in &messages {
+        let topic = m.channel.topic.as_str();
+        if ![ODOMETRY_POSE_TOPIC, TRUE_POSE_TOPIC, TF_TOPIC, SCAN_TOPIC].contains(&topic) {
+            continue;
+        }
+        let since = m.log_time as i128 - offset - 1000;
+        assert_eq!(
+            since % 1_000_000,
+            0,
+            "{topic} logged at {}, not at a cycle's telemetry time",
+            m.log_time
+        );
+        let v: serde_json::Value = serde_json::from_slice(&m.data).expect("JSON");
+        let t = &v["timestamp"];
+        let stamp = t["sec"].as_u64().unwrap_or(0) * 1_000_000_000 + t["nsec"].as_u64().unwrap_or(0);
+        assert_eq!(stamp, m.log_time, "{topic}: its stamp is its log time");
+        derived_per_cycle
+            .entry((since / 1_000_000) as u64)
+            .or_default()
+            .push(topic.to_string());
+    }
+    assert_eq!(
+        derived_per_cycle.keys().copied().collect::<Vec<_>>(),
+        (1..CYCLES + 1).collect::<Vec<_>>()
+    );
+    for (c, topics) in &derived_per_cycle {
+        let n = |t: &str| topics.iter().filter(|x| *x == t).count();
+        let simulated = usize::from(c % 2 == 0);
+        assert_eq!(
+            (n(ODOMETRY_POSE_TOPIC), n(TRUE_POSE_TOPIC), n(TF_TOPIC), n(SCAN_TOPIC)),
+            (1, simulated, 1 + simulated, 1),
+            "cycle {c}: {topics:?}"
+        );
+    }
+
     // The Foxglove channels: schema names, one pose per PoseEstimate, one true pose per
     // simulated telemetry sample, one scene.
     let schema_of = |topic: &str| -> (String, String) {

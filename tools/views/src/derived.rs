@@ -9,7 +9,9 @@
 
 use crate::foxglove::{self, Trail};
 use serde_json::Value;
-use shared_types::{PoseEstimate, PoseSample, ScanSample, Telemetry, STATUS_SIMULATED};
+use shared_types::{
+    PoseEstimate, PoseSample, Sample, ScanSample, Stamp, Telemetry, STATUS_SIMULATED,
+};
 use std::any::Any;
 
 /// A channel in Foxglove's well-known schemas.
@@ -60,6 +62,32 @@ impl View {
             View::Scene => foxglove::scene_update_schema(),
             View::Scan => foxglove::laser_scan_schema(),
         }
+    }
+}
+
+/// The time a sample's data belongs to (CLOCK_MONOTONIC ns): its cycle's telemetry time, the
+/// `TelemetryArrived` stamp every sample of the cycle carries (a pose and a scan copy the
+/// telemetry's header). The derived messages are logged and stamped with it, so the poses,
+/// `/tf` and `/scan` of one cycle carry one time and sort together, however late each sample
+/// reached the logger or the bridge. `received_ns` (the receive time) stands in for a sample
+/// without the stamp, or with one later than its receipt (not of this clock).
+pub fn data_time_ns(sample: &dyn Any, received_ns: u64) -> u64 {
+    fn stamp<T: Sample>(s: &T) -> u64 {
+        s.header().stamps.get(Stamp::TelemetryArrived)
+    }
+    let t = if let Some(p) = sample.downcast_ref::<PoseEstimate>() {
+        stamp(p)
+    } else if let Some(t) = sample.downcast_ref::<Telemetry>() {
+        stamp(t)
+    } else if let Some(scan) = sample.downcast_ref::<ScanSample>() {
+        stamp(scan)
+    } else {
+        0
+    };
+    if t > 0 && t <= received_ns {
+        t
+    } else {
+        received_ns
     }
 }
 
@@ -179,5 +207,43 @@ mod tests {
         };
         let views: Vec<View> = collect(&mut d, &p).iter().map(|(v, _)| *v).collect();
         assert_eq!(views, [View::OdometryPose, View::Tf]);
+    }
+
+    /// The poses, frames and scan of one cycle carry the cycle's telemetry time, whenever each
+    /// sample was received; a sample without it, or with a stamp after its receipt, keeps the
+    /// receive time.
+    #[test]
+    fn every_derived_message_of_a_cycle_carries_the_cycles_telemetry_time() {
+        let cycle_ns = 5_000_000_000;
+        let mut t = Telemetry {
+            status: STATUS_SIMULATED,
+            ..Default::default()
+        };
+        t.header.stamps.set(Stamp::TelemetryArrived, cycle_ns);
+        let mut p = PoseEstimate::default();
+        p.header = t.header;
+        let mut scan = ScanSample::default();
+        scan.header = t.header;
+        // Received in a different order, each later than the last.
+        for (i, sample) in [&scan as &dyn Any, &p, &t].into_iter().enumerate() {
+            let received_ns = cycle_ns + 40_000_000 * (i as u64 + 1);
+            assert_eq!(data_time_ns(sample, received_ns), cycle_ns);
+        }
+        let mut bare = PoseEstimate::default();
+        assert_eq!(data_time_ns(&bare, 7), 7, "no stamp");
+        bare.header.stamps.set(Stamp::TelemetryArrived, 9);
+        assert_eq!(data_time_ns(&bare, 7), 7, "a stamp after its receipt");
+        assert_eq!(data_time_ns(&shared_types::Command::default(), 7), 7);
+        // The messages' own stamps are the time they are given.
+        let mut d = Derived::new();
+        let mut out = Vec::new();
+        d.on_sample(&scan, 1_700_000_000_123_456_789, &mut |view, m: &Value| {
+            out.push((view, m.clone()));
+            Ok::<(), ()>(())
+        })
+        .expect("emitted");
+        assert_eq!(out[0].0, View::Scan);
+        assert_eq!(out[0].1["timestamp"]["sec"], 1_700_000_000u64);
+        assert_eq!(out[0].1["timestamp"]["nsec"], 123_456_789u64);
     }
 }
