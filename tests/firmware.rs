@@ -44,10 +44,7 @@ fn experiment_2_reaches_the_goal_with_the_real_firmware_in_the_loop() {
     assert_eq!(s["config"]["link"], "firmware-emulated");
     // Scored on the emulated robot's true pose.
     assert!(s["goal_error_m"].as_f64().unwrap_or(9.0) < 0.3, "{s}");
-    assert!(
-        s["min_clearance_m"].as_f64().unwrap_or(0.0) > 0.3,
-        "{s}"
-    );
+    assert!(s["min_clearance_m"].as_f64().unwrap_or(0.0) > 0.3, "{s}");
     assert_eq!(s["robot_stopped"], true, "{s}");
     assert_eq!(s["leftover_resources"], serde_json::json!([]), "{s}");
     // The firmware's own figures, from the emulator: PI period and UART timing.

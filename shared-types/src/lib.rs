@@ -15,7 +15,7 @@ pub use header::{Header, Stamp, Stamps, SPANS, STAGE_SPAN_COUNT, STAMP_COUNT};
 pub use samples::{
     Command, CommandKind, CycleReport, PoseEstimate, PoseSample, Sample, ScanSample,
     SetpointSample, Telemetry, WheelPair, MAX_PI_PERIODS, MAX_SCAN_BEAMS, NO_CLEARANCE_M,
-    SCAN_NO_RETURN,
-    STATUS_COLLISION, STATUS_FAULT, STATUS_SIMULATED, STATUS_STOPPED, STATUS_WATCHDOG,
+    SCAN_NO_RETURN, STATUS_COLLISION, STATUS_FAULT, STATUS_SIMULATED, STATUS_STOPPED,
+    STATUS_WATCHDOG,
 };
 pub use scenario::MissionState;

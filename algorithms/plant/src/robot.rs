@@ -418,7 +418,10 @@ mod tests {
             ends = ends.min(end);
         }
         assert!(r.true_pose().x_m > 0.6 && r.true_pose().y_m.abs() < 1e-9);
-        assert!((path - 0.3).abs() < 1e-9, "path {path} m, cycle ends {ends} m");
+        assert!(
+            (path - 0.3).abs() < 1e-9,
+            "path {path} m, cycle ends {ends} m"
+        );
         assert!(ends > 0.3 + 1e-6, "cycle ends {ends} m");
     }
 

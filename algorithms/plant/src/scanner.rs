@@ -134,13 +134,22 @@ mod tests {
     #[test]
     fn a_point_obstacle_is_invisible_even_on_an_exactly_aligned_beam() {
         let mut s = Scanner::new(quiet(360));
-        for (x_m, y_m, beam) in [(1.5, 0.0, 0), (0.0, 1.5, 90), (-2.0, 0.0, 180), (0.0, -0.7, 270)] {
+        for (x_m, y_m, beam) in [
+            (1.5, 0.0, 0),
+            (0.0, 1.5, 90),
+            (-2.0, 0.0, 180),
+            (0.0, -0.7, 270),
+        ] {
             let post = World {
                 circles: vec![Circle::new(Point2::new(x_m, y_m), 0.0)],
                 ..World::default()
             };
             let r = s.scan(Pose2::default(), &post).ranges_m();
-            assert_eq!(r[beam], f64::INFINITY, "beam {beam} at the post ({x_m}, {y_m})");
+            assert_eq!(
+                r[beam],
+                f64::INFINITY,
+                "beam {beam} at the post ({x_m}, {y_m})"
+            );
             assert_eq!(s.last().returns(), 0);
             let disc = World {
                 circles: vec![Circle::new(Point2::new(x_m, y_m), 1e-3)],
@@ -148,7 +157,11 @@ mod tests {
             };
             let r = s.scan(Pose2::default(), &disc).ranges_m();
             let d = x_m.hypot(y_m) - 1e-3;
-            assert!((r[beam] - d).abs() < 1e-9, "beam {beam}: {} vs {d}", r[beam]);
+            assert!(
+                (r[beam] - d).abs() < 1e-9,
+                "beam {beam}: {} vs {d}",
+                r[beam]
+            );
         }
     }
 

@@ -288,8 +288,14 @@ fn a_moving_disc_touches_each_shape_at_its_first_contact() {
     };
     // One move from x = 0 to x = 5: the end point is far beyond the wall.
     let t = thin.first_contact_m(p(0.0, 0.0), p(5.0, 0.0), r);
-    assert!((t.expect("touches") - (1.0 - 0.0005 - r)).abs() < TOL, "{t:?}");
-    assert!(thin.signed_distance_m(p(5.0, 0.0)) > r, "the end alone sees nothing");
+    assert!(
+        (t.expect("touches") - (1.0 - 0.0005 - r)).abs() < TOL,
+        "{t:?}"
+    );
+    assert!(
+        thin.signed_distance_m(p(5.0, 0.0)) > r,
+        "the end alone sees nothing"
+    );
     // Short of the wall, and past its end: no contact.
     assert_eq!(thin.first_contact_m(p(0.0, 0.0), p(0.5, 0.0), r), None);
     assert_eq!(thin.first_contact_m(p(0.0, 1.2), p(5.0, 1.2), r), None);
@@ -321,7 +327,10 @@ fn a_moving_disc_touches_each_shape_at_its_first_contact() {
     assert_eq!(tri.first_contact_m(p(1.2, 0.0), p(3.0, 0.0), r), Some(0.0));
     assert_eq!(tri.first_contact_m(p(1.2, 0.0), p(1.2, 0.0), r), Some(0.0));
     assert_eq!(tri.first_contact_m(p(0.0, 0.0), p(0.0, 0.0), r), None);
-    assert_eq!(World::default().first_contact_m(p(0.0, 0.0), p(9.0, 0.0), r), None);
+    assert_eq!(
+        World::default().first_contact_m(p(0.0, 0.0), p(9.0, 0.0), r),
+        None
+    );
 }
 
 #[test]

@@ -343,7 +343,8 @@ fn every_sample_lands_in_run_mcap_with_its_schema_and_times() {
         );
         let v: serde_json::Value = serde_json::from_slice(&m.data).expect("JSON");
         let t = &v["timestamp"];
-        let stamp = t["sec"].as_u64().unwrap_or(0) * 1_000_000_000 + t["nsec"].as_u64().unwrap_or(0);
+        let stamp =
+            t["sec"].as_u64().unwrap_or(0) * 1_000_000_000 + t["nsec"].as_u64().unwrap_or(0);
         assert_eq!(stamp, m.log_time, "{topic}: its stamp is its log time");
         derived_per_cycle
             .entry((since / 1_000_000) as u64)
@@ -358,7 +359,12 @@ fn every_sample_lands_in_run_mcap_with_its_schema_and_times() {
         let n = |t: &str| topics.iter().filter(|x| *x == t).count();
         let simulated = usize::from(c % 2 == 0);
         assert_eq!(
-            (n(ODOMETRY_POSE_TOPIC), n(TRUE_POSE_TOPIC), n(TF_TOPIC), n(SCAN_TOPIC)),
+            (
+                n(ODOMETRY_POSE_TOPIC),
+                n(TRUE_POSE_TOPIC),
+                n(TF_TOPIC),
+                n(SCAN_TOPIC)
+            ),
             (1, simulated, 1 + simulated, 1),
             "cycle {c}: {topics:?}"
         );

@@ -175,7 +175,13 @@ impl Outcome {
     /// (inside the circle); truth: goal error 0.202 m (outside)`; only the estimate on a link
     /// without a true pose.
     pub fn estimate_and_truth(&self) -> String {
-        let side = |e: &EndPose| if e.inside_precision_circle { "inside" } else { "outside" };
+        let side = |e: &EndPose| {
+            if e.inside_precision_circle {
+                "inside"
+            } else {
+                "outside"
+            }
+        };
         let mut s = format!(
             "estimate: goal error {:.3} m ({} the precision circle)",
             self.estimate.goal_error_m,

@@ -98,5 +98,8 @@ fn a_point_obstacle_collides_at_the_body_radius() {
     assert_eq!(o.end_reason, EndReason::Collision, "{o:?}");
     let c = o.collision.expect("collision");
     let d = (c.x_m - 1.0).hypot(c.y_m);
-    assert!(d <= 0.1 + 1e-9 && d > 0.1 - 0.001, "{d} m from the post: {c:?}");
+    assert!(
+        d <= 0.1 + 1e-9 && d > 0.1 - 0.001,
+        "{d} m from the post: {c:?}"
+    );
 }

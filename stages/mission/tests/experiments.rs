@@ -77,8 +77,12 @@ fn truth_and_estimate_are_reported_side_by_side() {
     assert!((truth.goal_error_m - 0.202).abs() < 0.001, "{o:?}");
     assert!((o.estimate.goal_error_m - 0.091).abs() < 0.001, "{o:?}");
     assert!(o.truth_disagrees());
-    assert!(o.disagreement_note().contains("outside the precision circle"));
-    assert!(o.estimate_and_truth().contains("truth: goal error 0.202 m (outside)"));
+    assert!(o
+        .disagreement_note()
+        .contains("outside the precision circle"));
+    assert!(o
+        .estimate_and_truth()
+        .contains("truth: goal error 0.202 m (outside)"));
     let json = serde_json::to_value(&o).expect("json");
     assert_eq!(json["reached"], true);
     assert_eq!(json["truth"]["inside_precision_circle"], false);
@@ -86,5 +90,8 @@ fn truth_and_estimate_are_reported_side_by_side() {
     assert!(json["truth"]["goal_error_m"].is_f64() && json["estimate"]["goal_error_m"].is_f64());
     // Experiment 1 stalls and its truth agrees: nothing to note.
     let (o, _) = simulate(&s, &MissionOptions::EXPERIMENT_1);
-    assert!(!o.truth_disagrees() && o.disagreement_note().is_empty(), "{o:?}");
+    assert!(
+        !o.truth_disagrees() && o.disagreement_note().is_empty(),
+        "{o:?}"
+    );
 }

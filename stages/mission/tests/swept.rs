@@ -60,7 +60,10 @@ fn thin_obstacles_at_high_speed_end_at_first_contact_within_a_millimetre() {
             c.x_m,
             c.y_m
         );
-        assert!(c.x_m < face_x, "{name}: the centre is past the face at {face_x}");
+        assert!(
+            c.x_m < face_x,
+            "{name}: the centre is past the face at {face_x}"
+        );
         assert!(o.min_clearance_m > body - 0.001, "{name}: {o:?}");
     }
 }

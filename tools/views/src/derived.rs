@@ -220,10 +220,14 @@ mod tests {
             ..Default::default()
         };
         t.header.stamps.set(Stamp::TelemetryArrived, cycle_ns);
-        let mut p = PoseEstimate::default();
-        p.header = t.header;
-        let mut scan = ScanSample::default();
-        scan.header = t.header;
+        let p = PoseEstimate {
+            header: t.header,
+            ..Default::default()
+        };
+        let scan = ScanSample {
+            header: t.header,
+            ..Default::default()
+        };
         // Received in a different order, each later than the last.
         for (i, sample) in [&scan as &dyn Any, &p, &t].into_iter().enumerate() {
             let received_ns = cycle_ns + 40_000_000 * (i as u64 + 1);
