@@ -9,5 +9,7 @@ mod verdict;
 
 pub use closed_loop::{simulate, CycleRecord, Simulation};
 pub use options::MissionOptions;
-pub use outcome::{CollisionJson, EndReason, Outcome, OutcomeTracker, PoseJson, PoseSource};
+pub use outcome::{
+    CollisionJson, EndPose, EndReason, Outcome, OutcomeTracker, PoseJson, PoseSource,
+};
 pub use verdict::{Disagreement, HostVerdict};
