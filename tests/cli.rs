@@ -413,13 +413,22 @@ fn repair_refuses_a_file_that_is_not_mcap() {
 fn sweep_refuses_numbers_out_of_bounds_with_the_bound_named() {
     let out_dir = common::temp_dir("sweep-bounds");
     let cases: &[(&[&str], &str)] = &[
-        (&["--fields", "1000000000000"], "--fields: 10000000000000 runs"),
+        (
+            &["--fields", "1000000000000"],
+            "--fields: 10000000000000 runs",
+        ),
         (&["--densities", "1e9"], "--densities: 1000000000"),
         (&["--densities", "nan"], "--densities: NaN"),
-        (&["--cycles-ms", "0.001"], "--cycles-ms: 0.001 ms: a cycle must lie between 1 ms"),
+        (
+            &["--cycles-ms", "0.001"],
+            "--cycles-ms: 0.001 ms: a cycle must lie between 1 ms",
+        ),
         (&["--cycles-ms", "1e9"], "and 10000 ms"),
         (&["--noises=-1"], "--noises: -1 rad/s"),
-        (&["--xis", "nan"], "--xis: scenario of the sweep: `apf.xi` is NaN"),
+        (
+            &["--xis", "nan"],
+            "--xis: scenario of the sweep: `apf.xi` is NaN",
+        ),
         (&["--threads", "1000000000"], "--threads: at most 256"),
     ];
     for (args, words) in cases {
@@ -433,6 +442,9 @@ fn sweep_refuses_numbers_out_of_bounds_with_the_bound_named() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
         assert!(err.contains(words), "{args:?}: {words:?} not in {err}");
-        assert!(!out_dir.join("sweep.csv").exists(), "{args:?} wrote a table");
+        assert!(
+            !out_dir.join("sweep.csv").exists(),
+            "{args:?} wrote a table"
+        );
     }
 }
