@@ -149,6 +149,12 @@ fn sweep_inner(a: &SweepArgs) -> Result<(), String> {
         );
         print!("{}", summary_table(&summarize(&rows, false, true)));
     }
+    let solvable = rows.iter().filter(|r| r.solvable).count();
+    println!(
+        "over the solvable runs ({solvable} of {}: a path that clears the body leads to the goal on the route grid; reached = the verdict, on odometry's estimate; true_reached = the true final pose inside the precision circle; true_goal_err_m over the runs the verdict reached):",
+        rows.len()
+    );
+    print!("{}", sweep::solvable_table(&rows));
     if spec.scenario.is_none() {
         let by_density = summarize(&rows, true, false);
         println!("by density:");

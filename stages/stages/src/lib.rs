@@ -17,7 +17,9 @@ mod stage;
 
 pub use mcu::SimMicrocontroller;
 pub use odometry::{OdometryConfig, OdometryStage};
-pub use planner::{PlannerConfig, PlannerStage, RouteFailure, DEFAULT_MAX_SCAN_AGE_CYCLES};
+pub use planner::{
+    plan_known_route, PlannerConfig, PlannerStage, RouteFailure, DEFAULT_MAX_SCAN_AGE_CYCLES,
+};
 pub use resume::ResumePoint;
 pub use sensor::SensorStage;
 pub use stage::{SideStage, Stage, StepOutcome};

@@ -192,6 +192,39 @@ impl std::fmt::Display for RouteFailure {
     }
 }
 
+/// The route the route variant follows on `scenario`'s known world, from its start to its goal
+/// (also what a sweep calls a field's solvability: whether any path clears the body).
+pub fn plan_known_route(
+    config: &PlannerConfig,
+    scenario: &Scenario,
+) -> Result<route::Route, RouteFailure> {
+    if config.sensed.is_some() {
+        // The planner is told nothing of a sensed world: planning on it would be cheating.
+        return Err(RouteFailure::Grid(ROUTE_NEEDS_KNOWN_WORLD.to_string()));
+    }
+    let world = scenario.world();
+    let start = scenario.start_pose();
+    let (start, goal) = (
+        Point2::new(start.x_m, start.y_m),
+        Point2::new(config.goal.x, config.goal.y),
+    );
+    let settings = route::RouteSettings {
+        body_radius_m: config.body_radius_m,
+        margin_m: config.route.margin_m,
+        ..route::RouteSettings::default()
+    };
+    // Room around the outermost shapes for a route round them, and clearances kept up to
+    // a cell beyond body + margin (more changes nothing the search decides).
+    let border_m = settings.comfortable_m() + 0.3;
+    let interest_m = settings.comfortable_m() + config.route.resolution_m;
+    let spec =
+        route::GridSpec::covering(&world, &[start, goal], border_m, config.route.resolution_m)
+            .map_err(|e| RouteFailure::Grid(e.to_string()))?;
+    let grid = route::ClearanceGrid::from_world(spec, &world, interest_m);
+    route::plan_route(&grid, start, goal, &settings)
+        .map_err(|e| RouteFailure::Unreachable(e.to_string()))
+}
+
 /// The route variant's memory: the route, planned once on the known world when the planner
 /// is built, and the follower's progress along it (following allocates nothing).
 #[derive(Debug, Clone)]
@@ -210,31 +243,7 @@ impl RouteMemory {
     }
 
     fn route(config: &PlannerConfig, scenario: &Scenario) -> Result<route::Route, RouteFailure> {
-        if config.sensed.is_some() {
-            // The planner is told nothing of a sensed world: planning on it would be cheating.
-            return Err(RouteFailure::Grid(ROUTE_NEEDS_KNOWN_WORLD.to_string()));
-        }
-        let world = scenario.world();
-        let start = scenario.start_pose();
-        let (start, goal) = (
-            Point2::new(start.x_m, start.y_m),
-            Point2::new(config.goal.x, config.goal.y),
-        );
-        let settings = route::RouteSettings {
-            body_radius_m: config.body_radius_m,
-            margin_m: config.route.margin_m,
-            ..route::RouteSettings::default()
-        };
-        // Room around the outermost shapes for a route round them, and clearances kept up to
-        // a cell beyond body + margin (more changes nothing the search decides).
-        let border_m = settings.comfortable_m() + 0.3;
-        let interest_m = settings.comfortable_m() + config.route.resolution_m;
-        let spec =
-            route::GridSpec::covering(&world, &[start, goal], border_m, config.route.resolution_m)
-                .map_err(|e| RouteFailure::Grid(e.to_string()))?;
-        let grid = route::ClearanceGrid::from_world(spec, &world, interest_m);
-        route::plan_route(&grid, start, goal, &settings)
-            .map_err(|e| RouteFailure::Unreachable(e.to_string()))
+        plan_known_route(config, scenario)
     }
 
     /// The point the attraction pulls towards and the length of route left. The attraction

@@ -197,6 +197,9 @@ pub struct Row {
     pub vortex_cycles: u64,
     /// The simulated body touched an obstacle (the run ended as `collision`).
     pub collided: bool,
+    /// A path that clears the body leads from the start to the goal on the route layer's grid
+    /// (`stages::plan_known_route`, whatever the variant): the goal can be reached at all.
+    pub solvable: bool,
 }
 
 /// The scenario a job runs on, with the job's gains and the robot timing of its cycle.
@@ -229,6 +232,12 @@ pub fn run_job(spec: &SweepSpec, job: &Job) -> Row {
         ..base
     };
     let (o, records) = simulate(&scenario, &options);
+    // On the world as it is, also for a sensed scenario (the sweep knows what the robot does not).
+    let known = stages::PlannerConfig {
+        sensed: None,
+        ..options.planner_config(&scenario)
+    };
+    let solvable = stages::plan_known_route(&known, &scenario).is_ok();
     let mut path_length_m = 0.0;
     let mut last = scenario.start_pose();
     for r in &records {
@@ -260,6 +269,7 @@ pub fn run_job(spec: &SweepSpec, job: &Job) -> Row {
         cycles: o.cycles,
         vortex_cycles: o.vortex_cycles,
         collided: o.collision.is_some(),
+        solvable,
     }
 }
 
@@ -282,7 +292,7 @@ pub fn run_sweep(spec: &SweepSpec, progress: &(dyn Fn() + Sync)) -> Vec<Row> {
 }
 
 /// The CSV columns, in the order of [`Row`]'s fields.
-pub const CSV_HEADER: &str = "field_seed,density,n_obstacles,variant,cycle_s,pi_periods,pi_period_s,noise_std_rad_s,xi,eta,outcome,reached,true_reached,goal_error_m,estimate_goal_error_m,min_clearance_m,path_length_m,time_s,cycles,vortex_cycles,collided";
+pub const CSV_HEADER: &str = "field_seed,density,n_obstacles,variant,cycle_s,pi_periods,pi_period_s,noise_std_rad_s,xi,eta,outcome,reached,true_reached,goal_error_m,estimate_goal_error_m,min_clearance_m,path_length_m,time_s,cycles,vortex_cycles,collided,solvable";
 
 /// `sweep.csv`: a header and one line per row (an empty density for a given scenario).
 pub fn to_csv(rows: &[Row]) -> String {
@@ -290,7 +300,7 @@ pub fn to_csv(rows: &[Row]) -> String {
     out.push('\n');
     for r in rows {
         out.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.field_seed,
             r.density.map_or(String::new(), |d| d.to_string()),
             r.n_obstacles,
@@ -311,7 +321,8 @@ pub fn to_csv(rows: &[Row]) -> String {
             r.time_s,
             r.cycles,
             r.vortex_cycles,
-            r.collided
+            r.collided,
+            r.solvable
         ));
     }
     out
@@ -320,6 +331,41 @@ pub fn to_csv(rows: &[Row]) -> String {
 /// `sweep.json`: the rows as a JSON array.
 pub fn to_json(rows: &[Row]) -> Result<String, serde_json::Error> {
     serde_json::to_string_pretty(rows)
+}
+
+/// Per variant, over the fields a path leads through (`solvable`): how many runs, the verdict's
+/// successes, the true poses inside the precision circle, collisions, and the mean true goal
+/// error of the runs the verdict calls reached.
+pub fn solvable_table(rows: &[Row]) -> String {
+    let mut variants: Vec<&str> = Vec::new();
+    for r in rows {
+        if !variants.contains(&r.variant) {
+            variants.push(r.variant);
+        }
+    }
+    let mut out = String::from(
+        "variant  solvable_runs  reached  success  true_reached  true_success  true_goal_err_m  collisions\n",
+    );
+    for v in variants {
+        let g: Vec<&Row> = rows.iter().filter(|r| r.variant == v && r.solvable).collect();
+        let n = g.len();
+        let reached: Vec<&&Row> = g.iter().filter(|r| r.reached).collect();
+        let true_reached = g.iter().filter(|r| r.true_reached).count();
+        let collisions = g.iter().filter(|r| r.collided).count();
+        let pct = |k: usize| if n == 0 { f64::NAN } else { 100.0 * k as f64 / n as f64 };
+        let mean_err = if reached.is_empty() {
+            f64::NAN
+        } else {
+            reached.iter().map(|r| r.goal_error_m).sum::<f64>() / reached.len() as f64
+        };
+        out.push_str(&format!(
+            "{v:<8} {n:>13}  {:>7}  {:>6.1}%  {true_reached:>12}  {:>11.1}%  {mean_err:>15.3}  {collisions:>10}\n",
+            reached.len(),
+            pct(reached.len()),
+            pct(true_reached),
+        ));
+    }
+    out
 }
 
 /// One line of the final table: a group of runs with the same parameters (and density when

@@ -256,3 +256,29 @@ fn numbers_out_of_bounds_are_refused_with_the_bound_named() {
     assert_eq!(job_count(&most), Some(bounds::MAX_RUNS));
     assert_eq!(most.check(), Ok(()));
 }
+
+/// The solvable table counts only the fields a path leads through, and keeps the verdict and
+/// the truth apart.
+#[test]
+fn the_solvable_table_counts_solvable_runs_with_verdict_and_truth_apart() {
+    let spec = SweepSpec {
+        fields: 2,
+        densities: vec![1.25],
+        variants: vec![apf::PlannerVariant::Paper, apf::PlannerVariant::Route],
+        ..SweepSpec::default_fields()
+    };
+    let mut rows = run_sweep(&spec, &|| {});
+    rows[0].solvable = false;
+    let table = solvable_table(&rows);
+    let solvable_paper = rows
+        .iter()
+        .filter(|r| r.variant == "paper" && r.solvable)
+        .count();
+    let line = table
+        .lines()
+        .find(|l| l.starts_with("paper"))
+        .expect("a paper line");
+    let n: usize = line.split_whitespace().nth(1).unwrap().parse().unwrap();
+    assert_eq!(n, solvable_paper, "{table}");
+    assert!(table.lines().any(|l| l.starts_with("route")), "{table}");
+}
