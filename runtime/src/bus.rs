@@ -6,9 +6,9 @@ use shared_types::Sample;
 /// The environment variable that carries a run's namespace to its processes.
 pub const NAMESPACE_ENV: &str = "APFNAV_NAMESPACE";
 
-/// Subscribers may buffer this many samples; the logger uses all of it so a slow disk write never
-/// loses a sample at the fastest cycle.
-pub(crate) const MAX_BUFFER: usize = 256;
+/// Subscribers may buffer this many samples (a service-wide setting every process must agree
+/// on); the logger uses all of it so a slow disk write never loses a sample at the fastest cycle.
+pub const MAX_BUFFER: usize = 256;
 const MAX_PUBLISHERS: usize = 4;
 const MAX_SUBSCRIBERS: usize = 8;
 const MAX_NOTIFIERS: usize = 8;
@@ -129,6 +129,12 @@ impl Bus {
     /// How many publishers `T`'s service has (readiness checks).
     pub fn publisher_count<T: Sample>(&self) -> Result<usize, RuntimeError> {
         Ok(self.pubsub::<T>()?.dynamic_config().number_of_publishers())
+    }
+
+    /// How many listeners `T`'s event service has: each is woken by every publish on `T`
+    /// (what a reader that must stay off the cycle's path must not add).
+    pub fn listener_count<T: Sample>(&self) -> Result<usize, RuntimeError> {
+        Ok(self.event::<T>()?.dynamic_config().number_of_listeners())
     }
 
     pub fn waker<T: Sample>(&self) -> Result<Waker<T>, RuntimeError> {

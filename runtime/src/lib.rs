@@ -11,7 +11,9 @@
 //! - [`LinkSide`]: what every link shares (sim-robot, serial-io, replay): Stop command,
 //!   setpoint -> `CycleReport` with the stamp trail, waiting for subscribers; [`run_fd_link`]
 //!   runs a link whose robot is behind an fd (serial-io).
-//! - [`run_sink`]: every service into a [`SampleSink`] (the logger).
+//! - [`run_sink_after_cycle`]: every service into a [`SampleSink`] (the logger, the bridges)
+//!   once per cycle, woken by the cycle report; [`run_sink`] woken by every sample (a bridge
+//!   that feeds a remote stage).
 //! - [`FdWaiter`]: one `ppoll` on extra fds (serial port, pty) and iceoryx2 listeners;
 //!   [`run_fd_device`] runs a device off the bus on its timers and one fd (virtual-mcu).
 //! - [`Clock`]: injected time, CLOCK_MONOTONIC in real runs.
@@ -41,7 +43,7 @@ mod termination;
 mod wait;
 
 pub use args::CommonArgs;
-pub use bus::{namespace_from_env, Bus, NAMESPACE_ENV};
+pub use bus::{namespace_from_env, Bus, MAX_BUFFER, NAMESPACE_ENV};
 pub use clock::{Clock, ManualClock, MonotonicClock};
 pub use error::{CannotWrite, RuntimeError, EXIT_CANNOT_WRITE};
 pub use facts::{

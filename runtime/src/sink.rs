@@ -1,5 +1,8 @@
-//! The sink runner: subscribes to every service and hands each sample, as it arrives, to a
-//! [`SampleSink`] (the logger). One `ppoll` over all the listeners, with a tick.
+//! The sink runners: subscribe to every service and hand each sample to a [`SampleSink`] (the
+//! logger, the bridges). [`run_sink_after_cycle`] reads once per cycle, woken by the cycle
+//! report, and adds nothing to the cycle's path; [`run_sink`] is woken by every sample (one
+//! `ppoll` over all the listeners), for a sink that something waits on (a bridge feeding a
+//! remote stage). Both wake on a tick as well.
 
 use crate::{Bus, Clock, FdWaiter, Input, RuntimeError, Termination, Unnotified};
 use shared_types::{

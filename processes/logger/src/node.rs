@@ -1,9 +1,15 @@
-//! The logger process: `runtime::run_sink` over every service into `recorder::Logger`.
+//! The logger process: `runtime::run_sink_after_cycle` over every service into
+//! `recorder::Logger`. It reads after the cycle, as the bridges do: no publisher on the cycle's
+//! path notifies it (a listener in the telemetry service's notify list delays odometry's
+//! wake-up), and it wakes on the cycle report, a command, or its tick.
 
 use crate::recorder::{start_mcap, Logger};
 use crate::{LoggerSection, LoggerSettings};
 use clap::Parser;
-use runtime::{run_sink, AllInputs, CommonArgs, MonotonicClock, Settings, Termination};
+use runtime::{
+    run_sink_after_cycle, AfterCycleInputs, CommonArgs, MonotonicClock, Settings, Termination,
+    MAX_BUFFER,
+};
 use shared_types::{services, Stamp};
 use std::error::Error;
 use std::ffi::OsString;
@@ -19,6 +25,17 @@ pub const WORLD_TOPIC: &str = "/world";
 pub const GAPS_TOPIC: &str = "/log_gaps";
 /// How many logger instances may write MCAP files into one run directory.
 pub const MAX_INSTANCES: u32 = 1000;
+
+/// Unread samples the logger keeps per service. Every service gives at most one sample per
+/// cycle and the logger drains them all at each cycle report (at least every [`TICK`] without
+/// reports), so nothing is lost while it is fewer than this many cycles behind: 2.56 s at a
+/// 10 ms cycle, 256 ms at the fastest (1 ms). What overflows is overwritten by iceoryx2 and
+/// counted from the sequence numbers (`missing`; the run's `log_dropped`).
+pub const BUFFER_SAMPLES: usize = MAX_BUFFER;
+
+/// The longest the logger sleeps without a cycle report or a command: the JSON Lines files
+/// are flushed at least this often (the launcher's frozen-logger watch reads their growth).
+pub const TICK: Duration = Duration::from_millis(100);
 
 /// The MCAP file of the logger instance `index` (0 = the first): `run.mcap`, `run.1.mcap`, ...
 pub fn mcap_path(dir: &Path, index: u32) -> PathBuf {
@@ -91,14 +108,15 @@ pub fn run_with(
     let mcap_file = recorder.mcap.path().display().to_string();
     let (bus, scheduling) = args.common.start("logger")?;
     let mut logger = Logger::open(recorder, &dir)?;
-    let inputs = AllInputs::open(&bus, 256)?;
-    // Flush the JSON Lines files at least every 100 ms, and look at the MCAP chunk's age.
-    run_sink(
+    let inputs = AfterCycleInputs::open(&bus, BUFFER_SAMPLES)?;
+    // Each wake-up drains every service, flushes the JSON Lines files and looks at the MCAP
+    // chunk's age.
+    run_sink_after_cycle(
         &inputs,
         &mut logger,
         &clock,
         termination,
-        Duration::from_millis(100),
+        TICK,
     )?;
     let gap_messages = logger.recorder.gap_messages;
     let counters = runtime::LoggerCounters {

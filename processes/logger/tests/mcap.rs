@@ -559,3 +559,53 @@ fn the_process_finishes_on_sigterm_and_survives_sigkill() {
         }
     }
 }
+
+/// The logger reads after the cycle: it adds no listener to the services on the cycle's path
+/// (each listener there is one more wake-up in every publish of the link, odometry, planner
+/// and sensor), only to the cycle report and the command. Samples of a link that sends no
+/// reports still land, on the logger's tick.
+#[test]
+fn the_logger_adds_no_listener_to_the_cycles_path_and_loses_nothing() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let ns = namespace();
+    let logger = start_logger(&ns, dir.path(), "1s");
+    let bus = Bus::open(&ns, "test").expect("bus");
+    wait_for_logger(&bus, &logger);
+    let listeners = [
+        (services::TELEMETRY, bus.listener_count::<Telemetry>()),
+        (services::POSE, bus.listener_count::<PoseEstimate>()),
+        (services::SETPOINT, bus.listener_count::<SetpointSample>()),
+        (services::SCAN, bus.listener_count::<ScanSample>()),
+        (services::CYCLE_REPORT, bus.listener_count::<CycleReport>()),
+        (services::COMMAND, bus.listener_count::<Command>()),
+    ]
+    .map(|(s, n)| (s, n.expect("listener count")));
+    assert_eq!(
+        listeners,
+        [
+            (services::TELEMETRY, 0),
+            (services::POSE, 0),
+            (services::SETPOINT, 0),
+            (services::SCAN, 0),
+            (services::CYCLE_REPORT, 1),
+            (services::COMMAND, 1),
+        ]
+    );
+    // Nearly a whole buffer of cycles at once (the logger may not drain before the last),
+    // then telemetry alone (no report wakes the logger: its tick does).
+    let cycles = logger::node::BUFFER_SAMPLES as u64 - 20;
+    let mut p = Publishers::open(&bus);
+    p.publish_cycles(1..cycles + 1);
+    for c in cycles + 1..cycles + 11 {
+        p.telemetry.publish(stamped(c)).expect("publish");
+    }
+    std::thread::sleep(Duration::from_millis(400));
+    let counters = logger.stop();
+    drop((p, bus));
+    Bus::remove_namespace_segment(&ns).expect("remove the namespace segment");
+    assert_eq!(counters["telemetry"]["received"], cycles + 10, "{counters}");
+    for service in ["telemetry", "pose", "setpoint", "scan", "cycle_report", "command"] {
+        assert_eq!(counters[service]["missing"], 0, "{service}: {counters}");
+    }
+    assert_eq!(counters["scan"]["received"], cycles, "{counters}");
+}
