@@ -6,6 +6,7 @@
 mod data;
 mod latency;
 mod sweep;
+mod thin;
 mod trajectory;
 mod wheels;
 

@@ -338,3 +338,163 @@ fn absurd_scenario_values_do_not_hang_the_pictures() {
         .expect("the pictures finish (they spun forever before)");
     assert_eq!(done.expect("plots"), 4);
 }
+
+/// Cycles of the long synthetic run: an hour at 10 ms is 360,000; a 100,000-cycle soak.
+const LONG_CYCLES: u64 = 200_000;
+const LONG_PERIODS: usize = 3;
+/// The one cycle whose right setpoint jumps to 50 rad/s, and whose left measured speed dips
+/// to -40 rad/s in one PI period (everything else stays within 3-7 rad/s).
+const PEAK_CYCLE: u64 = 123_457;
+
+/// A long run held in memory: a robot driving back and forth across the room, with a
+/// setpoint peak and a measured dip of a single sample each.
+fn long_log() -> RunLog {
+    use crate::data::{HeaderRow, PoseEstimateRow, PoseRow, SetpointRow, TelemetryRow, WheelRow};
+    let mut log = RunLog::default();
+    for c in 0..LONG_CYCLES {
+        let s = c as f64 / LONG_CYCLES as f64;
+        let pose = PoseRow {
+            x_m: 2.5 * (s * 40.0 * std::f64::consts::PI).sin().abs(),
+            y_m: 2.5 * s,
+            theta_rad: 0.0,
+        };
+        let header = HeaderRow {
+            cycle: c,
+            ..Default::default()
+        };
+        let wave = (c as f64 * 0.01).sin();
+        let mut measured = vec![
+            WheelRow {
+                right_rad_s: 5.0 + wave,
+                left_rad_s: 5.0 - wave,
+            };
+            LONG_PERIODS
+        ];
+        let mut set = WheelRow {
+            right_rad_s: 5.0 + 2.0 * wave,
+            left_rad_s: 5.0 - 2.0 * wave,
+        };
+        if c == PEAK_CYCLE {
+            set.right_rad_s = 50.0;
+            measured[1].left_rad_s = -40.0;
+        }
+        log.telemetry.push(TelemetryRow {
+            header,
+            n_periods: LONG_PERIODS as u32,
+            status: STATUS_SIMULATED,
+            pi_period_s: 0.003,
+            lag_s: 0.001,
+            measured,
+            setpoint_in_force: set,
+            true_pose: pose,
+        });
+        log.pose.push(PoseEstimateRow { header, pose });
+        log.setpoint.push(SetpointRow {
+            header,
+            wheels: set,
+            input_pose: pose,
+            vortex_active: (c % 3 == 0) as u32,
+        });
+    }
+    log
+}
+
+/// The points of every `<polyline>` with `stroke` in `svg`, one list per element.
+fn polylines(svg: &str, stroke: &str) -> Vec<Vec<(f64, f64)>> {
+    svg.split("<polyline")
+        .skip(1)
+        .filter_map(|e| e.split('>').next())
+        .filter(|attrs| attrs.contains(&format!("stroke=\"{stroke}\"")))
+        .filter_map(|attrs| attrs.split("points=\"").nth(1)?.split('"').next())
+        .map(|pts| {
+            pts.split_whitespace()
+                .filter_map(|xy| {
+                    let (x, y) = xy.split_once(',')?;
+                    Some((x.parse().ok()?, y.parse().ok()?))
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The pictures of a run of any length stay small, and a peak of one sample is still drawn.
+#[test]
+fn the_pictures_of_a_long_run_are_bounded_and_keep_their_peaks() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let log = long_log();
+    let runs = [("long", &log)];
+    let (traj, png, wheels) = (
+        tmp.path().join("trajectory.svg"),
+        tmp.path().join("trajectory.png"),
+        tmp.path().join("wheel_speeds.svg"),
+    );
+    trajectory::trajectory_svg_logs(&runs, &Scenario::paper(), &traj).expect("trajectory");
+    trajectory::trajectory_png_logs(&runs, &Scenario::paper(), &png).expect("png");
+    wheels::wheel_speeds_svg_log(&log, &wheels).expect("wheels");
+    for f in [&traj, &png, &wheels] {
+        let len = std::fs::metadata(f).map(|m| m.len()).unwrap_or(0);
+        assert!(
+            (1000..2_000_000).contains(&len),
+            "{} is {len} bytes",
+            f.display()
+        );
+    }
+
+    let svg = read(&wheels);
+    // The right panel is the upper half, the left panel the lower half (800 px high). The
+    // setpoint line has many points (its legend two); the measured bars are two-point lines.
+    let upper = |p: &&(f64, f64)| p.1 < 400.0;
+    let lower = |p: &&(f64, f64)| p.1 > 400.0;
+    let line: Vec<(f64, f64)> = polylines(&svg, "#1F77B4")
+        .into_iter()
+        .filter(|l| l.len() > 2)
+        .flatten()
+        .collect();
+    let bars: Vec<(f64, f64)> = polylines(&svg, "#D62728").into_iter().flatten().collect();
+    // The right setpoint's 50 rad/s: its topmost point stands far above all the others
+    // (3-7 rad/s), away from its own pixel columns.
+    let top = line
+        .iter()
+        .filter(upper)
+        .copied()
+        .fold((0.0, f64::MAX), |a, p| if p.1 < a.1 { p } else { a });
+    let rest_top = line
+        .iter()
+        .filter(upper)
+        .filter(|p| (p.0 - top.0).abs() > 5.0)
+        .map(|p| p.1)
+        .fold(f64::MAX, f64::min);
+    assert!(
+        top.1 + 100.0 < rest_top,
+        "the setpoint peak was lost: top {top:?}, the rest from {rest_top} px"
+    );
+    // The left measured speed's dip to -40 rad/s, likewise below all the other bars.
+    let bottom = bars
+        .iter()
+        .filter(lower)
+        .copied()
+        .fold((0.0, f64::MIN), |a, p| if p.1 > a.1 { p } else { a });
+    let rest_bottom = bars
+        .iter()
+        .filter(lower)
+        .filter(|p| (p.0 - bottom.0).abs() > 5.0)
+        .map(|p| p.1)
+        .fold(f64::MIN, f64::max);
+    assert!(
+        bottom.1 > rest_bottom + 100.0,
+        "the measured dip was lost: bottom {bottom:?}, the rest down to {rest_bottom} px"
+    );
+    // Both at the same moment of the run.
+    assert!((top.0 - bottom.0).abs() < 3.0, "{top:?} vs {bottom:?}");
+
+    // Each panel's series, as drawn: a few points per pixel column, the peaks among them.
+    let s = wheels::series(&log);
+    let t1 = s.setpoint.last().map_or(1.0, |p| p.0);
+    let (line, measured) = wheels::panel_series(&s, |p: &(f64, f64, f64)| (p.0, p.1), t1, 1000);
+    assert!(line.len() <= 4000, "{} setpoint points", line.len());
+    assert!(line.iter().any(|p| p.1 == 50.0));
+    match measured {
+        wheels::Measured::Columns(c) => assert!(c.len() <= 1000),
+        wheels::Measured::Points(p) => panic!("{} measured points drawn one by one", p.len()),
+    }
+}

@@ -1,7 +1,11 @@
 //! The path of each run over the scenario: true (simulated) and odometry paths, obstacles with
 //! their influence circles, start, goal and precision circle, and where the vortex field acted.
+//! However long the run, the paths are thinned to half a pixel and the vortex markers to one
+//! per marker-sized cell before drawing, so the picture's size follows the path's shape, not
+//! the run's length.
 
 use crate::data::RunLog;
+use crate::thin::{one_per_cell, thin_path};
 use crate::{draw, ensure_font, PlotError};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -25,6 +29,8 @@ pub(crate) const PALETTE: [RGBColor; 6] = [
     RGBColor(23, 190, 207),
 ];
 const VORTEX: RGBColor = RGBColor(255, 127, 14);
+/// The radius of a vortex marker, px.
+const VORTEX_MARKER_PX: u32 = 3;
 const INFLUENCE: RGBColor = RGBColor(150, 150, 150);
 /// Walls, circles and polygons.
 const SHAPE: RGBColor = RGBColor(90, 90, 90);
@@ -52,6 +58,21 @@ struct RunPaths {
     vortex: Vec<(f64, f64)>,
     /// The returns of a few scans (first, two between, last), in the world.
     scans: Vec<(f64, f64)>,
+}
+
+impl RunPaths {
+    /// What the picture can show at `m_per_px`: paths within half a pixel, and a vortex marker
+    /// per cell of its diameter (closer markers only cover each other), so that even a picture
+    /// painted over with markers holds at most (900 / 6)^2 of them.
+    fn thinned(&self, m_per_px: f64) -> RunPaths {
+        RunPaths {
+            label: self.label.clone(),
+            truth: thin_path(&self.truth, m_per_px / 2.0),
+            odometry: thin_path(&self.odometry, m_per_px / 2.0),
+            vortex: one_per_cell(&self.vortex, 2.0 * VORTEX_MARKER_PX as f64 * m_per_px),
+            scans: self.scans.clone(),
+        }
+    }
 }
 
 /// How many scans of a run the picture shows.
@@ -227,6 +248,8 @@ fn draw_on<DB: DrawingBackend>(
         )
         .collect::<Vec<_>>();
     let (xr, yr) = equal_ranges(all.into_iter(), px);
+    let m_per_px = (xr.end - xr.start) / px.0.max(1) as f64;
+    let runs: Vec<RunPaths> = runs.iter().map(|r| r.thinned(m_per_px)).collect();
 
     draw!(path, root.fill(&WHITE))?;
     let mut chart = draw!(path, builder(&root, &title).build_cartesian_2d(xr, yr))?;
@@ -371,7 +394,7 @@ fn draw_on<DB: DrawingBackend>(
                 path,
                 chart.draw_series(r.vortex.iter().map(|&p| Circle::new(
                     p,
-                    3,
+                    VORTEX_MARKER_PX,
                     VORTEX.mix(0.8).filled()
                 )))
             )?

@@ -1,6 +1,11 @@
-//! Setpoint and measured speed of each wheel over robot time.
+//! Setpoint and measured speed of each wheel over robot time. However long the run, each
+//! panel draws at most a few points per pixel column: the setpoint line reduced to each
+//! column's first, lowest, highest and last value, and the measured speeds, when they are more
+//! than the columns, as one bar per column from its lowest to its highest value. No peak is
+//! lost, and the picture stays well under 2 MB.
 
 use crate::data::RunLog;
+use crate::thin::{column_ranges, envelope};
 use crate::trajectory::PALETTE;
 use crate::{draw, ensure_font, PlotError};
 use plotters::prelude::*;
@@ -9,14 +14,14 @@ use std::path::Path;
 const SIZE: (u32, u32) = (1100, 800);
 
 /// (time s, right, left) series of one run.
-struct Series {
+pub(crate) struct Series {
     /// Setpoints as steps: the telemetry's `setpoint_in_force` of cycle c over [c·T, (c+1)·T).
-    setpoint: Vec<(f64, f64, f64)>,
+    pub(crate) setpoint: Vec<(f64, f64, f64)>,
     /// One point per PI period: time c·T + i·pi_period.
-    measured: Vec<(f64, f64, f64)>,
+    pub(crate) measured: Vec<(f64, f64, f64)>,
 }
 
-fn series(log: &RunLog) -> Series {
+pub(crate) fn series(log: &RunLog) -> Series {
     let cycle_s = log.cycle_s().unwrap_or(0.48);
     let mut measured = Vec::new();
     for t in &log.telemetry {
@@ -46,6 +51,33 @@ fn series(log: &RunLog) -> Series {
     measured.retain(ok);
     setpoint.retain(ok);
     Series { setpoint, measured }
+}
+
+/// How a panel draws the measured speeds.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) enum Measured {
+    /// Every point (no more than the panel's pixel columns).
+    Points(Vec<(f64, f64)>),
+    /// Per pixel column: its middle time, lowest and highest value.
+    Columns(Vec<(f64, f64, f64)>),
+}
+
+/// One panel's setpoint line and measured speeds, reduced to `columns` pixel columns over
+/// `0..t1` (see the module's comment).
+pub(crate) fn panel_series(
+    s: &Series,
+    pick: fn(&(f64, f64, f64)) -> (f64, f64),
+    t1: f64,
+    columns: usize,
+) -> (Vec<(f64, f64)>, Measured) {
+    let setpoint: Vec<(f64, f64)> = s.setpoint.iter().map(pick).collect();
+    let measured: Vec<(f64, f64)> = s.measured.iter().map(pick).collect();
+    let measured = if measured.len() <= columns {
+        Measured::Points(measured)
+    } else {
+        Measured::Columns(column_ranges(&measured, 0.0, t1, columns))
+    };
+    (envelope(&setpoint, 0.0, t1, columns), measured)
 }
 
 pub(crate) fn wheel_speeds_svg_log(log: &RunLog, out: &Path) -> Result<(), PlotError> {
@@ -91,25 +123,47 @@ pub(crate) fn wheel_speeds_svg_log(log: &RunLog, out: &Path) -> Result<(), PlotE
         )?;
         let set_c = PALETTE[0];
         let meas_c = PALETTE[1];
+        let columns = chart.plotting_area().dim_in_pixel().0 as usize;
+        let (setpoint, measured) = panel_series(&s, pick, t1, columns);
         draw!(
             out,
-            chart.draw_series(LineSeries::new(
-                s.setpoint.iter().map(pick),
-                set_c.stroke_width(2)
-            ))
+            chart.draw_series(LineSeries::new(setpoint, set_c.stroke_width(2)))
         )?
         .label("setpoint")
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], set_c.stroke_width(2)));
-        draw!(
-            out,
-            chart.draw_series(
-                s.measured
-                    .iter()
-                    .map(|p| Circle::new(pick(p), 2, meas_c.filled()))
-            )
-        )?
-        .label("measured (per PI period)")
-        .legend(move |(x, y)| Circle::new((x + 10, y), 3, meas_c.filled()));
+        match measured {
+            Measured::Points(points) => {
+                draw!(
+                    out,
+                    chart.draw_series(points.into_iter().map(|p| Circle::new(
+                        p,
+                        2,
+                        meas_c.filled()
+                    )))
+                )?
+                .label("measured (per PI period)")
+                .legend(move |(x, y)| Circle::new((x + 10, y), 3, meas_c.filled()));
+            }
+            Measured::Columns(bars) => {
+                // A bar at least a pixel high: a column of equal values is still seen.
+                let min_h = (v1 - v0) / chart.plotting_area().dim_in_pixel().1.max(1) as f64;
+                draw!(
+                    out,
+                    chart.draw_series(bars.into_iter().map(|(t, lo, hi)| {
+                        let mid = (lo + hi) / 2.0;
+                        let (lo, hi) = (lo.min(mid - min_h), hi.max(mid + min_h));
+                        PathElement::new(vec![(t, lo), (t, hi)], meas_c.stroke_width(1))
+                    }))
+                )?
+                .label("measured (per PI period; lowest to highest per pixel column)")
+                .legend(move |(x, y)| {
+                    PathElement::new(
+                        vec![(x + 10, y - 5), (x + 10, y + 5)],
+                        meas_c.stroke_width(2),
+                    )
+                });
+            }
+        }
         draw!(
             out,
             chart
