@@ -91,6 +91,35 @@ enum Cmd {
         #[arg(long)]
         bare_samples: Option<u64>,
     },
+    /// A long real-time run of the simulated pipeline (logger on) that says whether anything
+    /// drifts: latency per tenth of the run, RSS and fds per process at start and end, the
+    /// namespace's shared memory, the log's growth per hour, and the pictures' sizes.
+    Soak {
+        /// The launch file (default: launch.toml here or in a parent directory).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// The control cycle (robot time = wall time: no scaling).
+        #[arg(long, default_value = "10ms", value_parser = humantime::parse_duration)]
+        cycle: Duration,
+        /// How many cycles the simulated robot runs (100,000 at 10 ms is about 17 minutes).
+        #[arg(long, default_value_t = 100_000)]
+        cycles: u64,
+        /// event, spin or hybrid (for every process).
+        #[arg(long, default_value = "event")]
+        wait: String,
+        /// Write the results here as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Run directory of the soak (default: a new one under runs_dir).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override any launch.toml key, as for `run`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Do not draw the run's pictures at the end.
+        #[arg(long)]
+        no_plot: bool,
+    },
     /// Rewrite a run's run.mcap that was cut short (no footer: the logger or the launcher was
     /// killed) into a valid file from its chunks; the original is kept as run.mcap.cut.
     Repair {
@@ -214,6 +243,31 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
             scenario,
             out,
         }) => plot_command(&runs, scenario.as_deref(), &out),
+        Some(Cmd::Soak {
+            config,
+            cycle,
+            cycles,
+            wait,
+            json,
+            out,
+            sets,
+            no_plot,
+        }) => match find_launch_file(config.as_deref()) {
+            Ok(config) => soak_command(&crate::soak::SoakOptions {
+                config,
+                cycle,
+                cycles,
+                wait,
+                json,
+                out,
+                sets,
+                plot: !no_plot,
+            }),
+            Err(e) => {
+                eprintln!("error: {e}");
+                1
+            }
+        },
         Some(Cmd::Profile {
             config,
             cycle,
@@ -567,6 +621,16 @@ fn plot_command(runs: &[PathBuf], scenario: Option<&Path>, out: &Path) -> i32 {
         println!("{}", out.display());
     }
     0
+}
+
+fn soak_command(opts: &crate::soak::SoakOptions) -> i32 {
+    match crate::soak::soak(opts) {
+        Ok(s) => {
+            println!("{}", crate::soak::report(&s));
+            0
+        }
+        Err(e) => fail(&e),
+    }
 }
 
 fn profile_command(opts: &crate::profile::ProfileOptions) -> i32 {

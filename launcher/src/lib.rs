@@ -18,6 +18,7 @@ pub mod monitor;
 pub mod plan;
 pub mod profile;
 pub mod run;
+pub mod soak;
 pub mod status;
 pub mod supervisor;
 

@@ -206,26 +206,43 @@ fn ratio(num: Option<f64>, den: Option<f64>) -> Option<f64> {
     }
 }
 
-pub fn profile(opts: &ProfileOptions) -> Result<Profile, RunError> {
-    let cycle = humantime::format_duration(opts.cycle)
+/// The launch file with the settings of a fast real-time run: `cycle`, no time scaling, no
+/// lockstep, `cycles` cycles, and `wait` in every slot that waits, with `sets` first.
+pub(crate) fn fast_launch(
+    config: &Path,
+    cycle: Duration,
+    cycles: u64,
+    wait: &str,
+    sets: &[String],
+) -> Result<Launch, RunError> {
+    let cycle_text = humantime::format_duration(cycle)
         .to_string()
         .replace(' ', "");
-    let mut sets = opts.sets.clone();
+    let mut sets = sets.to_vec();
     sets.extend([
-        format!("cycle=\"{cycle}\""),
+        format!("cycle=\"{cycle_text}\""),
         "sim.time_scale=1".into(),
         "sim.lockstep=false".into(),
-        format!("sim.max_cycles={}", opts.cycles),
+        format!("sim.max_cycles={cycles}"),
     ]);
     for slot in ["link", "odometry", "planner", "logger"] {
-        sets.push(format!("{slot}.wait=\"{}\"", opts.wait));
+        sets.push(format!("{slot}.wait=\"{wait}\""));
     }
-    let launch = Launch::load(&opts.config, &sets, &[])?;
-    let wall = opts.cycle.mul_f64(opts.cycles as f64 * 1.5) + Duration::from_secs(60);
-    let result = run(
-        &launch,
+    Ok(Launch::load(config, &sets, &[])?)
+}
+
+/// Runs `launch` (from [`fast_launch`]) quietly until the link has done its `cycles`.
+pub(crate) fn run_fast(
+    launch: &Launch,
+    cycle: Duration,
+    cycles: u64,
+    out: Option<PathBuf>,
+) -> Result<crate::run::RunResult, RunError> {
+    let wall = cycle.mul_f64(cycles as f64 * 1.5) + Duration::from_secs(60);
+    run(
+        launch,
         &RunOptions {
-            out: opts.out.clone(),
+            out,
             max_duration: Some(wall),
             quiet: true,
             until_link_exits: true,
@@ -233,7 +250,18 @@ pub fn profile(opts: &ProfileOptions) -> Result<Profile, RunError> {
             report: false,
             force: false,
         },
+    )
+}
+
+pub fn profile(opts: &ProfileOptions) -> Result<Profile, RunError> {
+    let launch = fast_launch(
+        &opts.config,
+        opts.cycle,
+        opts.cycles,
+        &opts.wait,
+        &opts.sets,
     )?;
+    let result = run_fast(&launch, opts.cycle, opts.cycles, opts.out.clone())?;
     let s = result.summary;
     let facts = result.run_dir.join("facts");
     let chain = bare_chain(&launch, opts, &facts)?;
