@@ -111,13 +111,7 @@ pub fn run_with(
     let inputs = AfterCycleInputs::open(&bus, BUFFER_SAMPLES)?;
     // Each wake-up drains every service, flushes the JSON Lines files and looks at the MCAP
     // chunk's age.
-    run_sink_after_cycle(
-        &inputs,
-        &mut logger,
-        &clock,
-        termination,
-        TICK,
-    )?;
+    run_sink_after_cycle(&inputs, &mut logger, &clock, termination, TICK)?;
     let gap_messages = logger.recorder.gap_messages;
     let counters = runtime::LoggerCounters {
         mcap_file,

@@ -604,7 +604,14 @@ fn the_logger_adds_no_listener_to_the_cycles_path_and_loses_nothing() {
     drop((p, bus));
     Bus::remove_namespace_segment(&ns).expect("remove the namespace segment");
     assert_eq!(counters["telemetry"]["received"], cycles + 10, "{counters}");
-    for service in ["telemetry", "pose", "setpoint", "scan", "cycle_report", "command"] {
+    for service in [
+        "telemetry",
+        "pose",
+        "setpoint",
+        "scan",
+        "cycle_report",
+        "command",
+    ] {
         assert_eq!(counters[service]["missing"], 0, "{service}: {counters}");
     }
     assert_eq!(counters["scan"]["received"], cycles, "{counters}");
