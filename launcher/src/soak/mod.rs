@@ -39,6 +39,9 @@ pub struct Picture {
 /// What `apf-nav soak` reports (and writes with `--json`).
 #[derive(Debug, Clone, Serialize)]
 pub struct Soak {
+    /// How the run ended (`link_finished` when it did all its cycles).
+    pub end_reason: String,
+    pub events: Vec<String>,
     pub cycles: u64,
     pub cycle_us: f64,
     pub wall_duration_s: f64,
@@ -154,6 +157,8 @@ pub fn soak(opts: &SoakOptions) -> Result<Soak, RunError> {
         (Vec::new(), None)
     };
     let out = Soak {
+        end_reason: s.outcome.end_reason.name().to_string(),
+        events: s.events.clone(),
         cycles: s
             .processes
             .get("link")
@@ -198,11 +203,12 @@ pub fn report(s: &Soak) -> String {
     let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.1}"));
     let mib = |kib: u64| kib as f64 / 1024.0;
     let mut out = format!(
-        "soak: {} cycles of {:.0} us in {:.0} s; deadline misses {} (stage compute {}, host \
-         stall {}); log_dropped {}\n",
+        "soak: {} cycles of {:.0} us in {:.0} s, ended {}; deadline misses {} (stage compute \
+         {}, host stall {}); log_dropped {}\n",
         s.cycles,
         s.cycle_us,
         s.wall_duration_s,
+        s.end_reason,
         s.deadline_misses,
         s.deadline_misses_stage_compute,
         s.deadline_misses_host_stall,
@@ -229,15 +235,16 @@ pub fn report(s: &Soak) -> String {
         "{:<16} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}\n",
         "RSS MiB / fds", "start", "2nd tenth", "last tenth", "end", "growth", "fds"
     ));
+    let opt = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
     for (slot, p) in &s.processes {
         out.push_str(&format!(
-            "{:<16} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>10}\n",
+            "{:<16} {:>10.2} {:>10} {:>10} {:>10.2} {:>10} {:>10}\n",
             slot,
             mib(p.rss_kib_start),
-            mib(p.rss_kib_second_tenth),
-            mib(p.rss_kib_last_tenth),
+            opt(p.rss_kib_second_tenth.map(mib)),
+            opt(p.rss_kib_last_tenth.map(mib)),
             mib(p.rss_kib_end),
-            p.rss_growth_kib as f64 / 1024.0,
+            opt(p.rss_growth_kib.map(|g| g as f64 / 1024.0)),
             format!("{}->{} (max {})", p.fds_start, p.fds_end, p.fds_max)
         ));
     }
@@ -266,6 +273,9 @@ pub fn report(s: &Soak) -> String {
             "pictures in {t:.2} s (reading the log included): {}\n",
             sizes.join(", ")
         ));
+    }
+    for e in &s.events {
+        out.push_str(&format!("event: {e}\n"));
     }
     out.push_str(&format!("run directory: {}", s.run_dir));
     out

@@ -116,13 +116,14 @@ impl Watch {
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct ProcessTrend {
     pub rss_kib_start: u64,
-    /// Highest RSS in the second tenth of the run (after the start-up allocations).
-    pub rss_kib_second_tenth: u64,
+    /// Highest RSS in the second tenth of the run (after the start-up allocations); `None`
+    /// when the process was not up then.
+    pub rss_kib_second_tenth: Option<u64>,
     /// Highest RSS in the last tenth.
-    pub rss_kib_last_tenth: u64,
+    pub rss_kib_last_tenth: Option<u64>,
     pub rss_kib_end: u64,
     /// Last tenth minus second tenth.
-    pub rss_growth_kib: i64,
+    pub rss_growth_kib: Option<i64>,
     pub fds_start: u64,
     pub fds_end: u64,
     pub fds_max: u64,
@@ -167,16 +168,20 @@ pub fn trends(looks: &[Look]) -> BTreeMap<String, ProcessTrend> {
             t.rss_kib_end = rss;
             t.fds_end = fds;
             t.fds_max = t.fds_max.max(fds);
+            let highest = |v: Option<u64>| Some(v.map_or(rss, |h| h.max(rss)));
             if k == 1 {
-                t.rss_kib_second_tenth = t.rss_kib_second_tenth.max(rss);
+                t.rss_kib_second_tenth = highest(t.rss_kib_second_tenth);
             }
             if k == 9 {
-                t.rss_kib_last_tenth = t.rss_kib_last_tenth.max(rss);
+                t.rss_kib_last_tenth = highest(t.rss_kib_last_tenth);
             }
         }
     }
     for t in out.values_mut() {
-        t.rss_growth_kib = t.rss_kib_last_tenth as i64 - t.rss_kib_second_tenth as i64;
+        t.rss_growth_kib = match (t.rss_kib_second_tenth, t.rss_kib_last_tenth) {
+            (Some(a), Some(b)) => Some(b as i64 - a as i64),
+            _ => None,
+        };
     }
     out
 }
@@ -224,13 +229,21 @@ mod tests {
             .collect();
         let t = &trends(&looks)["logger"];
         assert_eq!(t.rss_kib_start, 1000);
-        assert_eq!(t.rss_kib_second_tenth, 2002);
-        assert_eq!(t.rss_kib_last_tenth, 2020);
-        assert_eq!(t.rss_growth_kib, 18);
+        assert_eq!(t.rss_kib_second_tenth, Some(2002));
+        assert_eq!(t.rss_kib_last_tenth, Some(2020));
+        assert_eq!(t.rss_growth_kib, Some(18));
         assert_eq!((t.fds_start, t.fds_end, t.fds_max), (10, 10, 12));
         assert_eq!(t.looks, 101);
         let s = shm_trend(&looks);
         assert_eq!((s.files_start, s.files_end, s.files_max), (40, 40, 41));
         assert!(trends(&[]).is_empty());
+        // A process gone before the last tenth (a killed logger) has no growth to report.
+        let mut cut = looks.clone();
+        for l in &mut cut[80..] {
+            l.processes.clear();
+        }
+        cut[100].processes.insert("link".into(), (1, 1));
+        let t = &trends(&cut)["logger"];
+        assert_eq!((t.rss_kib_last_tenth, t.rss_growth_kib), (None, None));
     }
 }

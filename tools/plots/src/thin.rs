@@ -91,7 +91,7 @@ fn distance_to_segment(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
 /// points within half of it from the last one kept are dropped (a robot standing still gives
 /// one point), then Douglas-Peucker to the other half. The first and last points stay.
 pub fn thin_path(points: &[(f64, f64)], tolerance: f64) -> Vec<(f64, f64)> {
-    if points.len() <= 2 || !(tolerance > 0.0) {
+    if points.len() <= 2 || tolerance.is_nan() || tolerance <= 0.0 {
         return points.to_vec();
     }
     let tolerance = tolerance / 2.0;
@@ -140,7 +140,7 @@ pub fn thin_path(points: &[(f64, f64)], tolerance: f64) -> Vec<(f64, f64)> {
 
 /// Markers one per square cell of side `cell`: the first of each cell, in order.
 pub fn one_per_cell(points: &[(f64, f64)], cell: f64) -> Vec<(f64, f64)> {
-    if !(cell > 0.0) {
+    if cell.is_nan() || cell <= 0.0 {
         return points.to_vec();
     }
     let mut seen = HashSet::new();
