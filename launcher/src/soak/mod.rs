@@ -135,7 +135,8 @@ pub fn soak(opts: &SoakOptions) -> Result<Soak, RunError> {
     let out = opts.out.clone().unwrap_or_else(|| default_out(&launch));
     let watch = Watch::start(out.clone(), Duration::from_secs(1));
     let ran = run_fast(&launch, opts.cycle, opts.cycles, Some(out));
-    let looks = watch.finish();
+    let all_looks = watch.finish();
+    let looks = watch::while_running(&all_looks);
     let result = ran?;
     let s = result.summary;
     let run_dir = result.run_dir;
@@ -172,8 +173,8 @@ pub fn soak(opts: &SoakOptions) -> Result<Soak, RunError> {
         deadline_misses_host_stall: s.deadline_misses_host_stall,
         log_dropped: s.log_dropped,
         tenths: tenths::tenths(&reports, budget_ns),
-        processes: watch::trends(&looks),
-        shm: watch::shm_trend(&looks),
+        processes: watch::trends(looks),
+        shm: watch::shm_trend(looks),
         looks: looks.len() as u64,
         mcap_bytes: mcap,
         mcap_bytes_per_hour: per_hour(mcap),
@@ -248,6 +249,21 @@ pub fn report(s: &Soak) -> String {
             format!("{}->{} (max {})", p.fds_start, p.fds_end, p.fds_max)
         ));
     }
+    out.push_str("anonymous RSS (heap, stacks) MiB: ");
+    let anon: Vec<String> = s
+        .processes
+        .iter()
+        .map(|(slot, p)| {
+            format!(
+                "{slot} {:.2} -> {:.2} (second to last tenth {})",
+                mib(p.anon_kib_start),
+                mib(p.anon_kib_end),
+                opt(p.anon_growth_kib.map(|g| g as f64 / 1024.0))
+            )
+        })
+        .collect();
+    out.push_str(&anon.join("; "));
+    out.push('\n');
     out.push_str(&format!(
         "/dev/shm: {} -> {} files (max {}), {:.2} -> {:.2} MiB\n",
         s.shm.files_start,

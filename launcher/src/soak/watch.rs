@@ -15,16 +15,21 @@ use std::time::{Duration, Instant};
 pub struct Look {
     /// Seconds since the watch started.
     pub at_s: f64,
-    /// Per slot: (RSS KiB, open fds).
-    pub processes: BTreeMap<String, (u64, u64)>,
+    /// Per slot: (RSS KiB, open fds, anonymous RSS KiB).
+    pub processes: BTreeMap<String, (u64, u64, u64)>,
     pub shm_files: u64,
     pub shm_bytes: u64,
 }
 
-fn rss_kib(pid: u64) -> Option<u64> {
+/// (VmRSS, RssAnon) in KiB. RssAnon is the heap and stacks alone: the mapped binary's pages
+/// (in VmRSS) come and go with the page cache, which other work on the machine evicts.
+fn rss_kib(pid: u64) -> Option<(u64, u64)> {
     let text = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    let line = text.lines().find(|l| l.starts_with("VmRSS:"))?;
-    line.split_whitespace().nth(1)?.parse().ok()
+    let field = |name: &str| -> Option<u64> {
+        let line = text.lines().find(|l| l.starts_with(name))?;
+        line.split_whitespace().nth(1)?.parse().ok()
+    };
+    Some((field("VmRSS:")?, field("RssAnon:")?))
 }
 
 fn fd_count(pid: u64) -> Option<u64> {
@@ -64,8 +69,8 @@ fn look(run_dir: &Path, at_s: f64) -> Option<Look> {
         if p["running"] != serde_json::json!(true) {
             continue;
         }
-        if let (Some(rss), Some(fds)) = (rss_kib(pid), fd_count(pid)) {
-            out.processes.insert(slot.to_string(), (rss, fds));
+        if let (Some((rss, anon)), Some(fds)) = (rss_kib(pid), fd_count(pid)) {
+            out.processes.insert(slot.to_string(), (rss, fds, anon));
         }
     }
     if let Some(ns) = status["namespace"].as_str() {
@@ -124,6 +129,12 @@ pub struct ProcessTrend {
     pub rss_kib_end: u64,
     /// Last tenth minus second tenth.
     pub rss_growth_kib: Option<i64>,
+    /// The same for the anonymous RSS (heap, stacks): what a leak grows.
+    pub anon_kib_start: u64,
+    pub anon_kib_second_tenth: Option<u64>,
+    pub anon_kib_last_tenth: Option<u64>,
+    pub anon_kib_end: u64,
+    pub anon_growth_kib: Option<i64>,
     pub fds_start: u64,
     pub fds_end: u64,
     pub fds_max: u64,
@@ -149,6 +160,21 @@ fn tenth(t: f64, t0: f64, span_s: f64) -> usize {
     (((t - t0) / span_s) * 10.0).floor().clamp(0.0, 9.0) as usize
 }
 
+/// The looks while the run went: up to the first one without the link after it was seen (the
+/// link ends first; the stop that follows is not the run).
+pub fn while_running(looks: &[Look]) -> &[Look] {
+    let first_link = looks.iter().position(|l| l.processes.contains_key("link"));
+    let end = first_link
+        .and_then(|f| {
+            looks[f..]
+                .iter()
+                .position(|l| !l.processes.contains_key("link"))
+                .map(|n| f + n)
+        })
+        .unwrap_or(looks.len());
+    &looks[..end]
+}
+
 /// Per process: start, second tenth, last tenth and end of its RSS, and its fds.
 pub fn trends(looks: &[Look]) -> BTreeMap<String, ProcessTrend> {
     let mut out: BTreeMap<String, ProcessTrend> = BTreeMap::new();
@@ -158,30 +184,33 @@ pub fn trends(looks: &[Look]) -> BTreeMap<String, ProcessTrend> {
     let (t0, span) = (first.at_s, last.at_s - first.at_s);
     for l in looks {
         let k = tenth(l.at_s, t0, span);
-        for (slot, &(rss, fds)) in &l.processes {
+        for (slot, &(rss, fds, anon)) in &l.processes {
             let t = out.entry(slot.clone()).or_default();
             if t.looks == 0 {
                 t.rss_kib_start = rss;
+                t.anon_kib_start = anon;
                 t.fds_start = fds;
             }
             t.looks += 1;
             t.rss_kib_end = rss;
+            t.anon_kib_end = anon;
             t.fds_end = fds;
             t.fds_max = t.fds_max.max(fds);
-            let highest = |v: Option<u64>| Some(v.map_or(rss, |h| h.max(rss)));
+            let highest = |v: Option<u64>, x: u64| Some(v.map_or(x, |h| h.max(x)));
             if k == 1 {
-                t.rss_kib_second_tenth = highest(t.rss_kib_second_tenth);
+                t.rss_kib_second_tenth = highest(t.rss_kib_second_tenth, rss);
+                t.anon_kib_second_tenth = highest(t.anon_kib_second_tenth, anon);
             }
             if k == 9 {
-                t.rss_kib_last_tenth = highest(t.rss_kib_last_tenth);
+                t.rss_kib_last_tenth = highest(t.rss_kib_last_tenth, rss);
+                t.anon_kib_last_tenth = highest(t.anon_kib_last_tenth, anon);
             }
         }
     }
     for t in out.values_mut() {
-        t.rss_growth_kib = match (t.rss_kib_second_tenth, t.rss_kib_last_tenth) {
-            (Some(a), Some(b)) => Some(b as i64 - a as i64),
-            _ => None,
-        };
+        let growth = |a: Option<u64>, b: Option<u64>| Some(b? as i64 - a? as i64);
+        t.rss_growth_kib = growth(t.rss_kib_second_tenth, t.rss_kib_last_tenth);
+        t.anon_growth_kib = growth(t.anon_kib_second_tenth, t.anon_kib_last_tenth);
     }
     out
 }
@@ -208,7 +237,7 @@ mod tests {
     fn at(t: f64, rss: u64, fds: u64) -> Look {
         Look {
             at_s: t,
-            processes: BTreeMap::from([("logger".to_string(), (rss, fds))]),
+            processes: BTreeMap::from([("logger".to_string(), (rss, fds, rss / 2))]),
             shm_files: 40 + (t as u64 % 2),
             shm_bytes: 1000,
         }
@@ -232,6 +261,7 @@ mod tests {
         assert_eq!(t.rss_kib_second_tenth, Some(2002));
         assert_eq!(t.rss_kib_last_tenth, Some(2020));
         assert_eq!(t.rss_growth_kib, Some(18));
+        assert_eq!(t.anon_growth_kib, Some(9));
         assert_eq!((t.fds_start, t.fds_end, t.fds_max), (10, 10, 12));
         assert_eq!(t.looks, 101);
         let s = shm_trend(&looks);
@@ -242,8 +272,16 @@ mod tests {
         for l in &mut cut[80..] {
             l.processes.clear();
         }
-        cut[100].processes.insert("link".into(), (1, 1));
+        cut[100].processes.insert("link".into(), (1, 1, 1));
         let t = &trends(&cut)["logger"];
         assert_eq!((t.rss_kib_last_tenth, t.rss_growth_kib), (None, None));
+        // The stop after the link's end is not part of the run.
+        let mut stop: Vec<Look> = looks.iter().take(50).cloned().collect();
+        for l in &mut stop {
+            l.processes.insert("link".into(), (1, 1, 1));
+        }
+        stop.extend(looks.iter().skip(50).take(3).cloned());
+        assert_eq!(while_running(&stop).len(), 50);
+        assert_eq!(while_running(&looks).len(), looks.len());
     }
 }
