@@ -42,6 +42,7 @@ pub mod monitor;
 pub mod plan;
 pub mod profile;
 pub mod run;
+pub mod soak;
 pub mod status;
 pub mod supervisor;
 

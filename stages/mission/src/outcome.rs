@@ -300,14 +300,16 @@ impl OutcomeTracker {
         true
     }
 
-    /// The planner's state is a claim ([`HostVerdict`]): only its fault is taken as it is.
+    /// The planner's state is a claim ([`HostVerdict`]): only the states that stop the robot
+    /// without claiming success are taken as they are, its fault and its `unreachable` (the
+    /// host has no route layer to judge it by, and taking it can never make a run a success).
     pub fn on_setpoint(&mut self, s: &SetpointSample) {
         if s.vortex_active != 0 {
             self.vortex_cycles += 1;
         }
         if let Some(state) = s.mission_state() {
             self.verdict.on_claim(state, s.header.cycle, self.cycles);
-            if state == MissionState::Fault {
+            if matches!(state, MissionState::Fault | MissionState::Unreachable) {
                 self.conclude(state, s.header.cycle);
             }
         }

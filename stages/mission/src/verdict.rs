@@ -3,7 +3,9 @@
 //! pose estimates it took itself, so a planner elsewhere (or anyone who can publish setpoints)
 //! cannot end a run as a success the host's own estimate does not confirm. A claim that differs
 //! from the host's verdict is a [`Disagreement`]. The planner's fault is taken as it is: a
-//! planner that refused its input commands stops, and the run cannot go on without it.
+//! planner that refused its input commands stops, and the run cannot go on without it. So is
+//! its `unreachable` (the route variant found no path and stops the robot): the host has no
+//! route layer to judge it by, and it can never make a run a success.
 
 use apf::MissionMonitor;
 use kinematics::Pose2;
@@ -100,7 +102,8 @@ impl HostVerdict {
             return;
         }
         let host = self.monitor.state();
-        if claimed != host && claimed != MissionState::Fault {
+        let taken_as_is = matches!(claimed, MissionState::Fault | MissionState::Unreachable);
+        if claimed != host && !taken_as_is {
             self.disagreement = Some(Disagreement {
                 claimed,
                 claimed_cycle: cycle,

@@ -347,12 +347,21 @@ pub fn solvable_table(rows: &[Row]) -> String {
         "variant  solvable_runs  reached  success  true_reached  true_success  true_goal_err_m  collisions\n",
     );
     for v in variants {
-        let g: Vec<&Row> = rows.iter().filter(|r| r.variant == v && r.solvable).collect();
+        let g: Vec<&Row> = rows
+            .iter()
+            .filter(|r| r.variant == v && r.solvable)
+            .collect();
         let n = g.len();
         let reached: Vec<&&Row> = g.iter().filter(|r| r.reached).collect();
         let true_reached = g.iter().filter(|r| r.true_reached).count();
         let collisions = g.iter().filter(|r| r.collided).count();
-        let pct = |k: usize| if n == 0 { f64::NAN } else { 100.0 * k as f64 / n as f64 };
+        let pct = |k: usize| {
+            if n == 0 {
+                f64::NAN
+            } else {
+                100.0 * k as f64 / n as f64
+            }
+        };
         let mean_err = if reached.is_empty() {
             f64::NAN
         } else {
