@@ -249,3 +249,58 @@ fn into_a_pipe_the_status_is_plain_lines_and_quiet_is_silent() {
         }
     }
 }
+
+/// A bridge is a cargo feature of the launcher. A binary built without it refuses a launch
+/// that asks for it before anything starts (exit 1), naming the feature and the cargo command
+/// that builds it in; a binary built with it accepts the same launch.
+#[test]
+fn a_bridge_left_out_of_the_build_is_refused_with_the_cargo_command_that_adds_it() {
+    let version = Command::new(EXE)
+        .arg("--version")
+        .output()
+        .expect("apf-nav runs");
+    let version = String::from_utf8_lossy(&version.stdout).to_string();
+    let bridges = version
+        .split("bridges built: ")
+        .nth(1)
+        .unwrap_or_else(|| panic!("--version names no bridges: {version}"));
+    for (slot, built) in [
+        ("foxglove", cfg!(feature = "foxglove")),
+        ("zenoh", cfg!(feature = "zenoh")),
+    ] {
+        assert_eq!(bridges.contains(slot), built, "{slot}: {version}");
+        let swap = format!("{slot}=builtin");
+        let checked = Command::new(EXE)
+            .args(["validate", "--swap", &swap])
+            .current_dir(common::repo())
+            .output()
+            .expect("apf-nav runs");
+        if built {
+            assert_eq!(checked.status.code(), Some(0), "{slot}: {checked:?}");
+            continue;
+        }
+        let out = common::temp_dir(&format!("cli-unbuilt-{slot}")).join("run");
+        let run = Command::new(EXE)
+            .args(["--swap", &swap, "--quiet", "--out"])
+            .arg(&out)
+            .current_dir(common::repo())
+            .output()
+            .expect("apf-nav runs");
+        for (what, o) in [("validate", &checked), ("run", &run)] {
+            let stderr = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(1), "{slot} {what}: {o:?}");
+            assert!(
+                stderr.contains(&format!("{slot}.impl")),
+                "{slot} {what}: {stderr}"
+            );
+            assert!(
+                stderr.contains(&format!("cargo build --release --features {slot}")),
+                "{slot} {what}: {stderr}"
+            );
+        }
+        assert!(
+            !out.join("summary.json").exists(),
+            "{slot}: a refused launch ran"
+        );
+    }
+}

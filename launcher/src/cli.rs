@@ -15,10 +15,11 @@ mod sweep_cmd;
 /// revision it was built from when known.
 pub static VERSION: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
     format!(
-        "{} (protocol v{}, git {})",
+        "{} (protocol v{}, git {}, bridges built: {})",
         env!("CARGO_PKG_VERSION"),
         link_protocol::PROTOCOL_VERSION,
-        option_env!("APFNAV_GIT_REV").unwrap_or("unknown")
+        option_env!("APFNAV_GIT_REV").unwrap_or("unknown"),
+        crate::features::built_list()
     )
 });
 
@@ -125,7 +126,7 @@ enum Cmd {
         #[arg(long, default_value = "clusters", value_parser = parse_aggregation)]
         aggregation: apf::AggregationChoice,
     },
-    /// Many in-process missions on random fields (or a scenario) over a parameter grid (issue 16).
+    /// Many in-process missions on random fields (or a scenario) over a parameter grid.
     Sweep(sweep_cmd::SweepArgs),
 }
 
@@ -317,11 +318,29 @@ fn run_process(args: &[OsString]) -> i32 {
         "planner" => planner::node::main_entry(args),
         "range-sensor" => range_sensor::node::main_entry(args),
         "logger" => logger::node::main_entry(args),
+        #[cfg(feature = "foxglove")]
         "foxglove" => foxglove_bridge::node::main_entry(args),
+        #[cfg(not(feature = "foxglove"))]
+        "foxglove" => {
+            eprintln!(
+                "apf-nav __process foxglove: {}",
+                crate::features::FOXGLOVE.not_built()
+            );
+            1
+        }
         "serial-io" => serial_io::node::main_entry(args),
         "virtual-mcu" => virtual_mcu::node::main_entry(args),
         "replay" => replay::node::main_entry(args),
+        #[cfg(feature = "zenoh")]
         "zenoh" => zenoh_bridge::node::main_entry(args),
+        #[cfg(not(feature = "zenoh"))]
+        "zenoh" => {
+            eprintln!(
+                "apf-nav __process zenoh: {}",
+                crate::features::ZENOH.not_built()
+            );
+            1
+        }
         "bare-hop-pub" => crate::barehop::publisher_entry(args),
         "bare-hop-sub" => crate::barehop::subscriber_entry(args),
         "bare-chain" => crate::barehop::chain_entry(args),

@@ -350,6 +350,19 @@ impl Launch {
         if let Some((key, why)) = c.sim.problem() {
             return err(&format!("sim.{key}"), why);
         }
+        // A bridge a lean build left out is refused here, before anything starts, rather than
+        // by a child that cannot exist.
+        for (part, imp) in [
+            (crate::features::FOXGLOVE, c.foxglove.implementation),
+            (crate::features::ZENOH, c.zenoh.implementation),
+        ] {
+            if imp == Implementation::Builtin && !part.built {
+                return err(
+                    &format!("{}.impl", part.slot),
+                    format!("is \"builtin\": {}", part.not_built()),
+                );
+            }
+        }
         if c.zenoh_on() {
             if let Some((key, why)) = c.zenoh.problem() {
                 return err(&format!("zenoh.{key}"), why);

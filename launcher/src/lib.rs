@@ -12,6 +12,7 @@ pub mod config;
 pub mod console;
 pub mod error;
 pub mod exit;
+pub mod features;
 pub mod latency;
 pub mod lock;
 pub mod monitor;

@@ -9,16 +9,19 @@
 //! notifies it; it runs under SCHED_IDLE; a bridge that lags loses samples (iceoryx2's safe
 //! overflow; counted from sequence numbers) instead of holding up a publisher; and the SDK
 //! hands each message to each client's bounded queue without waiting (a full queue drops its
-//! oldest message, see README "Live view in Foxglove").
+//! oldest message, see docs/live-view.md).
 
 // A node's stderr is its log file in the run directory: `eprintln!` would panic when that
 // cannot be written (a full disk), so nodes write through `runtime::say!`.
 #![deny(clippy::print_stderr)]
 
 mod counters;
+#[cfg(feature = "server")]
 pub mod node;
+#[cfg(feature = "server")]
 mod server;
 pub mod settings;
+#[cfg(feature = "server")]
 mod sink;
 
 pub use counters::BridgeCounters;

@@ -24,8 +24,8 @@ pub struct FoxgloveSettings {
     pub wait_for_client: bool,
     /// Run every thread of the bridge under SCHED_IDLE (unless the slot sets a `priority`):
     /// it gets a CPU only when the pipeline does not want it, so a sample waking the bridge
-    /// never delays the link, odometry or planner on the same core (README "Live view in
-    /// Foxglove" has the measurement).
+    /// never delays the link, odometry or planner on the same core (docs/live-view.md has the
+    /// measurement).
     pub sched_idle: bool,
 }
 

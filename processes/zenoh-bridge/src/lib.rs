@@ -14,10 +14,14 @@
 #![deny(clippy::print_stderr)]
 
 pub mod codec;
+#[cfg(feature = "transport")]
 pub mod egress;
+#[cfg(feature = "transport")]
 pub mod ingress;
+#[cfg(feature = "transport")]
 pub mod node;
 pub mod services;
+#[cfg(feature = "transport")]
 pub mod session;
 pub mod settings;
 

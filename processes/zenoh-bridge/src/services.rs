@@ -73,6 +73,7 @@ impl Service {
     }
 
     /// The Zenoh encoding of the service's samples: raw bytes with the type name as schema.
+    #[cfg(feature = "transport")]
     pub fn encoding(self) -> zenoh::bytes::Encoding {
         zenoh::bytes::Encoding::APPLICATION_OCTET_STREAM.with_schema(self.schema())
     }

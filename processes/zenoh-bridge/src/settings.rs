@@ -99,7 +99,7 @@ impl ZenohSettings {
                             key,
                             format!(
                                 "has {e:?}, not a loopback address: set zenoh.allow_remote = true \
-                                 to open the run to other hosts (see README, Remote stages over Zenoh)"
+                                 to open the run to other hosts (see docs/remote.md)"
                             ),
                         ))
                     }
