@@ -217,6 +217,8 @@ fn bad_launch_files_are_refused_with_key_and_line() {
     }
 }
 
+// A lean build refuses `foxglove = builtin` before its settings matter (tests/cli.rs).
+#[cfg(feature = "foxglove")]
 #[test]
 fn the_foxglove_slot_is_off_unless_swapped_and_loopback_unless_allowed() {
     let l = parse(GOOD, &[], &[]).expect("valid");
