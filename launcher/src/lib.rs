@@ -34,6 +34,7 @@ pub mod config;
 pub mod console;
 pub mod error;
 pub mod exit;
+pub mod features;
 pub mod latency;
 pub mod lock;
 // Still prints with `eprintln!` (a stderr whose reader went away can panic it).
