@@ -194,7 +194,7 @@ fn a_hung_planner_is_detected_and_the_robot_stopped() {
     assert_nothing_left(&s);
 }
 
-/// Issue 14 #3: a launcher stuck waiting for a process that does not exit (here a frozen
+/// A launcher stuck waiting for a process that does not exit (here a frozen
 /// planner, which cannot act on its SIGTERM) used to ignore further signals. A second SIGTERM
 /// during the stop now kills what is left at once, the summary says so, and the launcher
 /// exits 130 with nothing left behind.
@@ -424,7 +424,7 @@ impl Drop for Mounted {
     }
 }
 
-/// Issue 14 #6: on a full disk the only output used to be "cannot write summary.json", with an
+/// On a full disk the only output used to be "cannot write summary.json", with an
 /// empty summary, no outcome line, and a logger that crashed saying nothing. Now the logger
 /// exits with EX_IOERR (74) at its first failed write, the launcher says so in its events and
 /// runs on (the robot does not depend on the log), the samples the log misses are counted in

@@ -521,7 +521,7 @@ fn mcap_topics(dir: &Path) -> std::collections::BTreeMap<String, (String, u64)> 
     topics
 }
 
-/// Issue 15: a world the planner is told nothing of (`perception = "sensed"`), through the
+/// A world the planner is told nothing of (`perception = "sensed"`), through the
 /// launcher. The sensor slot follows the scenario (builtin), the range-sensor process scans
 /// each telemetry's true pose, the planner pairs each pose with the scan of its cycle, and the
 /// run matches the in-process closed loop of the same scenario. run.mcap holds one

@@ -11,7 +11,7 @@
 #      the handshake, and its three Stop frames on SIGTERM reach the MCU.
 #   C. runner measurements (emulated AVR time): PI period mean within
 #      33000 +- 50 us and every period within +- 500 us; UART byte spacing
-#      (see README: simavr sends 11 bit times per byte); no bad MCU frame;
+#      (see docs/firmware.md: simavr sends 11 bit times per byte); no bad MCU frame;
 #      truth file lines `cycle x y theta` with consecutive cycles; motors at
 #      PWM 0 and wheels at rest at the end (host silent -> watchdog/Stop).
 set -eu

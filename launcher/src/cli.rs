@@ -7,7 +7,7 @@ use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-// Issue 16: `apf-nav sweep` lives in its own file beside this one.
+// `apf-nav sweep` lives in its own file beside this one.
 #[path = "sweep_cmd.rs"]
 // Still prints with `println!`; it restores SIGPIPE's default, so a reader that goes away ends it.
 #[allow(clippy::print_stdout, clippy::print_stderr)]

@@ -1,4 +1,4 @@
-//! `apf-nav sweep` (issue 16): the CLI over the `sweep` engine, with a progress bar and the final
+//! `apf-nav sweep`: the CLI over the `sweep` engine, with a progress bar and the final
 //! tables. Writes sweep.json, sweep.csv and (for random fields) sweep_success.svg.
 
 use clap::Args;

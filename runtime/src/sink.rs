@@ -69,7 +69,7 @@ fn drain_with<T: Sample + serde::Serialize>(
 
 /// The inputs of a sink that must add nothing to the cycle's path: telemetry, pose and
 /// setpoint are read without listeners (their publishers notify one listener fewer each; a
-/// listener ahead of the next stage's measurably delayed it, README "Live view in Foxglove"),
+/// listener ahead of the next stage's measurably delayed it, docs/live-view.md),
 /// and the sink wakes on the cycle report, which the link publishes once the cycle's setpoint
 /// is applied, on a command, or on the tick.
 pub struct AfterCycleInputs {

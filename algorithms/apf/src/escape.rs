@@ -1,4 +1,4 @@
-//! Beyond the paper (issue 16): an escape from the local minima that the vortex field of
+//! Beyond the paper: an escape from the local minima that the vortex field of
 //! Eq. 8-11 cannot leave, selected by [`PlannerVariant::Escape`]; the paper's method
 //! ([`PlannerVariant::Paper`]) stays the default.
 //!
@@ -23,7 +23,7 @@
 //!    range. If a commitment itself makes no progress for a window, the direction flips.
 //!
 //! (Tried and dropped, on a 500-field sweep: following the boundary with F_a + F_v whatever beta
-//! says reached fewer goals and collided more; adding F_r to it stalled more. See the README.)
+//! says reached fewer goals and collided more; adding F_r to it stalled more. See docs/studies.md, "The escape variant".)
 //!
 //! The state (when progress was last made, the commitment) lives in the planner stage; this module
 //! holds the pure rules. Eq. 7-9 are reused from [`crate::field`], never copied.

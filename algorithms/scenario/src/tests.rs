@@ -47,7 +47,7 @@ fn bad_scenarios_are_refused_with_the_key_named() {
         ("too many PI periods", format!("{MINIMAL}[robot]\npi_periods_per_cycle = 20\n"), "pi_periods_per_cycle"),
         ("PI periods overflow the cycle", format!("{MINIMAL}[robot]\npi_period_fraction = 0.1\n"), "pi_period_fraction"),
         ("dead zone above pwm", format!("{MINIMAL}[robot.motor]\ndead_zone_pwm = 300\n"), "dead_zone_pwm"),
-        // Issue 14: values that passed validation and overflowed in the planner or the plots.
+        // Values that once passed validation and overflowed in the planner or the plots.
         ("an overflowing gain", format!("{MINIMAL}[apf]\nxi = 1e308\n"), "`apf.xi` is 1e308: it must be greater than 0 and at most 1000000"),
         ("an overflowing repulsion", format!("{MINIMAL}[apf]\neta = 1e7\n"), "apf.eta"),
         ("a decay rate beyond 10", format!("{MINIMAL}[apf]\ngamma = 400\n"), "at most 10"),

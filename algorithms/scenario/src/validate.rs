@@ -26,7 +26,7 @@ fn finite(key: &str, v: f64) -> Result<f64, Failure> {
 }
 
 /// Greater than 0 and at most `max`: the bounds keep every product the planner and the
-/// plant form finite (issue 14), and the error names them.
+/// plant form finite, and the error names them.
 fn positive(key: &str, v: f64, max: f64) -> Result<f64, Failure> {
     finite(key, v)?;
     if v > 0.0 && v <= max {

@@ -26,8 +26,8 @@ use serde::Deserialize;
 
 /// How far from the origin (in x and in y) any place of a scenario may lie, and the longest
 /// length it may give, in metres. Ten kilometres is more than any room or field this robot
-/// drives in, and it keeps every product of a length with a bounded gain finite (issue 14:
-/// 1e308 passed validation and overflowed in the planner).
+/// drives in, and it keeps every product of a length with a bounded gain finite (1e308
+/// once passed validation and overflowed in the planner).
 pub const WORLD_LIMIT_M: f64 = 1.0e4;
 
 /// A point of the plane, written `[x, y]` in a scenario file (exactly two numbers).

@@ -14,8 +14,8 @@ use std::path::{Path, PathBuf};
 pub const RUN_LOCK: &str = ".run.lock";
 
 /// Space set aside at the start of a run and given back just before the summary is written,
-/// so that a disk the log filled still takes the run's summary and status (issue 14: a full
-/// disk left an empty summary.json).
+/// so that a disk the log filled still takes the run's summary and status (a full disk once
+/// left an empty summary.json).
 pub const RESERVE: &str = ".reserve";
 /// The reserve's size: summary.json and status.json take about 10 KiB each.
 pub const RESERVE_BYTES: usize = 64 * 1024;

@@ -1148,7 +1148,7 @@ fn a_protocol_v1_peer_is_named_in_the_handshake_error() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-// Issue 12: lost telemetry frames cost no accuracy, because odometry bridges the gap from the
+// Lost telemetry frames cost no accuracy, because odometry bridges the gap from the
 // encoder counts (Telemetry.v2). Odometry and the planner are the pipeline's own stages, stepped
 // by the test on each telemetry sample as serial-io publishes it (the odometry and planner
 // processes run the same steps), so every cycle is answered at once: with the same seed and
@@ -1340,7 +1340,7 @@ fn as_strs(v: &[String]) -> Vec<&str> {
     v.iter().map(String::as_str).collect()
 }
 
-/// Issue 12's done-when over the virtual serial link: 1, 3 and 10 consecutive Telemetry frames
+/// Over the virtual serial link: 1, 3 and 10 consecutive Telemetry frames
 /// dropped, or corrupted on the wire (rejected by the CRC), 40 cycles into the mission (of
 /// about 62). Odometry is as close to the true pose right after the gap as right before it, and
 /// the run ends with a true final error within 2 cm of the fault-free run's (without the

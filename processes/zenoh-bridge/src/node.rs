@@ -101,8 +101,8 @@ pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters
     let (bus, scheduling) = args.common.start("zenoh-bridge")?;
     // With no remote slot only observers read what the bridge puts: it takes each cycle's
     // samples once the cycle is over, so no publisher on the cycle's path notifies it (a
-    // notified reader measurably slowed the link -> odometry hop, README "Live view in
-    // Foxglove"). A remote stage waits on what the bridge forwards: then every sample wakes it.
+    // notified reader measurably slowed the link -> odometry hop, docs/live-view.md,
+    // "Never slowing the cycle"). A remote stage waits on what the bridge forwards: then every sample wakes it.
     let inputs = if args.remote.is_empty() {
         Inputs::AfterCycle(Box::new(AfterCycleInputs::open(&bus, 256)?))
     } else {

@@ -160,7 +160,7 @@ mod tests {
         sim.tracker.outcome(EndReason::Timeout)
     }
 
-    /// Issue 12's done-when, in process: losing 1, 3 or 10 consecutive telemetry frames 40
+    /// In process: losing 1, 3 or 10 consecutive telemetry frames 40
     /// cycles into the mission (of 60) ends with a true final error within 2 cm of the
     /// fault-free run's, because odometry bridges the gap from the encoder counts; without the
     /// bridging the errors grow. (Earlier losses change the path after them, and with it

@@ -1,4 +1,4 @@
-//! Issue 16: the escape variant against the local minima of the paper's vortex field.
+//! The escape variant against the local minima of the paper's vortex field.
 
 use apf::PlannerVariant;
 use mission::{simulate, EndReason, MissionOptions};

@@ -41,7 +41,7 @@ fn experiment_3_without_prediction_reaches_the_goal_with_a_larger_error() {
     let (e2, _) = simulate(&scenario, &MissionOptions::EXPERIMENT_2);
     let (e3, _) = simulate(&scenario, &MissionOptions::EXPERIMENT_3);
     assert!(e3.reached, "{e3:?}");
-    // The paper's claim, which this model reproduces (see README, "Experiments").
+    // The paper's claim, which this model reproduces (docs/studies.md, "The paper's experiments").
     assert!(
         e2.goal_error_m < e3.goal_error_m,
         "exp2 {e2:?}\nexp3 {e3:?}"

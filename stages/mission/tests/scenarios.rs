@@ -24,7 +24,7 @@ fn run(name: &str) -> mission::Outcome {
     o
 }
 
-/// What each shipped world does to the paper's planner (README, "Worlds").
+/// What each shipped world does to the paper's planner (docs/worlds.md, "The shipped worlds, measured").
 #[test]
 fn the_shipped_worlds_end_as_described() {
     assert_eq!(run("corridor_bend.toml").end_reason, EndReason::GoalReached);
@@ -65,8 +65,8 @@ fn load(name: &str) -> Scenario {
 
 /// The sensed variants: the planner is told nothing and drives on the range sensor's scans.
 /// The corridor and the door are driven through, the U traps the robot (honestly a stall, not
-/// an unnoticed collision); what the dense field does is recorded as it is (README, "Sensed
-/// worlds").
+/// an unnoticed collision); what the dense field does is recorded as it is (docs/worlds.md,
+/// "Sensed worlds").
 #[test]
 fn the_sensed_worlds_end_as_described() {
     assert_eq!(

@@ -400,7 +400,7 @@ mod tests {
         }
     }
 
-    /// A restarted odometry (issue 14's flaky restart test): from the last published pose and
+    /// A restarted odometry (the restart test that once failed under load): from the last published pose and
     /// the counts behind it, the cycles it missed are bridged, and it ends where an odometry
     /// that never stopped ends. From the pose alone, the missed travel is lost.
     #[test]

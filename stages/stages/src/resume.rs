@@ -2,7 +2,7 @@
 //! travel while no odometry ran (the planner got no pose, so the link's watchdog stopped the
 //! wheels, but they turned until then). With the encoder counts of the telemetry that pose
 //! came from, the first telemetry after the restart bridges that gap from the counts, as a
-//! lost frame is bridged (issue 12).
+//! lost frame is bridged.
 
 use kinematics::{Pose2, WheelSpeeds};
 use shared_types::{Telemetry, MAX_PI_PERIODS};

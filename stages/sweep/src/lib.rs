@@ -1,4 +1,4 @@
-//! Many in-process missions (issue 16): random obstacle fields crossed with a grid of planner
+//! Many in-process missions: random obstacle fields crossed with a grid of planner
 //! parameters, each run with [`mission::simulate`] (no iceoryx2), on all cores with rayon.
 //!
 //! - [`field`]: the random field generator (deterministic per seed; documented there);

@@ -1,4 +1,4 @@
-//! A sweep's picture (issue 16): success rate against obstacle density, one curve per planner
+//! A sweep's picture: success rate against obstacle density, one curve per planner
 //! variant. Takes plain rows, so this crate needs nothing of the sweep engine.
 
 use crate::trajectory::PALETTE;
