@@ -107,7 +107,7 @@ mod tests {
 
     #[test]
     fn a_line_is_cut_to_the_width_and_never_split_inside_a_character() {
-        let line = "cycle    12  pose (+0.123, -0.456, +0.78 rad)  to goal 2.345 m  e2e 301 us (worst 7835)  misses 0  driving";
+        let line = "cycle    12  true pose (+0.123, -0.456, +0.78 rad)  to goal 2.345 m  e2e 301 us (worst 7835)  misses 0  driving";
         assert!(line.chars().count() > 80);
         assert_eq!(fit(line, 80).chars().count(), 79);
         assert_eq!(fit("short", 80), "short");

@@ -242,8 +242,14 @@ impl Monitor {
 
     pub fn status_line(&self) -> String {
         let p = self.tracker.pose();
+        // Which pose this is, so the line never passes the truth off as the estimate.
+        let which = if self.tracker.pose_is_true() {
+            "true pose"
+        } else {
+            "estimate"
+        };
         format!(
-            "cycle {:>5}  pose ({:+.3}, {:+.3}, {:+.2} rad)  to goal {:.3} m  e2e {:.0} us (worst {:.0})  misses {}  {}",
+            "cycle {:>5}  {which} ({:+.3}, {:+.3}, {:+.2} rad)  to goal {:.3} m  e2e {:.0} us (worst {:.0})  misses {}  {}",
             self.last_telemetry_cycle.map_or(0, |c| c + 1),
             p.x_m,
             p.y_m,

@@ -365,6 +365,11 @@ impl OutcomeTracker {
         self.true_pose.unwrap_or(self.odometry_pose)
     }
 
+    /// Whether [`Self::pose`] is the simulator's true pose (else odometry's estimate).
+    pub fn pose_is_true(&self) -> bool {
+        self.true_pose.is_some()
+    }
+
     /// Whether the wheels were ever commanded or seen turning in this run's telemetry.
     pub fn driven(&self) -> bool {
         self.driven
