@@ -81,15 +81,7 @@ fn clean_if_dead(namespace: &str, lock_path: &Path) -> Option<Removed> {
         bus.cleanup_dead_nodes();
     }
     let _ = Bus::remove_namespace_segment(namespace);
-    for p in crate::run::leftover_resources(namespace) {
-        let path = PathBuf::from(&p);
-        // lstat: a link is removed itself, never what it points to.
-        if std::fs::symlink_metadata(&path).is_ok_and(|m| m.is_dir()) {
-            let _ = std::fs::remove_dir_all(&path);
-        } else {
-            let _ = std::fs::remove_file(&path);
-        }
-    }
+    remove_files_of(namespace);
     let mut paths: Vec<String> = before
         .into_iter()
         .filter(|p| std::fs::symlink_metadata(p).is_err())
@@ -126,4 +118,19 @@ pub fn clean_command() -> i32 {
         );
     }
     0
+}
+
+/// Removes every file of `namespace` that iceoryx2's own cleanup left (a SIGKILLed process's
+/// node files among them). Only for a namespace no process runs in, held under its lock: by
+/// `clean` for a dead launch's, and by a launch for its own once all its processes are gone.
+pub fn remove_files_of(namespace: &str) {
+    for p in crate::run::leftover_resources(namespace) {
+        let path = PathBuf::from(&p);
+        // lstat: a link is removed itself, never what it points to.
+        if std::fs::symlink_metadata(&path).is_ok_and(|m| m.is_dir()) {
+            let _ = std::fs::remove_dir_all(&path);
+        } else {
+            let _ = std::fs::remove_file(&path);
+        }
+    }
 }

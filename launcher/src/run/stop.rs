@@ -58,12 +58,16 @@ pub fn stop(s: &mut Started) -> Stopped {
 }
 
 /// Closes the launcher's ports, cleans the namespace, and returns what is still left of it.
+/// Once every process of the run is gone, the namespace is the launcher's alone (it holds its
+/// lock): what iceoryx2's dead-node cleanup did not take (the files of a process killed
+/// mid-run, whose death it may not see yet) is removed as `apf-nav clean` removes it.
 pub fn release(monitor: Monitor, bus: Bus, procs: &[Managed], namespace: &str) -> Vec<String> {
     drop(monitor);
     bus.cleanup_dead_nodes();
     drop(bus);
     if procs.iter().all(|p| !p.is_running()) {
         let _ = Bus::remove_namespace_segment(namespace);
+        crate::clean::remove_files_of(namespace);
     }
     super::leftover_resources(namespace)
 }
