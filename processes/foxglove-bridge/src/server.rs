@@ -14,6 +14,9 @@ use views::foxglove::SCENE_TOPIC;
 /// The topic of the scenario message (the logger's `/world`).
 pub const WORLD_TOPIC: &str = "/world";
 
+/// How long a client's subscriptions must rest before the bridge joins the run.
+pub const SUBSCRIPTIONS_SETTLE: Duration = Duration::from_millis(200);
+
 /// What the server's callbacks saw (they run on the SDK's threads).
 #[derive(Debug, Default)]
 pub struct Watch {
@@ -27,20 +30,33 @@ pub struct Watch {
 }
 
 impl Watch {
-    /// Blocks until a client subscribed to a channel or `stop()` is true (checked every
-    /// 100 ms); true when a client subscribed.
+    /// Blocks until a client subscribed to a channel and its subscriptions settled (none new
+    /// for [`SUBSCRIPTIONS_SETTLE`]), or `stop()` is true (checked every 100 ms); true when a
+    /// client subscribed. A client's one `subscribe` message reaches the listener as one call
+    /// per channel: joining the run at the first would drop the first cycles of the others.
     pub fn wait_subscribed(&self, stop: impl Fn() -> bool) -> bool {
         let (lock, cv) = &self.subscribed;
-        let Ok(mut done) = lock.lock() else {
-            return false;
-        };
-        while !*done && !stop() {
-            done = match cv.wait_timeout(done, Duration::from_millis(100)) {
-                Ok((guard, _)) => guard,
-                Err(_) => return false,
+        {
+            let Ok(mut done) = lock.lock() else {
+                return false;
             };
+            while !*done && !stop() {
+                done = match cv.wait_timeout(done, Duration::from_millis(100)) {
+                    Ok((guard, _)) => guard,
+                    Err(_) => return false,
+                };
+            }
+            if !*done {
+                return false;
+            }
         }
-        *done
+        loop {
+            let seen = self.subscriptions.load(Ordering::Acquire);
+            std::thread::sleep(SUBSCRIPTIONS_SETTLE);
+            if stop() || self.subscriptions.load(Ordering::Acquire) == seen {
+                return !stop();
+            }
+        }
     }
 }
 
@@ -50,7 +66,7 @@ impl ServerListener for Watch {
     }
 
     fn on_subscribe(&self, _client: Client, channel: ChannelView) {
-        self.subscriptions.fetch_add(1, Ordering::Relaxed);
+        self.subscriptions.fetch_add(1, Ordering::AcqRel);
         let (lock, cv) = &self.subscribed;
         if let Ok(mut done) = lock.lock() {
             *done = true;

@@ -18,9 +18,9 @@ pub struct FoxgloveSettings {
     pub allow_remote: bool,
     /// Messages queued per client; when a slow client's queue is full the oldest is dropped.
     pub message_backlog: usize,
-    /// Hold the run until a client has subscribed to a channel: the bridge joins the bus (and
-    /// the launcher starts the link) only then, so the viewer sees the run from its first
-    /// cycle. The launcher gives a starting process 20 s.
+    /// Hold the run until a client has subscribed and its subscriptions settled (none new for
+    /// 200 ms): the bridge joins the bus (and the launcher starts the link) only then, so the
+    /// viewer sees the run from its first cycle on every channel it asked for. The launcher gives a starting process 20 s.
     pub wait_for_client: bool,
     /// Run every thread of the bridge under SCHED_IDLE (unless the slot sets a `priority`):
     /// it gets a CPU only when the pipeline does not want it, so a sample waking the bridge
