@@ -130,7 +130,10 @@ impl SampleSink for BridgeSink {
         now_ns: u64,
     ) -> Result<(), Box<dyn Error>> {
         let unix_ns = self.unix_ns(now_ns);
-        // The derived messages carry the time of their cycle's data, not of their receipt.
+        // The derived messages carry the time of their cycle's data in their own timestamps, not
+        // of their receipt. The frames go out with their send time: back-dated frame times made
+        // the SDK's server lose messages (a client missed /tf frames in 3 of 9 runs of the
+        // live-client test; with send times, in 0 of 6).
         let data_unix_ns = self.unix_ns(views::derived::data_time_ns(sample as &dyn Any, now_ns));
         let Self {
             services,
@@ -159,7 +162,7 @@ impl SampleSink for BridgeSink {
                 .iter()
                 .position(|v| *v == view)
                 .ok_or_else(|| format!("no channel for {}", view.topic()))?;
-            send(&mut views[at], buf, unsubscribed, data_unix_ns, message)
+            send(&mut views[at], buf, unsubscribed, unix_ns, message)
         })?;
         Ok(())
     }
