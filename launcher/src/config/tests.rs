@@ -241,7 +241,9 @@ fn the_foxglove_slot_is_off_unless_swapped_and_loopback_unless_allowed() {
 }
 
 /// A bridge that only publishes is started again when it dies; one that carries a remote slot
-/// keeps `never` (the run cannot go on without it), and a written `restart` is kept.
+/// keeps `never` (the run cannot go on without it), and a written `restart` is kept. (A lean
+/// build refuses the bridge itself: `cli::a_bridge_left_out_of_the_build_is_refused_...`.)
+#[cfg(feature = "zenoh")]
 #[test]
 fn the_zenoh_bridge_restarts_on_failure_by_default_without_a_remote_slot() {
     let restart = |swaps: &[&str], sets: &[&str]| {
