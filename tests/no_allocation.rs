@@ -58,13 +58,19 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-#[test]
-fn the_steps_allocate_nothing() {
-    let scenario = Scenario::paper();
-    let opts = MissionOptions::EXPERIMENT_2;
-    let mut mcu = SimMicrocontroller::new(opts.sim_config(&scenario));
-    let mut odometry = OdometryStage::new(opts.odometry_config(&scenario));
-    let mut planner = PlannerStage::new(opts.planner_config(&scenario), &scenario);
+/// Allocations counted over `counted` in-process cycles (link, odometry, planner) of
+/// `scenario`, after `warm_up` uncounted ones; `check` sees the planner as built.
+fn cycle_allocations(
+    scenario: &Scenario,
+    opts: &MissionOptions,
+    warm_up: usize,
+    counted: usize,
+    check: impl FnOnce(&PlannerStage),
+) -> u64 {
+    let mut mcu = SimMicrocontroller::new(opts.sim_config(scenario));
+    let mut odometry = OdometryStage::new(opts.odometry_config(scenario));
+    let mut planner = PlannerStage::new(opts.planner_config(scenario), scenario);
+    check(&planner);
     let mut cycle = |count: bool| {
         counting(count);
         let t = mcu.run_cycle();
@@ -73,17 +79,24 @@ fn the_steps_allocate_nothing() {
         mcu.receive(&s).expect("finite setpoint");
         counting(false);
     };
-    for _ in 0..50 {
+    for _ in 0..warm_up {
         cycle(false);
     }
     let before = allocations();
-    for _ in 0..1000 {
+    for _ in 0..counted {
         cycle(true);
     }
-    assert_eq!(allocations() - before, 0);
+    allocations() - before
 }
 
-/// The route variant's cycle (carrot, body-aware field, clearance limit) on a world of walls:
+#[test]
+fn the_steps_allocate_nothing() {
+    let scenario = Scenario::paper();
+    let allocated = cycle_allocations(&scenario, &MissionOptions::EXPERIMENT_2, 50, 1000, |_| {});
+    assert_eq!(allocated, 0);
+}
+
+/// The route variant's cycle (carrot, body-aware field, approach limit) on a world of walls:
 /// the route is planned when the planner is built; following it allocates nothing.
 #[test]
 fn the_route_steps_allocate_nothing() {
@@ -96,26 +109,10 @@ fn the_route_steps_allocate_nothing() {
         },
         ..MissionOptions::EXPERIMENT_2
     };
-    let mut mcu = SimMicrocontroller::new(opts.sim_config(&scenario));
-    let mut odometry = OdometryStage::new(opts.odometry_config(&scenario));
-    let mut planner = PlannerStage::new(opts.planner_config(&scenario), &scenario);
-    assert!(planner.route_waypoints().len() >= 2, "a route was planned");
-    let mut cycle = |count: bool| {
-        counting(count);
-        let t = mcu.run_cycle();
-        let p = odometry.step(&t).expect("finite telemetry");
-        let s = planner.step(&p).expect("finite pose");
-        mcu.receive(&s).expect("finite setpoint");
-        counting(false);
-    };
-    for _ in 0..5 {
-        cycle(false);
-    }
-    let before = allocations();
-    for _ in 0..60 {
-        cycle(true);
-    }
-    assert_eq!(allocations() - before, 0);
+    let allocated = cycle_allocations(&scenario, &opts, 5, 60, |planner| {
+        assert!(planner.route_waypoints().len() >= 2, "a route was planned");
+    });
+    assert_eq!(allocated, 0);
 }
 
 /// Publishes per cycle through the real services: telemetry, pose, setpoint.
