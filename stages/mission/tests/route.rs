@@ -1,9 +1,10 @@
 //! The route variant: the paper's field following a route planned on the known world.
 
+mod common;
+
 use apf::{PlannerSettings, PlannerVariant};
+use common::load;
 use mission::{simulate, EndReason, MissionOptions};
-use scenario::Scenario;
-use std::path::Path;
 
 fn route_options() -> MissionOptions {
     MissionOptions {
@@ -13,13 +14,6 @@ fn route_options() -> MissionOptions {
         },
         ..MissionOptions::EXPERIMENT_2
     }
-}
-
-fn load(name: &str) -> Scenario {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../scenarios")
-        .join(name);
-    Scenario::load(&path).unwrap_or_else(|e| panic!("{e}")).0
 }
 
 /// Where the paper's planner stalls (the U) or collides (the cluttered field), the route variant

@@ -1,15 +1,12 @@
 //! Every shipped scenario runs in the closed loop (experiment 2's settings) to an end.
 
+mod common;
+
+use common::load;
 use mission::{simulate, EndReason, MissionOptions};
-use scenario::Scenario;
-use std::path::Path;
 
 fn run(name: &str) -> mission::Outcome {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../scenarios")
-        .join(name);
-    let (s, _) = Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
-    let (o, _) = simulate(&s, &MissionOptions::EXPERIMENT_2);
+    let (o, _) = simulate(&load(name), &MissionOptions::EXPERIMENT_2);
     println!(
         "{name}: {} after {} cycles; final ({:.3}, {:.3}); goal error {:.3} m; min clearance {:.3} m; collision {:?}",
         o.end_reason.name(),
@@ -54,13 +51,6 @@ fn every_shipped_scenario_runs_to_an_end() {
         let o = run(name);
         assert_ne!(o.end_reason, EndReason::Interrupted, "{name}: {o:?}");
     }
-}
-
-fn load(name: &str) -> Scenario {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../scenarios")
-        .join(name);
-    Scenario::load(&path).unwrap_or_else(|e| panic!("{e}")).0
 }
 
 /// The sensed variants: the planner is told nothing and drives on the range sensor's scans.
