@@ -265,13 +265,15 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
             no_plot,
         }) => match find_launch_file(config.as_deref()) {
             Ok(config) => soak_command(&crate::soak::SoakOptions {
-                config,
-                cycle,
-                cycles,
-                wait,
-                json,
-                out,
-                sets,
+                run: crate::profile::FastRun {
+                    config,
+                    cycle,
+                    cycles,
+                    wait,
+                    json,
+                    out,
+                    sets,
+                },
                 plot: !no_plot,
             }),
             Err(e) => {
@@ -289,20 +291,22 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
             sets,
             bare_samples,
         }) => profile_command(&crate::profile::ProfileOptions {
-            config: match find_launch_file(config.as_deref()) {
-                Ok(c) => c,
-                Err(e) => {
-                    runtime::say!("error: {e}");
-                    return 1;
-                }
+            run: crate::profile::FastRun {
+                config: match find_launch_file(config.as_deref()) {
+                    Ok(c) => c,
+                    Err(e) => {
+                        runtime::say!("error: {e}");
+                        return 1;
+                    }
+                },
+                cycle,
+                cycles,
+                wait,
+                json,
+                out,
+                sets,
             },
-            cycle,
-            cycles,
             bare_samples: bare_samples.unwrap_or((cycles / 4).clamp(1, 2500)),
-            wait,
-            json,
-            out,
-            sets,
         }),
         Some(Cmd::Status { run }) => status_command(run),
         Some(Cmd::Sweep(a)) => sweep_cmd::sweep_command(&a),

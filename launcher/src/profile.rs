@@ -22,6 +22,15 @@ use std::time::{Duration, Instant};
 
 #[derive(Debug, Clone)]
 pub struct ProfileOptions {
+    pub run: FastRun,
+    /// Samples of each bare baseline (at the same cycle).
+    pub bare_samples: u64,
+}
+
+/// The fast run that `profile` and `soak` both make: the launch file, its cycle and length,
+/// the wait every process uses, where the results go, and the overrides.
+#[derive(Debug, Clone)]
+pub struct FastRun {
     pub config: PathBuf,
     pub cycle: Duration,
     pub cycles: u64,
@@ -29,8 +38,6 @@ pub struct ProfileOptions {
     pub json: Option<PathBuf>,
     pub out: Option<PathBuf>,
     pub sets: Vec<String>,
-    /// Samples of each bare baseline (at the same cycle).
-    pub bare_samples: u64,
 }
 
 /// What `apf-nav profile` reports (and writes with `--json`).
@@ -74,7 +81,7 @@ fn helper(
     facts: &Path,
 ) -> Result<Command, RunError> {
     let exe = std::env::current_exe().map_err(RunError::Exe)?;
-    let cycle = humantime::format_duration(opts.cycle)
+    let cycle = humantime::format_duration(opts.run.cycle)
         .to_string()
         .replace(' ', "");
     let mut c = Command::new(exe);
@@ -85,7 +92,7 @@ fn helper(
             "--cycle",
             &cycle,
             "--wait",
-            &opts.wait,
+            &opts.run.wait,
         ])
         .arg("--count")
         .arg(opts.bare_samples.to_string())
@@ -208,13 +215,16 @@ fn ratio(num: Option<f64>, den: Option<f64>) -> Option<f64> {
 
 /// The launch file with the settings of a fast real-time run: `cycle`, no time scaling, no
 /// lockstep, `cycles` cycles, and `wait` in every slot that waits, with `sets` first.
-pub(crate) fn fast_launch(
-    config: &Path,
-    cycle: Duration,
-    cycles: u64,
-    wait: &str,
-    sets: &[String],
-) -> Result<Launch, RunError> {
+pub(crate) fn fast_launch(run: &FastRun) -> Result<Launch, RunError> {
+    let FastRun {
+        config,
+        cycle,
+        cycles,
+        wait,
+        sets,
+        ..
+    } = run;
+    let (cycle, cycles) = (*cycle, *cycles);
     let cycle_text = humantime::format_duration(cycle)
         .to_string()
         .replace(' ', "");
@@ -254,14 +264,13 @@ pub(crate) fn run_fast(
 }
 
 pub fn profile(opts: &ProfileOptions) -> Result<Profile, RunError> {
-    let launch = fast_launch(
-        &opts.config,
-        opts.cycle,
-        opts.cycles,
-        &opts.wait,
-        &opts.sets,
+    let launch = fast_launch(&opts.run)?;
+    let result = run_fast(
+        &launch,
+        opts.run.cycle,
+        opts.run.cycles,
+        opts.run.out.clone(),
     )?;
-    let result = run_fast(&launch, opts.cycle, opts.cycles, opts.out.clone())?;
     let s = result.summary;
     let facts = result.run_dir.join("facts");
     let chain = bare_chain(&launch, opts, &facts)?;
@@ -280,13 +289,13 @@ pub fn profile(opts: &ProfileOptions) -> Result<Profile, RunError> {
             .get("link")
             .and_then(|p| p.counters::<LinkCounters>())
             .map(|c| c.cycles),
-        cycle_us: opts.cycle.as_secs_f64() * 1e6,
+        cycle_us: opts.run.cycle.as_secs_f64() * 1e6,
         budget_us: s.budget_us,
         deadline_misses: s.deadline_misses,
         deadline_misses_stage_compute: s.deadline_misses_stage_compute,
         deadline_misses_host_stall: s.deadline_misses_host_stall,
         deadline_miss_log: s.deadline_miss_log,
-        wait_strategy: opts.wait.clone(),
+        wait_strategy: opts.run.wait.clone(),
         max_rss_kib: s
             .processes
             .iter()
@@ -296,7 +305,7 @@ pub fn profile(opts: &ProfileOptions) -> Result<Profile, RunError> {
         run_dir: result.run_dir.display().to_string(),
         latency_us: s.latency_us,
     };
-    if let Some(path) = &opts.json {
+    if let Some(path) = &opts.run.json {
         let bytes = serde_json::to_vec_pretty(&serde_json::to_value(&out)?)?;
         std::fs::write(path, bytes).map_err(|source| RunError::Write {
             path: path.clone(),

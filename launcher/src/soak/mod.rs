@@ -18,13 +18,7 @@ use watch::{ProcessTrend, ShmTrend, Watch};
 
 #[derive(Debug, Clone)]
 pub struct SoakOptions {
-    pub config: PathBuf,
-    pub cycle: Duration,
-    pub cycles: u64,
-    pub wait: String,
-    pub json: Option<PathBuf>,
-    pub out: Option<PathBuf>,
-    pub sets: Vec<String>,
+    pub run: crate::profile::FastRun,
     /// Draw the run's pictures at the end and report their sizes.
     pub plot: bool,
 }
@@ -125,16 +119,10 @@ fn pictures(run_dir: &Path) -> Result<(Vec<Picture>, f64), RunError> {
 }
 
 pub fn soak(opts: &SoakOptions) -> Result<Soak, RunError> {
-    let launch = fast_launch(
-        &opts.config,
-        opts.cycle,
-        opts.cycles,
-        &opts.wait,
-        &opts.sets,
-    )?;
-    let out = opts.out.clone().unwrap_or_else(|| default_out(&launch));
+    let launch = fast_launch(&opts.run)?;
+    let out = opts.run.out.clone().unwrap_or_else(|| default_out(&launch));
     let watch = Watch::start(out.clone(), Duration::from_secs(1));
-    let ran = run_fast(&launch, opts.cycle, opts.cycles, Some(out));
+    let ran = run_fast(&launch, opts.run.cycle, opts.run.cycles, Some(out));
     let all_looks = watch.finish();
     let looks = watch::while_running(&all_looks);
     let result = ran?;
@@ -165,7 +153,7 @@ pub fn soak(opts: &SoakOptions) -> Result<Soak, RunError> {
             .get("link")
             .and_then(|p| p.counters::<runtime::LinkCounters>())
             .map_or(0, |c| c.cycles),
-        cycle_us: opts.cycle.as_secs_f64() * 1e6,
+        cycle_us: opts.run.cycle.as_secs_f64() * 1e6,
         wall_duration_s: s.wall_duration_s,
         budget_us: s.budget_us,
         deadline_misses: s.deadline_misses,
@@ -189,7 +177,7 @@ pub fn soak(opts: &SoakOptions) -> Result<Soak, RunError> {
             .collect(),
         run_dir: run_dir.display().to_string(),
     };
-    if let Some(path) = &opts.json {
+    if let Some(path) = &opts.run.json {
         let bytes = serde_json::to_vec_pretty(&serde_json::to_value(&out)?)?;
         std::fs::write(path, bytes).map_err(|source| RunError::Write {
             path: path.clone(),
