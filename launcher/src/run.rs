@@ -55,13 +55,18 @@ pub struct RunResult {
 }
 
 fn default_run_dir(launch: &Launch) -> PathBuf {
+    new_run_dir(launch, "")
+}
+
+/// A new run directory under the launch's `runs_dir`: `<prefix><time>-<pid>`.
+pub(crate) fn new_run_dir(launch: &Launch, prefix: &str) -> PathBuf {
     let stamp = humantime::format_rfc3339_seconds(std::time::SystemTime::now())
         .to_string()
         .replace(':', "-");
     launch
         .base_dir
         .join(&launch.config.runs_dir)
-        .join(format!("{stamp}-{}", std::process::id()))
+        .join(format!("{prefix}{stamp}-{}", std::process::id()))
 }
 
 /// Creates the run directory with `facts/` and `logs/`, and copies the launch and scenario

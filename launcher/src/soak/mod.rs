@@ -62,13 +62,7 @@ pub struct Soak {
 }
 
 fn default_out(launch: &crate::config::Launch) -> PathBuf {
-    let stamp = humantime::format_rfc3339_seconds(std::time::SystemTime::now())
-        .to_string()
-        .replace(':', "-");
-    launch
-        .base_dir
-        .join(&launch.config.runs_dir)
-        .join(format!("soak-{stamp}-{}", std::process::id()))
+    crate::run::new_run_dir(launch, "soak-")
 }
 
 /// Bytes of the run's MCAP files (`run.mcap`, and `run.N.mcap` of restarted loggers).
