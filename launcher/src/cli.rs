@@ -390,7 +390,7 @@ fn run_process(args: &[OsString]) -> i32 {
         "foxglove" => foxglove_bridge::node::main_entry(args),
         #[cfg(not(feature = "foxglove"))]
         "foxglove" => {
-            eprintln!(
+            runtime::say!(
                 "apf-nav __process foxglove: {}",
                 crate::features::FOXGLOVE.not_built()
             );
@@ -403,7 +403,7 @@ fn run_process(args: &[OsString]) -> i32 {
         "zenoh" => zenoh_bridge::node::main_entry(args),
         #[cfg(not(feature = "zenoh"))]
         "zenoh" => {
-            eprintln!(
+            runtime::say!(
                 "apf-nav __process zenoh: {}",
                 crate::features::ZENOH.not_built()
             );
