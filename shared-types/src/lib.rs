@@ -6,12 +6,14 @@
 //! (all stamps are CLOCK_MONOTONIC nanoseconds of the same machine).
 
 mod check;
+mod goal;
 mod header;
 pub mod run_files;
 mod samples;
 pub mod services;
 
 pub use check::SampleError;
+pub use goal::{GoalMode, GoalRefusal, GoalSample, GoalSource, GoalState, GoalStatusSample};
 pub use header::{Header, Stamp, Stamps, SPANS, STAGE_SPAN_COUNT, STAMP_COUNT};
 pub use samples::{
     Command, CommandKind, CycleReport, PoseEstimate, PoseSample, Sample, ScanSample,

@@ -397,6 +397,8 @@ sample!(SetpointSample, crate::services::SETPOINT);
 sample!(CycleReport, crate::services::CYCLE_REPORT);
 sample!(Command, crate::services::COMMAND);
 sample!(ScanSample, crate::services::SCAN);
+sample!(crate::GoalSample, crate::services::GOAL);
+sample!(crate::GoalStatusSample, crate::services::GOAL_STATUS);
 
 #[cfg(test)]
 mod layout {
@@ -417,5 +419,7 @@ mod layout {
         assert_eq!(align_of::<Telemetry>(), 8);
         assert_eq!(size_of::<ScanSample>(), 4232);
         assert_eq!(offset_of!(ScanSample, ranges_m), 136);
+        assert_eq!(size_of::<crate::GoalSample>(), 136);
+        assert_eq!(size_of::<crate::GoalStatusSample>(), 128);
     }
 }
