@@ -52,6 +52,9 @@ pub struct Monitor {
 struct Liveness {
     answered: Option<u64>,
     at: Instant,
+    /// After a restart: silence is forgiven until this instant or the first answer, whichever
+    /// comes first (a process starting on a loaded machine takes far longer than a cycle).
+    starting_until: Option<Instant>,
 }
 
 impl Liveness {
@@ -59,7 +62,14 @@ impl Liveness {
         Self {
             answered: None,
             at: Instant::now(),
+            starting_until: None,
         }
+    }
+
+    /// Whether a silence this long, and this many cycles behind, is a hang.
+    fn hung(&self, lag: u64, cycles: u64, silence: Duration) -> bool {
+        let starting = self.starting_until.is_some_and(|t| Instant::now() < t);
+        lag > cycles && self.at.elapsed() >= silence && !starting
     }
 
     /// `link` is the newest telemetry's cycle taken so far; a stage's sample of a cycle may
@@ -75,6 +85,7 @@ impl Liveness {
         if self.answered.is_none_or(|a| answered >= a) {
             self.answered = Some(answered);
             self.at = Instant::now();
+            self.starting_until = None;
         }
     }
 
@@ -222,12 +233,13 @@ impl Monitor {
             .into_iter()
             .filter(|(_, _, on)| *on)
             .map(|(slot, alive, _)| (slot, alive.lag(t), alive))
-            .find(|(_, lag, alive)| *lag > cycles && alive.at.elapsed() >= silence)
+            .find(|(_, lag, alive)| alive.hung(*lag, cycles, silence))
             .map(|(slot, lag, _)| (slot, lag))
     }
 
-    /// Forgives the stages' silence so far (after a restart).
-    pub fn reset_liveness(&mut self) {
+    /// Forgives the stages' silence so far (after a restart), and their silence from now on
+    /// until their first answer or `starting` has passed.
+    pub fn reset_liveness(&mut self, starting: Duration) {
         for alive in [
             &mut self.pose_alive,
             &mut self.setpoint_alive,
@@ -236,6 +248,7 @@ impl Monitor {
             *alive = Liveness {
                 answered: self.last_telemetry_cycle,
                 at: Instant::now(),
+                starting_until: Some(Instant::now() + starting),
             };
         }
     }
@@ -260,5 +273,41 @@ impl Monitor {
             self.latency.misses(),
             self.tracker.state().name(),
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A restarted stage that needs longer than the silence limit to start (a loaded machine)
+    /// is not judged hung before its first answer; after it, or once the start-up time is
+    /// over, silence counts again.
+    #[test]
+    fn a_restarted_stage_is_not_hung_while_it_starts() {
+        let silence = Duration::ZERO;
+        let mut alive = Liveness {
+            answered: Some(10),
+            at: Instant::now(),
+            starting_until: Some(Instant::now() + Duration::from_secs(3600)),
+        };
+        assert!(!alive.hung(50, 4, silence), "judged hung while starting");
+        alive.on_sample(60, Some(60));
+        assert!(
+            alive.hung(5, 4, silence),
+            "silence after the first answer not counted"
+        );
+        let over = Liveness {
+            answered: Some(10),
+            at: Instant::now(),
+            starting_until: Some(Instant::now()),
+        };
+        assert!(over.hung(50, 4, silence), "start-up time never ends");
+        let never_restarted = Liveness::new();
+        assert!(never_restarted.hung(5, 4, silence));
+        assert!(
+            !never_restarted.hung(4, 4, silence),
+            "within the cycles allowed"
+        );
     }
 }

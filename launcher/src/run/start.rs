@@ -214,6 +214,10 @@ impl BridgeReady {
     }
 }
 
+/// How long a process has to become ready at start-up, and a restarted one to give its first
+/// output before it is judged hung.
+pub const START_TIMEOUT: Duration = Duration::from_secs(20);
+
 /// Starts each process in order, waiting for each to be ready before the next.
 fn start_processes(
     specs: &[crate::supervisor::ProcessSpec],
@@ -240,7 +244,7 @@ fn start_processes(
         let before_z = bridge.count(bus);
         procs.push(Managed::start(spec, &log_dir)?);
         let Some(m) = procs.last_mut() else { break };
-        let timeout = Duration::from_secs(20);
+        let timeout = START_TIMEOUT;
         match slot {
             "logger" | "foxglove" | "odometry" | "sensor" => wait_ready(
                 m,

@@ -40,6 +40,8 @@ struct Watch {
     /// The logger's progress: its telemetry log's size, and the telemetry cycle and time at
     /// which that size last changed.
     logger_log: (u64, Option<u64>, Instant),
+    /// A restarted logger's silence is forgiven until this instant or its log grows.
+    logger_starting_until: Option<Instant>,
     /// Slots on the other host (`impl = "remote"`): nothing here to kill or restart.
     remote_slots: Vec<&'static str>,
     /// With a remote link: how long its first telemetry may take beyond the silence limit (the
@@ -80,6 +82,7 @@ pub fn supervise(
             || c.link.implementation == Implementation::Replay,
         until_link_exits: options.until_link_exits,
         logger_log: (0, None, Instant::now()),
+        logger_starting_until: None,
         remote_slots: c.remote_slots(),
         first_telemetry_grace: if c.link.implementation == Implementation::Remote {
             c.zenoh.peer_timeout
@@ -177,7 +180,7 @@ fn kill_hung_stage(s: &mut Started, w: &mut Watch) {
         w.events.push(msg);
         p.kill_now();
         // Give the replacement (if the policy restarts it) time to catch up.
-        s.monitor.reset_liveness();
+        s.monitor.reset_liveness(super::start::START_TIMEOUT);
     }
 }
 
@@ -194,6 +197,10 @@ fn kill_hung_logger(s: &mut Started, w: &mut Watch) {
     let (last_size, since_cycle, since) = w.logger_log;
     if size != last_size || since_cycle.is_none() {
         w.logger_log = (size, Some(cycle), Instant::now());
+        w.logger_starting_until = None;
+        return;
+    }
+    if w.logger_starting_until.is_some_and(|t| Instant::now() < t) {
         return;
     }
     let lag = cycle.saturating_sub(since_cycle.unwrap_or(cycle));
@@ -356,7 +363,13 @@ fn handle_exits(s: &mut Started, w: &mut Watch) {
                     "{} restarted ({} of {})",
                     p.spec.slot, p.restarts, p.spec.max_restarts
                 ));
-                s.monitor.reset_liveness();
+                // It has as long to give its first output as a process has to become ready
+                // at start-up (on a loaded machine that is far more than a few cycles); the
+                // link's watchdog holds the robot meanwhile.
+                s.monitor.reset_liveness(super::start::START_TIMEOUT);
+                if p.spec.slot == "logger" {
+                    w.logger_starting_until = Some(Instant::now() + super::start::START_TIMEOUT);
+                }
             }
             Ok(false) => w.end = Some(EndReason::Fault),
             Err(e) => {
