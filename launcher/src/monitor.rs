@@ -45,13 +45,15 @@ pub struct Monitor {
     recent_telemetry: [Option<Telemetry>; RECENT_TELEMETRY],
 }
 
-/// The link's cycle a stage last answered, and when that answer arrived here. Silence is
+/// The link's cycle a stage last answered, and since when it owes an answer. Silence is
 /// measured on this host, by arrival, not by the cycles a sample claims: a sample claiming a
 /// cycle the link has not run (a remote peer's, stamped ahead) answers nothing, and one
-/// answers at most the link's cycle when it arrived.
+/// answers at most the link's cycle when it arrived. A stage owes an answer from the arrival
+/// of the first telemetry it has not answered: while the link sends nothing (lost frames, a
+/// firmware stall) no stage is silent, however many cycles the next telemetry jumps.
 struct Liveness {
     answered: Option<u64>,
-    at: Instant,
+    owed_since: Option<Instant>,
     /// After a restart: silence is forgiven until this instant or the first answer, whichever
     /// comes first (a process starting on a loaded machine takes far longer than a cycle).
     starting_until: Option<Instant>,
@@ -61,7 +63,7 @@ impl Liveness {
     fn new() -> Self {
         Self {
             answered: None,
-            at: Instant::now(),
+            owed_since: None,
             starting_until: None,
         }
     }
@@ -69,7 +71,16 @@ impl Liveness {
     /// Whether a silence this long, and this many cycles behind, is a hang.
     fn hung(&self, lag: u64, cycles: u64, silence: Duration) -> bool {
         let starting = self.starting_until.is_some_and(|t| Instant::now() < t);
-        lag > cycles && self.at.elapsed() >= silence && !starting
+        let owed_long = self.owed_since.is_some_and(|t| t.elapsed() >= silence);
+        lag > cycles && owed_long && !starting
+    }
+
+    /// A telemetry of `cycle` arrived: from now on the stage owes its answer, unless it owes
+    /// one already or has answered that cycle.
+    fn on_telemetry(&mut self, cycle: u64) {
+        if self.owed_since.is_none() && self.answered.is_none_or(|a| cycle > a) {
+            self.owed_since = Some(Instant::now());
+        }
     }
 
     /// `link` is the newest telemetry's cycle taken so far; a stage's sample of a cycle may
@@ -84,7 +95,8 @@ impl Liveness {
         let answered = claimed.min(link);
         if self.answered.is_none_or(|a| answered >= a) {
             self.answered = Some(answered);
-            self.at = Instant::now();
+            // Behind the newest telemetry it still owes, from about now.
+            self.owed_since = (answered < link).then(Instant::now);
             self.starting_until = None;
         }
     }
@@ -144,6 +156,13 @@ impl Monitor {
             self.samples_seen += 1;
             self.tracker.on_telemetry(&t);
             self.last_telemetry_cycle = Some(t.header.cycle);
+            for alive in [
+                &mut self.pose_alive,
+                &mut self.setpoint_alive,
+                &mut self.scan_alive,
+            ] {
+                alive.on_telemetry(t.header.cycle);
+            }
             self.recent_telemetry[t.header.cycle as usize % RECENT_TELEMETRY] = Some(t);
             self.link_stopped = t.status & STATUS_STOPPED != 0;
             if t.status & STATUS_WATCHDOG != 0 {
@@ -247,7 +266,7 @@ impl Monitor {
         ] {
             *alive = Liveness {
                 answered: self.last_telemetry_cycle,
-                at: Instant::now(),
+                owed_since: None,
                 starting_until: Some(Instant::now() + starting),
             };
         }
@@ -280,34 +299,59 @@ impl Monitor {
 mod tests {
     use super::*;
 
+    fn owing(answered: u64, starting_until: Option<Instant>) -> Liveness {
+        Liveness {
+            answered: Some(answered),
+            owed_since: Some(Instant::now()),
+            starting_until,
+        }
+    }
+
     /// A restarted stage that needs longer than the silence limit to start (a loaded machine)
     /// is not judged hung before its first answer; after it, or once the start-up time is
     /// over, silence counts again.
     #[test]
     fn a_restarted_stage_is_not_hung_while_it_starts() {
         let silence = Duration::ZERO;
-        let mut alive = Liveness {
-            answered: Some(10),
-            at: Instant::now(),
-            starting_until: Some(Instant::now() + Duration::from_secs(3600)),
-        };
+        let mut alive = owing(10, Some(Instant::now() + Duration::from_secs(3600)));
         assert!(!alive.hung(50, 4, silence), "judged hung while starting");
         alive.on_sample(60, Some(60));
+        alive.on_telemetry(61);
         assert!(
             alive.hung(5, 4, silence),
             "silence after the first answer not counted"
         );
-        let over = Liveness {
-            answered: Some(10),
-            at: Instant::now(),
-            starting_until: Some(Instant::now()),
-        };
+        let over = owing(10, Some(Instant::now()));
         assert!(over.hung(50, 4, silence), "start-up time never ends");
-        let never_restarted = Liveness::new();
-        assert!(never_restarted.hung(5, 4, silence));
+        assert!(owing(10, None).hung(5, 4, silence));
         assert!(
-            !never_restarted.hung(4, 4, silence),
+            !owing(10, None).hung(4, 4, silence),
             "within the cycles allowed"
         );
+    }
+
+    /// Lost frames: the next telemetry jumps many cycles after a long quiet, and a stage that
+    /// answered every telemetry it got owes only from that one's arrival.
+    #[test]
+    fn a_gap_in_the_telemetry_is_no_stage_silence() {
+        let silence = Duration::from_secs(3600);
+        let mut alive = Liveness::new();
+        alive.on_telemetry(9);
+        alive.on_sample(9, Some(9));
+        assert!(
+            alive.owed_since.is_none(),
+            "owes after answering everything"
+        );
+        alive.on_telemetry(20);
+        assert!(!alive.hung(11, 4, silence), "a gap taken for silence");
+        assert!(
+            alive.hung(11, 4, Duration::ZERO),
+            "the owed answer is not watched"
+        );
+        // An answer behind the newest telemetry still owes the rest.
+        alive.on_sample(19, Some(20));
+        assert!(alive.hung(5, 4, Duration::ZERO));
+        alive.on_sample(20, Some(20));
+        assert!(!alive.hung(5, 4, Duration::ZERO), "answered everything");
     }
 }
