@@ -13,7 +13,7 @@ use runtime::{
 };
 use scenario::Scenario;
 use shared_types::{SetpointSample, Stamp, Telemetry};
-use stages::SimMicrocontroller;
+use stages::{Received, SimMicrocontroller};
 use std::ffi::OsString;
 
 #[derive(Debug, Parser)]
@@ -56,8 +56,26 @@ impl LinkHandler for Robot {
     }
 
     fn on_setpoint(&mut self, s: &SetpointSample, _received_ns: u64) -> Option<u64> {
-        if let Err(e) = self.mcu.receive(s) {
-            runtime::say!("sim-robot: {e}; wheels commanded to zero");
+        match self.mcu.receive(s) {
+            Ok(Received::Latched) => {}
+            // As the board does: not latched, no cycle report (it was not applied); the
+            // watchdog counts the cycle as one without a setpoint.
+            Ok(Received::Aged {
+                answers_cycle,
+                age_cycles,
+            }) => {
+                let aged = self.mcu.aged_setpoints();
+                if aged <= 5 || aged.is_multiple_of(100) {
+                    runtime::say!(
+                        "sim-robot: setpoint answering cycle {answers_cycle} refused, \
+                         {age_cycles} cycles old at cycle {} (at most {} allowed); {aged} so far",
+                        self.mcu.cycle(),
+                        link_protocol::MAX_SETPOINT_AGE_CYCLES
+                    );
+                }
+                return None;
+            }
+            Err(e) => runtime::say!("sim-robot: {e}; wheels commanded to zero"),
         }
         Some(0)
     }
@@ -122,15 +140,15 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         .stamps
         .set(Stamp::TelemetryArrived, clock.now_ns());
     link.publish_unstamped(last)?;
-    args.common.finish(
-        "sim-robot",
-        scheduling,
-        runtime::LinkCounters {
-            cycles,
-            watchdog_trips: mcu.latch().watchdog_trips(),
-            rejected_setpoints: mcu.rejected_setpoints(),
-            stopped_by_command: link.stopped_by_command(),
-        },
-    );
+    let counters = runtime::LinkCounters {
+        cycles,
+        watchdog_trips: mcu.latch().watchdog_trips(),
+        rejected_setpoints: mcu.rejected_setpoints(),
+        stopped_by_command: link.stopped_by_command(),
+    };
+    // The link's common counters, and the setpoints refused for their age.
+    let mut facts = serde_json::to_value(counters)?;
+    facts["aged_setpoints"] = mcu.aged_setpoints().into();
+    args.common.finish("sim-robot", scheduling, facts);
     Ok(())
 }

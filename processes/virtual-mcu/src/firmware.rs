@@ -1,7 +1,7 @@
 //! The firmware's protocol side: frames in, frames out, around a `SimMicrocontroller`.
 
 use link_protocol::{
-    encode, setpoint_is_fresh, Decoder, DecoderCounters, Frame, McuHello, Message, PeriodSpeeds,
+    encode, setpoint_age, Decoder, DecoderCounters, Frame, McuHello, Message, PeriodSpeeds,
     RobotFacts, SequenceTracker, Setpoint, StatusFlags, Telemetry as WireTelemetry, WheelCounts,
     WheelSpeeds as WireSpeeds, MAX_FRAME_LEN, PROTOCOL_VERSION,
 };
@@ -9,7 +9,7 @@ use plant::SimRobotConfig;
 use shared_types::{
     SetpointSample, Telemetry, WheelPair, STATUS_FAULT, STATUS_STOPPED, STATUS_WATCHDOG,
 };
-use stages::SimMicrocontroller;
+use stages::{Received, SimMicrocontroller};
 
 /// Firmware build version announced in the McuHello (major × 256 + minor).
 pub const FIRMWARE_VERSION: u16 = 0x0100;
@@ -172,21 +172,26 @@ impl Firmware {
     /// cycle's Telemetry frame into `out`, returning its length.
     pub fn run_cycle(&mut self, out: &mut [u8; MAX_FRAME_LEN]) -> (Telemetry, usize) {
         // Cycle start: the pending Setpoint is latched if it answers one of the last
-        // MAX_SETPOINT_AGE_CYCLES Telemetry frames (protocol section 8), else refused.
+        // MAX_SETPOINT_AGE_CYCLES Telemetry frames (protocol section 8), else refused. The
+        // simulated microcontroller applies the rule, given the cycle the Setpoint answers in
+        // its own numbering.
         if let Some((seq, sp)) = self.pending.take() {
-            if setpoint_is_fresh(self.next_cycle(), sp.answers_cycle) {
-                let mut s = SetpointSample::default();
-                s.header.seq = u64::from(seq);
-                s.wheels = WheelPair {
-                    right_rad_s: sp.speeds.right_rad_s(),
-                    left_rad_s: sp.speeds.left_rad_s(),
-                };
-                // Finite by construction (i16 mrad/s): receive cannot refuse it.
-                let _ = self.mcu.receive(&s);
-                self.last_setpoint_seq = seq;
-                self.counters.setpoints += 1;
-            } else {
-                self.counters.aged_setpoints += 1;
+            let age = setpoint_age(self.next_cycle(), sp.answers_cycle);
+            let mut s = SetpointSample::default();
+            s.header.seq = u64::from(seq);
+            s.header.cycle = self.mcu.cycle().wrapping_sub(u64::from(age));
+            s.wheels = WheelPair {
+                right_rad_s: sp.speeds.right_rad_s(),
+                left_rad_s: sp.speeds.left_rad_s(),
+            };
+            match self.mcu.receive(&s) {
+                Ok(Received::Latched) => {
+                    self.last_setpoint_seq = seq;
+                    self.counters.setpoints += 1;
+                }
+                Ok(Received::Aged { .. }) => self.counters.aged_setpoints += 1,
+                // Finite by construction (i16 mrad/s): never refused as non-finite.
+                Err(_) => {}
             }
         }
         let tick_ms = self.clock_ms as u64 as u32;

@@ -15,7 +15,7 @@ mod resume;
 mod sensor;
 mod stage;
 
-pub use mcu::SimMicrocontroller;
+pub use mcu::{Received, SimMicrocontroller};
 pub use odometry::{OdometryConfig, OdometryStage};
 pub use planner::{
     plan_known_route, PlannerConfig, PlannerStage, RouteFailure, DEFAULT_MAX_SCAN_AGE_CYCLES,
