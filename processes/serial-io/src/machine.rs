@@ -88,6 +88,14 @@ pub struct LinkMachine {
     hellos_outstanding: u32,
     /// Telemetry was taken since the McuHello that brought the link up.
     telemetry_since_hello: bool,
+    /// Telemetry was taken at all: from then on the board has run cycles of the mission.
+    telemetry_ever: bool,
+    /// Frames rejected while linked since the last Telemetry taken: the sequence numbers of
+    /// the next Telemetry count them as lost, unless a reset restarts the numbering first.
+    bad_since_telemetry: u64,
+    /// The port was lost after telemetry flowed (why): the McuHello after reopening it is a
+    /// reset (opening the port resets an Arduino; an unplugged board lost its power).
+    reopened_mid_run: Option<String>,
     /// Host cycle of the newest telemetry when the last setpoint arrived.
     last_setpoint_cycle: Option<u64>,
     stale_stopped: bool,
@@ -120,6 +128,9 @@ impl LinkMachine {
             last_clock: None,
             hellos_outstanding: 0,
             telemetry_since_hello: false,
+            telemetry_ever: false,
+            bad_since_telemetry: 0,
+            reopened_mid_run: None,
             last_setpoint_cycle: None,
             stale_stopped: false,
             stopped_by_command: false,
@@ -218,12 +229,20 @@ impl LinkMachine {
         }
         runtime::say!(
             "serial-io: FAULT: link to {} lost ({why}); no telemetry until it is back, \
-             reconnecting",
-            self.config.port_name
+             reconnecting{}",
+            self.config.port_name,
+            if self.telemetry_ever {
+                " (a reopened port is a reset: the run ends as a fault once the board answers)"
+            } else {
+                ""
+            }
         );
         wire.close();
         self.open = false;
         self.counters.link_losses += 1;
+        if self.telemetry_ever && self.reopened_mid_run.is_none() {
+            self.reopened_mid_run = Some(why.to_string());
+        }
         // The MCU's own watchdog covers the outage; the fail-safe re-arms with the first
         // setpoint after the reconnect (a cycle gap across the outage is not a stale stream).
         self.last_setpoint_cycle = None;
@@ -244,6 +263,7 @@ impl LinkMachine {
                 self.tracker.reset();
                 self.hellos_outstanding = 0;
                 self.telemetry_since_hello = false;
+                self.bad_since_telemetry = 0;
                 self.state = State::Handshaking {
                     deadline: now + self.hello_timeout_ns(),
                     next_hello: now + HELLO_REPEAT_NS,
@@ -370,6 +390,7 @@ impl LinkMachine {
                     Some(Err(e)) => {
                         if self.is_up() {
                             self.bad_linked.count(&e);
+                            self.bad_since_telemetry += 1;
                             self.report_bad_frame(&e);
                         } else {
                             self.bad_unlinked.count(&e);
@@ -415,6 +436,15 @@ impl LinkMachine {
                     wire.close();
                     self.open = false;
                     return Err(format!("{}: {e}; link refused", self.config.port_name).into());
+                }
+                if let Some(lost) = self.reopened_mid_run.take() {
+                    // Whatever its seq: the host cannot tell a board that kept running from one
+                    // that reset when the port opened, so it takes the worse.
+                    let why = format!(
+                        "the port was reopened after the link was lost ({lost}): opening the \
+                         port resets an Arduino (DTR), and an unplugged board lost its power"
+                    );
+                    return self.mcu_reset(arrived, &why, wire);
                 }
                 let was_up = self.is_up();
                 // A boot McuHello (seq 0: the MCU numbers its frames from 0 at boot) or one
@@ -476,9 +506,15 @@ impl LinkMachine {
                         Some(u64::from(lost))
                     }
                 };
+                // The rejected frames since the last Telemetry are in `lost` (or unknown after
+                // a resync); a Telemetry that shows a reset restarted the numbering, so they
+                // are counted there.
+                let rejected = std::mem::take(&mut self.bad_since_telemetry);
                 if let Some(why) = self.reset_evidence(&w) {
+                    self.bad_since_telemetry = rejected;
                     return self.mcu_reset(arrived, &why, wire);
                 }
+                self.telemetry_ever = true;
                 self.telemetry_since_hello = true;
                 let cycle = self.cycles.next(w.cycle);
                 self.last_telemetry_len = len;
@@ -538,6 +574,15 @@ impl LinkMachine {
         wire: &mut impl Wire,
     ) -> Result<(), Box<dyn Error>> {
         self.counters.mcu_resets += 1;
+        // Frames the board sent before it reset that arrived cut or corrupted (a reset while
+        // a Telemetry was on the wire): its numbering restarted, so no later seq counts them.
+        let cut = std::mem::take(&mut self.bad_since_telemetry);
+        self.counters.lost_frames += cut;
+        let cut_note = match cut {
+            0 => String::new(),
+            1 => "; 1 frame before it arrived cut or corrupted, counted as lost".to_string(),
+            n => format!("; {n} frames before it arrived cut or corrupted, counted as lost"),
+        };
         if let Err(e) = self.send(wire, Message::HostHello(HostHello::current())) {
             self.lose(now, &format!("writing HostHello: {e}"), wire);
         }
@@ -548,8 +593,8 @@ impl LinkMachine {
             .map_or_else(|| "none".to_string(), |(_, c, _)| c.to_string());
         Err(Box::new(runtime::McuReset(format!(
             "FAULT: the microcontroller on {} reset during the run ({why}; last Telemetry at \
-             MCU cycle {last}): the motion since then is lost with its RAM, so the pose is no \
-             longer measured; wheels stopped, the run ends as a fault",
+             MCU cycle {last}{cut_note}): the motion since then is lost with its RAM, so the \
+             pose is no longer measured; wheels stopped, the run ends as a fault",
             self.config.port_name
         ))))
     }
@@ -946,6 +991,74 @@ mod tests {
         r.hello();
         assert!(r.m.is_up());
         assert_eq!(r.m.counters.reconnects, 1);
+    }
+
+    /// A reset while a Telemetry is on the wire: the cut frame is rejected, then the boot
+    /// McuHello restarts the board's numbering, so no later seq would count the cut frame. It
+    /// is counted as lost, and the fault says so.
+    #[test]
+    fn a_telemetry_cut_by_a_reset_is_counted_as_lost() {
+        let mut r = Rig::linked();
+        for _ in 0..3 {
+            r.telemetry();
+        }
+        assert_eq!(r.m.counters.lost_frames, 0);
+        let mut f = [0u8; MAX_FRAME_LEN];
+        let (_, n) = r.fw.run_cycle(&mut f);
+        r.feed(&f[..n / 2]).expect("half a frame");
+        r.fw.boot_slot();
+        let mut h = [0u8; MAX_FRAME_LEN];
+        let m = r.fw.hello_frame(&mut h);
+        let mut boot = vec![0u8];
+        boot.extend_from_slice(&h[..m]);
+        let e = r.feed(&boot).expect_err("a reset mid-run");
+        assert!(e.downcast_ref::<runtime::McuReset>().is_some(), "{e}");
+        assert!(
+            e.to_string()
+                .contains("1 frame before it arrived cut or corrupted, counted as lost"),
+            "{e}"
+        );
+        assert_eq!(r.m.counters.lost_frames, 1);
+        assert_eq!(r.m.counters.mcu_resets, 1);
+    }
+
+    /// Reopening the port after telemetry flowed is a reset, whatever the McuHello's seq (on
+    /// an Arduino opening the port resets the board): HostHello, Stop, the reset's fault.
+    #[test]
+    fn a_port_reopened_mid_run_is_a_reset() {
+        let mut r = Rig::linked();
+        r.telemetry();
+        r.telemetry();
+        let now = r.clock.now_ns();
+        r.m.lose(now, "read error", &mut r.wire);
+        r.clock.advance_ns(BACKOFF_MIN_NS);
+        r.m.tick(r.clock.now_ns(), &mut r.wire).expect("reopened");
+        assert!(matches!(r.m.state(), State::Handshaking { .. }));
+        assert!(matches!(
+            r.wire.take_messages()[..],
+            [Message::HostHello(_)]
+        ));
+        // This board kept running (its McuHello answers the HostHello, seq not 0).
+        let mut f = [0u8; MAX_FRAME_LEN];
+        let n = r.fw.hello_frame(&mut f);
+        let e = r.feed(&f[..n]).expect_err("a reset");
+        assert!(e.downcast_ref::<runtime::McuReset>().is_some(), "{e}");
+        assert!(e.to_string().contains("the port was reopened"), "{e}");
+        let sent = r.wire.take_messages();
+        assert!(
+            matches!(
+                sent[..],
+                [
+                    Message::HostHello(_),
+                    Message::Stop,
+                    Message::Stop,
+                    Message::Stop
+                ]
+            ),
+            "{sent:?}"
+        );
+        assert_eq!(r.m.counters.mcu_resets, 1);
+        assert_eq!(r.m.counters.reconnects, 0);
     }
 
     #[test]

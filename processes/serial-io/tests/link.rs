@@ -549,41 +549,66 @@ fn corrupted_bytes_are_counted_and_the_run_goes_on() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The port vanishes mid-run (the board unplugged) and comes back: serial-io reopens it and
+/// the board boots. A port reopened after telemetry flowed is a reset (on an Arduino opening
+/// the port resets the board): the boot McuHello is answered with a HostHello and Stop, and
+/// serial-io ends with `EXIT_MCU_RESET`; the wheels stay stopped.
 #[test]
-fn the_port_vanishes_and_the_link_comes_back() {
+fn a_port_reopened_mid_run_is_a_reset_and_the_wheels_end_stopped() {
     let (ns, dir) = unique();
     let mcu = start_mcu(&dir, &["--vanish-at-cycle", "15", "--vanish-for", "300ms"]);
     let mut planner = Planner::new(&ns);
-    // The default fail-safe (2 cycles) must not mistake the outage for a stale planner.
-    let child = spawn_serial_io(&ns, &dir, &mcu.link, &["--set", "stale_setpoint_cycles=2"]);
-    let mut cycles = Vec::new();
-    while cycles.len() < 40 {
-        let t = planner
-            .next(SAMPLE_TIMEOUT)
-            .expect("telemetry did not come back after the port vanished");
-        cycles.push(t.header.cycle);
-        planner.answer(&t, THREE);
-    }
-    let c = terminate(child, &dir);
-    let m = mcu.finish();
-    eprintln!("serial-io counters: {c:#}");
-    assert_eq!(m["faults"]["vanishes"], 1);
-    assert!(c["link_losses"].as_u64().unwrap() >= 1, "{c}");
-    assert!(c["reconnects"].as_u64().unwrap() >= 1, "{c}");
-    let gap = cycles.windows(2).map(|w| w[1] - w[0]).max().unwrap();
+    let mut child = spawn_serial_io(&ns, &dir, &mcu.link, &[]);
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let status = loop {
+        if let Some(t) = planner.next(Duration::from_millis(100)) {
+            planner.answer(&t, THREE);
+        }
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        assert!(Instant::now() < deadline, "serial-io never ended the run");
+    };
+    let stderr = std::fs::read_to_string(dir.join("serial-io.stderr")).unwrap();
+    assert_eq!(status.code(), Some(runtime::EXIT_MCU_RESET), "{stderr}");
     assert!(
-        gap >= 3,
-        "no outage visible in the cycle numbers: {cycles:?}"
+        stderr.contains("reset during the run (the port was reopened after the link was lost"),
+        "{stderr}"
     );
-    assert!(cycles.windows(2).all(|w| w[1] > w[0]), "{cycles:?}");
-    assert_eq!(c["stale_setpoint_stops"], 0, "{c}");
-    assert_eq!(
-        c["stop_frames_sent"], 3,
-        "only the Stop frames at shutdown: {c}"
-    );
+    // The microcontroller runs on: let it show that the wheels stay stopped.
+    std::thread::sleep(Duration::from_millis(500));
+    let truth_path = mcu.truth.clone();
+    let m = mcu.finish();
+    let facts: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("serial-io.json")).unwrap()).unwrap();
+    let c = &facts["counters"];
+    eprintln!("serial-io counters: {c:#}\nvirtual-mcu counters: {m:#}");
+    assert_eq!(m["faults"]["vanishes"], 1);
+    assert_eq!(m["reboots"], 1, "{m}");
+    assert!(c["link_losses"].as_u64().unwrap() >= 1, "{c}");
+    assert_eq!(c["mcu_resets"], 1, "{c}");
+    assert_eq!(c["reconnects"], 0, "{c}");
     assert!(
         m["stops"].as_u64().unwrap() >= 1,
-        "the shutdown Stop reached the MCU"
+        "the Stop reached the MCU: {m}"
+    );
+    assert_eq!(m["stopped_at_end"], true, "{m}");
+    let truth: Vec<Vec<f64>> = std::fs::read_to_string(truth_path)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            l.split_whitespace()
+                .take(3)
+                .map(|v| v.parse().unwrap())
+                .collect()
+        })
+        .collect();
+    assert!(truth.len() > 20, "{} cycles", truth.len());
+    let rest = &truth[truth.len() - 4..];
+    assert!(
+        rest.windows(2)
+            .all(|w| (w[1][1] - w[0][1]).hypot(w[1][2] - w[0][2]) < 5e-4),
+        "the robot still moves: {rest:?}"
     );
     drop(planner);
     remove_namespace(&ns);
@@ -1180,6 +1205,10 @@ struct GapRun {
     robot_stopped_at_end: bool,
     /// Setpoints the virtual microcontroller refused for their age.
     aged_setpoints: u64,
+    /// serial-io's `lost_frames`.
+    lost_frames: u64,
+    /// serial-io's FAULT line says that a frame arrived cut and was counted as lost.
+    fault_names_a_cut_frame: bool,
 }
 
 /// Experiment 2 over serial-io and the virtual microcontroller, with `mcu_args` (the loss) and
@@ -1250,12 +1279,19 @@ fn mission_over_the_serial_link(mcu_args: &[&str], bridge_gaps: bool) -> GapRun 
         }
     }
     let truth_path = mcu.truth.clone();
-    if link_exit.is_some() {
+    let link_counters = if link_exit.is_some() {
         // The microcontroller runs on: let it show whether the wheels stay stopped.
         std::thread::sleep(Duration::from_millis(1000));
+        let facts: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("serial-io.json")).unwrap()).unwrap();
+        facts["counters"].clone()
     } else {
-        terminate(child, &dir);
-    }
+        terminate(child, &dir)
+    };
+    let stderr = std::fs::read_to_string(dir.join("serial-io.stderr")).unwrap_or_default();
+    let fault_names_a_cut_frame = stderr
+        .lines()
+        .any(|l| l.contains("FAULT") && l.contains("cut or corrupted, counted as lost"));
     let m = mcu.finish();
     // `cycle x y theta` per cycle: the true pose at the end of each MCU cycle.
     let truth: Vec<Vec<f64>> = std::fs::read_to_string(truth_path)
@@ -1298,6 +1334,8 @@ fn mission_over_the_serial_link(mcu_args: &[&str], bridge_gaps: bool) -> GapRun 
         link_exit,
         robot_stopped_at_end,
         aged_setpoints: m["aged_setpoints"].as_u64().unwrap_or(0),
+        lost_frames: link_counters["lost_frames"].as_u64().unwrap_or(0),
+        fault_names_a_cut_frame,
     };
     eprintln!(
         "{mcu_args:?} bridge_gaps={bridge_gaps}: {run:?}; {samples} samples; faults {}",
@@ -1508,6 +1546,11 @@ fn a_reset_mid_run_ends_the_run_as_a_fault_with_the_robot_stopped() {
         );
         assert!(!run.reached, "{at}: {run:?}");
         assert!(run.robot_stopped_at_end, "{at}: {run:?}");
+        // The Telemetry cut on the wire is a lost frame, and the fault says so; the other
+        // resets lost no frame on the wire (mid-cycle, the frame was never sent).
+        let cut = at == "telemetry";
+        assert_eq!(run.lost_frames, u64::from(cut), "{at}: {run:?}");
+        assert_eq!(run.fault_names_a_cut_frame, cut, "{at}: {run:?}");
     }
     eprintln!("{}", table.join("\n"));
 }

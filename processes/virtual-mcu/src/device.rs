@@ -272,12 +272,10 @@ impl FdDevice for Device {
         if self.back_at.is_some_and(|t| now >= t) {
             self.link.reappear()?;
             self.back_at = None;
-            let len = self.fw.hello_frame(&mut self.frame);
+            // Plugged in again: the board powers up (unplugged, it lost its USB power), so the
+            // next slot is its boot and its boot McuHello.
             self.tx.clear();
-            self.tx.push(&[0]);
-            self.tx.push(&self.frame[..len]);
-            self.counters.hellos_sent += 1;
-            self.next_tx = now;
+            self.slot = Some(Slot::Boot);
         }
         if now >= self.next_cycle {
             self.cycle(now)?;

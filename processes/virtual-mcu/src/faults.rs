@@ -44,7 +44,8 @@ pub struct Stall {
 }
 
 /// Where in its cycle a scheduled reset hits the board.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum ResetPoint {
     /// Before the cycle runs: the last Telemetry went out whole.
     CycleStart,

@@ -64,7 +64,8 @@ pub struct Args {
     /// At this cycle the port vanishes (pty closed, symlink removed) ...
     #[arg(long)]
     pub vanish_at_cycle: Option<u64>,
-    /// ... for this long, then comes back as a new pty behind the same symlink.
+    /// ... for this long, then comes back as a new pty behind the same symlink, and the board
+    /// boots (an unplugged board lost its USB power): the boot McuHello, cycles from 0.
     #[arg(long, default_value = "1s", value_parser = humantime::parse_duration)]
     pub vanish_for: Duration,
     #[arg(long, default_value_t = 1)]
@@ -117,7 +118,7 @@ pub fn run(args: &Args, termination: &Termination) -> Result<RunReport, Box<dyn 
     if args.baud == 0 {
         return Err("--baud must be positive".into());
     }
-    // The `[mcu]` table of the launch file (a scheduled telemetry loss); `--set` keys belong
+    // The `[mcu]` table of the launch file (scheduled faults); `--set` keys belong
     // to `[sim]`, this node's own section, so they are not applied here.
     let launch = runtime::launch_path(args.common.launch.as_deref());
     let mcu: McuSettings = runtime::load_section(launch.as_deref(), "mcu", &[])?;
@@ -141,15 +142,30 @@ pub fn run(args: &Args, termination: &Termination) -> Result<RunReport, Box<dyn 
             }),
             (None, None) => None,
         },
-        stall: args.stall_after.map(|at_cycle| Stall {
-            at_cycle,
-            cycles: args.stall_cycles,
-            counted: args.stall_counts_cycles,
-        }),
-        reset: args.reset_after.map(|at_cycle| Reset {
-            at_cycle,
-            at: args.reset_at,
-        }),
+        stall: match (args.stall_after, mcu.stall_after) {
+            (Some(at_cycle), _) => Some(Stall {
+                at_cycle,
+                cycles: args.stall_cycles,
+                counted: args.stall_counts_cycles,
+            }),
+            (None, Some(at_cycle)) => Some(Stall {
+                at_cycle,
+                cycles: mcu.stall_cycles,
+                counted: mcu.stall_counts_cycles,
+            }),
+            (None, None) => None,
+        },
+        reset: match (args.reset_after, mcu.reset_after) {
+            (Some(at_cycle), _) => Some(Reset {
+                at_cycle,
+                at: args.reset_at,
+            }),
+            (None, Some(at_cycle)) => Some(Reset {
+                at_cycle,
+                at: mcu.reset_at,
+            }),
+            (None, None) => None,
+        },
     };
     faults_config.check()?;
     let (scenario, _) = Scenario::load(&args.common.scenario)?;

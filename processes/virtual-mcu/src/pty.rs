@@ -1,6 +1,6 @@
 //! The pseudo-terminal pair standing in for the USB serial port.
 
-use nix::fcntl::{fcntl, FcntlArg, OFlag};
+use nix::fcntl::{fcntl, FcntlArg, FdFlag, OFlag};
 use nix::sys::termios::{cfmakeraw, tcgetattr, tcsetattr, SetArg};
 use std::io;
 use std::os::fd::{AsFd, AsRawFd, OwnedFd, RawFd};
@@ -29,6 +29,16 @@ impl Pty {
         cfmakeraw(&mut t);
         tcsetattr(pair.slave.as_fd(), SetArg::TCSANOW, &t)
             .map_err(|e| err("tcsetattr (raw mode) on the pty slave", e))?;
+        // Close-on-exec, both ends: a process spawned meanwhile (a test's serial-io) must not
+        // hold the "hardware" end open, or closing it (the port vanishing) would not hang up
+        // the host's side.
+        for (end, fd) in [
+            ("master", pair.master.as_fd()),
+            ("slave", pair.slave.as_fd()),
+        ] {
+            fcntl(fd, FcntlArg::F_SETFD(FdFlag::FD_CLOEXEC))
+                .map_err(|e| err(&format!("fcntl(FD_CLOEXEC) on the pty {end}"), e))?;
+        }
         let flags = fcntl(pair.master.as_fd(), FcntlArg::F_GETFL)
             .map_err(|e| err("fcntl(F_GETFL) on the pty master", e))?;
         fcntl(

@@ -1,19 +1,25 @@
 //! The virtual microcontroller's fault settings in a launch file: the `[mcu]` table, so a
-//! whole run (`--swap link=virtual-serial`) can lose telemetry frames on purpose:
+//! whole run (`--swap link=virtual-serial`) can lose telemetry frames, stall or reset the
+//! board on purpose:
 //!
 //! ```toml
 //! [mcu]
 //! lose_telemetry_after = 40    # cycles after the first host setpoint
 //! lose_telemetry_frames = 3
 //! lose_telemetry_by = "drop"   # or "corrupt"
+//! stall_after = 20             # the loop hangs, motors on, for stall_cycles cycles
+//! stall_cycles = 3
+//! stall_counts_cycles = false  # true: the cycle counter counts the stalled slots
+//! reset_after = 20             # the board resets
+//! reset_at = "cycle-start"     # or "mid-cycle", "telemetry"
 //! ```
 //!
-//! The same as the `--lose-telemetry-*` flags of a virtual-mcu started by hand (a flag given
-//! wins over the table).
+//! The same as the `--lose-telemetry-*`, `--stall-*` and `--reset-*` flags of a virtual-mcu
+//! started by hand (a fault given by flags wins over the table's).
 
-use crate::LossKind;
+use crate::{LossKind, ResetPoint};
 
-/// `[mcu]`: a scheduled telemetry loss of the virtual microcontroller (none by default).
+/// `[mcu]`: the virtual microcontroller's scheduled faults (none by default).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct McuSettings {
@@ -23,6 +29,15 @@ pub struct McuSettings {
     pub lose_telemetry_frames: u64,
     /// `"drop"` (not sent) or `"corrupt"` (sent with a bit flipped).
     pub lose_telemetry_by: LossKind,
+    /// Stall the firmware's loop this many cycles after the first host Setpoint, for
+    /// `stall_cycles` cycles' worth of time, the motors holding their last command.
+    pub stall_after: Option<u64>,
+    pub stall_cycles: u64,
+    /// The stalled slots advance the cycle counter (protocol v4's rule; false: it stands).
+    pub stall_counts_cycles: bool,
+    /// Reset the board this many cycles after the first host Setpoint, at `reset_at`.
+    pub reset_after: Option<u64>,
+    pub reset_at: ResetPoint,
 }
 
 impl McuSettings {
@@ -30,6 +45,11 @@ impl McuSettings {
         lose_telemetry_after: None,
         lose_telemetry_frames: 1,
         lose_telemetry_by: LossKind::Drop,
+        stall_after: None,
+        stall_cycles: 3,
+        stall_counts_cycles: false,
+        reset_after: None,
+        reset_at: ResetPoint::CycleStart,
     };
 }
 

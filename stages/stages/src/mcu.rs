@@ -243,10 +243,7 @@ mod tests {
         for ahead in [0, 1, 1000] {
             let answers = m.cycle() + ahead;
             assert!(
-                matches!(
-                    m.receive(&answering(answers)),
-                    Ok(Received::Aged { .. })
-                ),
+                matches!(m.receive(&answering(answers)), Ok(Received::Aged { .. })),
                 "answering cycle {answers} before cycle {}",
                 m.cycle()
             );
