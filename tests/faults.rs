@@ -586,3 +586,101 @@ fn a_frozen_zenoh_bridge_is_reported_and_restarted() {
         ],
     );
 }
+
+/// A run over the virtual serial link at 4x (a 480 ms cycle in 120 ms: room for every answer
+/// on a loaded machine) with the virtual microcontroller's scheduled faults of `mcu` (the
+/// `[mcu]` table, cycles counted from the first host setpoint).
+fn board_fault_run(tag: &str, mcu: &[&str]) -> Value {
+    let out = temp_dir(tag);
+    let mut args = vec![
+        "--set",
+        "link.impl=\"virtual-serial\"",
+        "--set",
+        "sim.time_scale=4",
+    ];
+    for m in mcu {
+        args.extend(["--set", m]);
+    }
+    let s = finish(launch(&out, &args), &out);
+    assert_eq!(s["config"]["link"], "virtual-serial", "{s}");
+    assert_eq!(
+        s["pose_source"], "truth",
+        "{tag}: scored on the true pose: {s}"
+    );
+    assert_nothing_left(&s);
+    s
+}
+
+fn events_with<'a>(s: &'a Value, text: &str) -> Vec<&'a str> {
+    s["events"]
+        .as_array()
+        .expect("events")
+        .iter()
+        .filter_map(Value::as_str)
+        .filter(|e| e.contains(text))
+        .collect()
+}
+
+/// A firmware stall of 3 cycles 20 cycles into the mission, the motors holding their last
+/// command, with the cycle counter standing or counting the stalled slots: the run goes on to
+/// the goal, the stall's travel measured from the counts, the reported error within 5 cm of
+/// the true one, and every pose odometry marked degraded is an event in summary.json.
+#[test]
+fn a_firmware_stall_is_measured_and_every_flagged_cycle_is_an_event() {
+    for counted in [false, true] {
+        let tag = if counted {
+            "stall-counted"
+        } else {
+            "stall-still"
+        };
+        let mut mcu = vec!["mcu.stall_after=20", "mcu.stall_cycles=3"];
+        if counted {
+            mcu.push("mcu.stall_counts_cycles=true");
+        }
+        let s = board_fault_run(tag, &mcu);
+        assert_eq!(s["end_reason"], "goal_reached", "{tag}: {s}");
+        let degraded = s["odometry_degraded_cycles"].as_u64().expect("a count");
+        assert!(degraded >= 1, "{tag}: the stall was not flagged: {s}");
+        assert_eq!(
+            events_with(&s, "odometry degraded").len() as u64,
+            degraded,
+            "{tag}: {s}"
+        );
+        let reported = s["estimate"]["goal_error_m"].as_f64().expect("estimate");
+        let truth = s["truth"]["goal_error_m"].as_f64().expect("truth");
+        eprintln!("{tag}: true final error {truth:.4} m, reported {reported:.4} m");
+        assert!((reported - truth).abs() < 0.05, "{tag}: {s}");
+        assert_eq!(s["robot_stopped"], true, "{tag}: {s}");
+        // Counted, the stall is no cycle of the board: the Setpoint that waited in its UART
+        // through it reaches a cycle start 4 cycles after the Telemetry it answers, and is
+        // refused (a stale Setpoint); standing, the stall keeps the age at 1.
+        let mcu = &s["processes"]["mcu"]["facts"]["counters"];
+        assert_eq!(mcu["aged_setpoints"], u64::from(counted), "{tag}: {mcu}");
+    }
+}
+
+/// A reset of the board 20 cycles into the mission, at a cycle start, mid-cycle and while a
+/// Telemetry is on the wire: the run ends as a fault (exit 3) with the robot stopped and the
+/// reset in the events; the Telemetry cut on the wire is counted as lost and named there.
+#[test]
+fn a_reset_mid_run_is_a_fault_with_the_robot_stopped_and_in_the_events() {
+    for at in ["cycle-start", "mid-cycle", "telemetry"] {
+        let reset_at = format!("mcu.reset_at=\"{at}\"");
+        let s = board_fault_run(&format!("reset-{at}"), &["mcu.reset_after=20", &reset_at]);
+        assert_eq!(s["end_reason"], "fault", "{at}: {s}");
+        assert_eq!(s["reached"], false, "{at}: {s}");
+        assert_eq!(s["robot_stopped"], true, "{at}: {s}");
+        let resets = events_with(&s, "the microcontroller reset mid-run (link exit 75)");
+        assert_eq!(resets.len(), 1, "{at}: {s}");
+        let cut = at == "telemetry";
+        assert_eq!(
+            resets[0].contains("cut or corrupted, counted as lost"),
+            cut,
+            "{at}: {}",
+            resets[0]
+        );
+        let link = &s["processes"]["link"]["facts"]["counters"];
+        assert_eq!(link["mcu_resets"], 1, "{at}: {link}");
+        assert_eq!(link["lost_frames"], u64::from(cut), "{at}: {link}");
+    }
+}

@@ -11,7 +11,7 @@ use crate::bridge::{telemetry_sample, wheel_pair, wire_time_ns, CycleCounter, Se
 use crate::counters::{BadFrames, Counters};
 use link_protocol::{
     encode, handshake_check, DecodeError, Decoder, Frame, HostHello, McuHello, Message, SeqClass,
-    SequenceTracker, Setpoint, Telemetry as WireTelemetry, WheelSpeeds as WireSpeeds,
+    SequenceTracker, Setpoint, StatusFlags, Telemetry as WireTelemetry, WheelSpeeds as WireSpeeds,
     MAX_FRAME_LEN,
 };
 use runtime::{Clock, RuntimeError};
@@ -96,6 +96,9 @@ pub struct LinkMachine {
     /// The port was lost after telemetry flowed (why): the McuHello after reopening it is a
     /// reset (opening the port resets an Arduino; an unplugged board lost its power).
     reopened_mid_run: Option<String>,
+    /// A reset mid-run was seen and Stop sent: the fault the run ends with, once a Telemetry
+    /// of the board reports the wheels stopped or at the deadline (ns) without one.
+    resetting: Option<(u64, String)>,
     /// Host cycle of the newest telemetry when the last setpoint arrived.
     last_setpoint_cycle: Option<u64>,
     stale_stopped: bool,
@@ -131,6 +134,7 @@ impl LinkMachine {
             telemetry_ever: false,
             bad_since_telemetry: 0,
             reopened_mid_run: None,
+            resetting: None,
             last_setpoint_cycle: None,
             stale_stopped: false,
             stopped_by_command: false,
@@ -302,6 +306,15 @@ impl LinkMachine {
 
     /// Acts on the timers; returns the next deadline.
     pub fn tick(&mut self, now: u64, wire: &mut impl Wire) -> Result<u64, Box<dyn Error>> {
+        if let Some((deadline, fault)) = &self.resetting {
+            if now < *deadline {
+                return Ok(*deadline);
+            }
+            return Err(Box::new(runtime::McuReset(format!(
+                "{fault}; no Telemetry of the board confirmed the stop within {} ms",
+                self.config.silence_ns / 1_000_000
+            ))));
+        }
         match self.state {
             State::Down { retry_at } if now >= retry_at => self.open(now, wire)?,
             State::Handshaking { deadline, .. } if now >= deadline => {
@@ -425,6 +438,10 @@ impl LinkMachine {
         match frame.message {
             Message::McuHello(hello) => {
                 self.counters.mcu_hellos += 1;
+                if self.resetting.is_some() {
+                    // The answer to the reset's HostHello: the run is ending anyway.
+                    return Ok(());
+                }
                 let check = handshake_check(&hello)
                     .map_err(|e| e.to_string())
                     .and_then(|()| match &self.config.robot {
@@ -444,6 +461,11 @@ impl LinkMachine {
                         "the port was reopened after the link was lost ({lost}): opening the \
                          port resets an Arduino (DTR), and an unplugged board lost its power"
                     );
+                    // Up, so that the board's Telemetry can confirm the stop.
+                    self.state = State::Up {
+                        hello,
+                        last_frame_ns: arrived,
+                    };
                     return self.mcu_reset(arrived, &why, wire);
                 }
                 let was_up = self.is_up();
@@ -487,6 +509,9 @@ impl LinkMachine {
                     hello,
                     last_frame_ns: arrived,
                 };
+                if let Some((_, fault)) = &self.resetting {
+                    return self.confirm_reset_stop(&w, &hello, arrived, fault.clone(), uplink);
+                }
                 // Frames lost on the wire since the last one (unknown after a resync).
                 let lost = match self.tracker.classify(frame.seq) {
                     SeqClass::Duplicate => {
@@ -561,12 +586,14 @@ impl LinkMachine {
         None
     }
 
-    /// The board reset mid-run. Policy (docs/protocol.md section 7): the run ends as a fault
+    /// The board reset mid-run. Policy (docs/protocol.md section 7.1): the run ends as a fault
     /// with the wheels stopped. The counts and the motion since the last Telemetry went with
     /// the board's RAM, so the pose can no longer be measured, and a pose that is not
     /// measured must not end the mission as reached. A HostHello first (a board that waits for
-    /// one after its boot answers it), then Stop; no setpoint is written any more, no
-    /// telemetry published; the error ends the process with `runtime::EXIT_MCU_RESET`.
+    /// one after its boot answers it), then Stop; no setpoint is written any more. The first
+    /// Telemetry that reports `STOPPED` is published (the run sees the robot stopped) and ends
+    /// the process with `runtime::EXIT_MCU_RESET` ([`Self::confirm_reset_stop`]); so does the
+    /// silence limit without one ([`Self::tick`]).
     fn mcu_reset(
         &mut self,
         now: u64,
@@ -591,11 +618,41 @@ impl LinkMachine {
         let last = self
             .last_clock
             .map_or_else(|| "none".to_string(), |(_, c, _)| c.to_string());
-        Err(Box::new(runtime::McuReset(format!(
+        let fault = format!(
             "FAULT: the microcontroller on {} reset during the run ({why}; last Telemetry at \
              MCU cycle {last}{cut_note}): the motion since then is lost with its RAM, so the \
-             pose is no longer measured; wheels stopped, the run ends as a fault",
+             pose is no longer measured; Stop sent, the run ends as a fault",
             self.config.port_name
+        );
+        runtime::say!("serial-io: {fault}; waiting for the board to report its wheels stopped");
+        self.resetting = Some((now.saturating_add(self.config.silence_ns), fault));
+        Ok(())
+    }
+
+    /// A Telemetry after a reset's Stop: one that reports `STOPPED` is published, so that the
+    /// run sees the wheels stopped, and ends the process with the reset's fault; others are
+    /// dropped.
+    fn confirm_reset_stop(
+        &mut self,
+        w: &WireTelemetry,
+        hello: &McuHello,
+        arrived: u64,
+        fault: String,
+        uplink: &mut impl Uplink,
+    ) -> Result<(), Box<dyn Error>> {
+        if !w.status.contains(StatusFlags::STOPPED) {
+            return Ok(());
+        }
+        let cycle = self.cycles.next(w.cycle);
+        let mut t = telemetry_sample(w, hello, cycle, WheelPair::default(), 0);
+        t.header.stamps.set(Stamp::TelemetryArrived, arrived);
+        if self.streaming || uplink.subscribers_ready() {
+            uplink.publish(t)?;
+            self.counters.telemetry_published += 1;
+        }
+        Err(Box::new(runtime::McuReset(format!(
+            "{fault}; the board reports its wheels stopped (MCU cycle {})",
+            w.cycle
         ))))
     }
 
@@ -1011,8 +1068,31 @@ mod tests {
         let m = r.fw.hello_frame(&mut h);
         let mut boot = vec![0u8];
         boot.extend_from_slice(&h[..m]);
-        let e = r.feed(&boot).expect_err("a reset mid-run");
+        r.feed(&boot)
+            .expect("a reset mid-run: HostHello and Stop sent");
+        assert!(matches!(
+            r.wire.take_messages()[..],
+            [
+                Message::HostHello(_),
+                Message::Stop,
+                Message::Stop,
+                Message::Stop
+            ]
+        ));
+        let published = r.up.published.len();
+        // The rebooted board's first Telemetry (stopped since its boot) confirms the stop.
+        let mut f = [0u8; MAX_FRAME_LEN];
+        let (_, n) = r.fw.run_cycle(&mut f);
+        let e = r.feed(&f[..n]).expect_err("the reset's fault");
         assert!(e.downcast_ref::<runtime::McuReset>().is_some(), "{e}");
+        assert!(
+            e.to_string()
+                .contains("the board reports its wheels stopped"),
+            "{e}"
+        );
+        assert_eq!(r.up.published.len(), published + 1);
+        let last = r.up.published[published];
+        assert_ne!(last.status & shared_types::STATUS_STOPPED, 0, "{last:?}");
         assert!(
             e.to_string()
                 .contains("1 frame before it arrived cut or corrupted, counted as lost"),
@@ -1041,9 +1121,7 @@ mod tests {
         // This board kept running (its McuHello answers the HostHello, seq not 0).
         let mut f = [0u8; MAX_FRAME_LEN];
         let n = r.fw.hello_frame(&mut f);
-        let e = r.feed(&f[..n]).expect_err("a reset");
-        assert!(e.downcast_ref::<runtime::McuReset>().is_some(), "{e}");
-        assert!(e.to_string().contains("the port was reopened"), "{e}");
+        r.feed(&f[..n]).expect("a reset: HostHello and Stop sent");
         let sent = r.wire.take_messages();
         assert!(
             matches!(
@@ -1059,6 +1137,18 @@ mod tests {
         );
         assert_eq!(r.m.counters.mcu_resets, 1);
         assert_eq!(r.m.counters.reconnects, 0);
+        // No Telemetry confirms the stop: the fault at the silence limit, saying so.
+        r.clock.advance_ns(3_000_000_000);
+        let e =
+            r.m.tick(r.clock.now_ns(), &mut r.wire)
+                .expect_err("the fault");
+        assert!(e.downcast_ref::<runtime::McuReset>().is_some(), "{e}");
+        assert!(e.to_string().contains("the port was reopened"), "{e}");
+        assert!(
+            e.to_string()
+                .contains("no Telemetry of the board confirmed"),
+            "{e}"
+        );
     }
 
     #[test]
