@@ -2,7 +2,8 @@
 #
 #   make -C firmware          build firmware/build/apfnav_mega.elf (+ .hex)
 #   make -C firmware test     host-compiled protocol test vs test-vectors.json
-#   make -C firmware sim      build the simavr runner firmware/build/apfnav-sim
+#   make -C firmware sim      build the simavr runner firmware/build/apfnav-sim (and the
+#                             stall build of tests/firmware.rs, build-stall-mission/)
 #   make -C firmware hil      hardware-in-the-loop test (runner + serial-io)
 #   make -C firmware upload PORT=/dev/ttyACM0   flash a real board (avrdude)
 #
@@ -49,7 +50,7 @@ SK_HDR   := $(wildcard $(SKETCH_DIR)/*.h)
 ELF := $(BUILD)/$(SKETCH).elf
 HEX := $(BUILD)/$(SKETCH).hex
 
-.PHONY: all firmware test sim hil stall-test clean upload
+.PHONY: all firmware test sim hil stall-test stall-mission-firmware clean upload
 all: firmware
 firmware: $(ELF) $(HEX)
 
@@ -103,7 +104,7 @@ $(SIM): sim/apfnav_sim.c $(SKETCH_DIR)/protocol.c $(SKETCH_DIR)/protocol.h $(SKE
 	@mkdir -p $(@D)
 	$(HOSTCC) -std=gnu99 -Wall -Wextra -O2 -I/usr/include/simavr -I$(SKETCH_DIR) -o $@ \
 	    sim/apfnav_sim.c $(SKETCH_DIR)/protocol.c -lsimavrparts -lsimavr -lutil -lpthread -lm
-sim: $(SIM) $(ELF)
+sim: $(SIM) $(ELF) stall-mission-firmware
 
 hil: sim
 	test/hil.sh
@@ -115,5 +116,11 @@ stall-test: $(SIM)
 	$(MAKE) BUILD=$(STALL_BUILD) EXTRA_DEFS=-DTEST_STALL_AT_CYCLE=6 firmware
 	test/stall.sh $(SIM) $(STALL_BUILD)/$(SKETCH).elf
 
+# The same hang at cycle 20, in a mission: tests/firmware.rs runs it with serial-io and the
+# whole pipeline (the watchdog's reset is a reset mid-run: the run ends as a fault, stopped).
+STALL_MISSION_BUILD := build-stall-mission
+stall-mission-firmware:
+	$(MAKE) BUILD=$(STALL_MISSION_BUILD) EXTRA_DEFS=-DTEST_STALL_AT_CYCLE=20 firmware
+
 clean:
-	rm -rf $(BUILD) $(STALL_BUILD)
+	rm -rf $(BUILD) $(STALL_BUILD) $(STALL_MISSION_BUILD)
