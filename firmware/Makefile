@@ -26,8 +26,8 @@ CXX   := avr-g++
 OBJCOPY := avr-objcopy
 SIZE  := avr-size
 
-# SERIAL_TX_BUFFER_SIZE=128: a whole 80-byte Telemetry frame fits, so
-# Serial.write() never blocks (protocol.md section 1).
+# SERIAL_TX_BUFFER_SIZE=128: a whole Telemetry frame (90 bytes with 13 periods, 102 at
+# most) fits, so Serial.write() never blocks (protocol.md section 1).
 DEFS  := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DARDUINO=10819 -DARDUINO_AVR_MEGA2560 \
          -DARDUINO_ARCH_AVR -DSERIAL_TX_BUFFER_SIZE=128 $(EXTRA_DEFS)
 INCS  := -I$(CORE_DIR) -I$(VARIANT_DIR) -I$(SKETCH_DIR)
