@@ -1209,6 +1209,8 @@ struct GapRun {
     lost_frames: u64,
     /// serial-io's FAULT line says that a frame arrived cut and was counted as lost.
     fault_names_a_cut_frame: bool,
+    /// serial-io's FAULT line says that a Telemetry of the board confirmed the stop.
+    stop_confirmed: bool,
 }
 
 /// Experiment 2 over serial-io and the virtual microcontroller, with `mcu_args` (the loss) and
@@ -1292,6 +1294,9 @@ fn mission_over_the_serial_link(mcu_args: &[&str], bridge_gaps: bool) -> GapRun 
     let fault_names_a_cut_frame = stderr
         .lines()
         .any(|l| l.contains("FAULT") && l.contains("cut or corrupted, counted as lost"));
+    let stop_confirmed = stderr
+        .lines()
+        .any(|l| l.contains("FAULT") && l.contains("the board reports its wheels stopped"));
     let m = mcu.finish();
     // `cycle x y theta` per cycle: the true pose at the end of each MCU cycle.
     let truth: Vec<Vec<f64>> = std::fs::read_to_string(truth_path)
@@ -1336,6 +1341,7 @@ fn mission_over_the_serial_link(mcu_args: &[&str], bridge_gaps: bool) -> GapRun 
         aged_setpoints: m["aged_setpoints"].as_u64().unwrap_or(0),
         lost_frames: link_counters["lost_frames"].as_u64().unwrap_or(0),
         fault_names_a_cut_frame,
+        stop_confirmed,
     };
     eprintln!(
         "{mcu_args:?} bridge_gaps={bridge_gaps}: {run:?}; {samples} samples; faults {}",
@@ -1527,14 +1533,27 @@ fn a_firmware_stall_is_measured_from_the_counts() {
 }
 
 /// A reset 20 cycles into the mission, at a cycle start, after the cycle's periods (its
-/// motion lost with RAM), and while its Telemetry is on the wire (the frame cut): serial-io
-/// recognises it (the boot McuHello), sends a HostHello and Stop, and ends with
-/// `EXIT_MCU_RESET`; the mission is not reached and the robot ends stopped.
+/// motion lost with RAM), while its Telemetry is on the wire (the frame cut), and at a cycle
+/// start of a board that waits for a HostHello after its boot: serial-io recognises it (the
+/// boot McuHello), sends a HostHello and Stop, takes the board's next Telemetry reporting
+/// `STOPPED` as the confirmation, and ends with `EXIT_MCU_RESET`; the mission is not reached
+/// and the robot ends stopped. The cut frame is counted as lost.
 #[test]
 fn a_reset_mid_run_ends_the_run_as_a_fault_with_the_robot_stopped() {
     let mut table = Vec::new();
-    for at in ["cycle-start", "mid-cycle", "telemetry"] {
-        let run = mission_over_the_serial_link(&["--reset-after", "20", "--reset-at", at], true);
+    let cases: [(&str, &[&str]); 4] = [
+        ("cycle-start", &["--reset-at", "cycle-start"]),
+        ("mid-cycle", &["--reset-at", "mid-cycle"]),
+        ("telemetry", &["--reset-at", "telemetry"]),
+        (
+            "cycle-start, waits for a HostHello",
+            &["--reset-at", "cycle-start", "--reset-waits-for-host-hello"],
+        ),
+    ];
+    for (at, reset) in cases {
+        let mut args = vec!["--reset-after", "20"];
+        args.extend_from_slice(reset);
+        let run = mission_over_the_serial_link(&args, true);
         table.push(format!(
             "reset at {at}: link exit {:?}, reached {}, robot stopped {}, true final error {:.4} m",
             run.link_exit, run.reached, run.robot_stopped_at_end, run.true_error_m
@@ -1546,6 +1565,7 @@ fn a_reset_mid_run_ends_the_run_as_a_fault_with_the_robot_stopped() {
         );
         assert!(!run.reached, "{at}: {run:?}");
         assert!(run.robot_stopped_at_end, "{at}: {run:?}");
+        assert!(run.stop_confirmed, "{at}: {run:?}");
         // The Telemetry cut on the wire is a lost frame, and the fault says so; the other
         // resets lost no frame on the wire (mid-cycle, the frame was never sent).
         let cut = at == "telemetry";

@@ -45,6 +45,9 @@ pub struct Device {
     held_rx: Vec<u8>,
     stall_done: bool,
     reset_done: bool,
+    /// Booted after the scheduled reset, the board runs no cycle until a HostHello
+    /// (`Reset::waits_for_host_hello`).
+    waiting_for_host_hello: bool,
 }
 
 /// What a cycle slot is while a scheduled fault runs.
@@ -80,6 +83,7 @@ impl Device {
             held_rx: Vec::with_capacity(64),
             stall_done: false,
             reset_done: false,
+            waiting_for_host_hello: false,
             next_cycle: now + config.wall_cycle_ns,
             config,
             fw,
@@ -136,11 +140,17 @@ impl Device {
             Some(Slot::Boot) => {
                 self.fw.boot_slot();
                 self.slot = None;
+                self.waiting_for_host_hello =
+                    self.reset_done && faults.reset.is_some_and(|r| r.waits_for_host_hello);
                 let len = self.fw.hello_frame(&mut self.frame);
                 self.tx.push(&[0]);
                 self.tx.push(&self.frame[..len]);
                 self.counters.hellos_sent += 1;
                 self.next_tx = self.next_tx.max(now);
+                return self.next_slot(now);
+            }
+            None if self.waiting_for_host_hello => {
+                self.fw.wait_slot();
                 return self.next_slot(now);
             }
             None => {}
@@ -249,6 +259,7 @@ impl Device {
             let b = self.faults.corrupt_rx(b);
             let faults = &mut self.faults;
             if self.fw.push_byte(b, || faults.drop_rx_frame()) == RxEvent::HelloRequested {
+                self.waiting_for_host_hello = false;
                 let m = self.fw.hello_frame(&mut self.frame);
                 self.tx.push(&self.frame[..m]);
                 self.counters.hellos_sent += 1;

@@ -61,6 +61,9 @@ pub enum ResetPoint {
 pub struct Reset {
     pub at_cycle: u64,
     pub at: ResetPoint,
+    /// After its boot McuHello the board waits for a HostHello before it runs a cycle (a
+    /// firmware written that way; this project's does not wait).
+    pub waits_for_host_hello: bool,
 }
 
 /// What to inject (all probabilities in [0, 1]).

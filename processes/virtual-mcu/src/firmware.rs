@@ -220,6 +220,15 @@ impl Firmware {
         self.counters.stalled_slots += 1;
     }
 
+    /// A cycle's worth of time in which a booted board waits for the host (fault injection: a
+    /// firmware that runs no cycle before a HostHello): motors off, the clock runs on, nothing
+    /// is latched, counted or sent.
+    pub fn wait_slot(&mut self) {
+        self.mcu
+            .run_silent_slot(kinematics::WheelSpeeds::ZERO, false);
+        self.clock_ms += self.cycle_ms;
+    }
+
     /// A reset (fault injection): RAM is lost and the motors are off while the board boots
     /// (one cycle's worth of time, the wheels running down); the sketch then starts as at
     /// power-up: stopped, clock, cycle counter, counts and sequence numbers at 0, receiver

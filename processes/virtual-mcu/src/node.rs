@@ -97,6 +97,9 @@ pub struct Args {
     pub reset_after: Option<u64>,
     #[arg(long, value_enum, default_value_t = ResetPoint::CycleStart)]
     pub reset_at: ResetPoint,
+    /// After the reset's boot McuHello, run no cycle until a HostHello arrives.
+    #[arg(long)]
+    pub reset_waits_for_host_hello: bool,
 }
 
 /// What a run did, for the facts file and for tests.
@@ -159,10 +162,12 @@ pub fn run(args: &Args, termination: &Termination) -> Result<RunReport, Box<dyn 
             (Some(at_cycle), _) => Some(Reset {
                 at_cycle,
                 at: args.reset_at,
+                waits_for_host_hello: args.reset_waits_for_host_hello,
             }),
             (None, Some(at_cycle)) => Some(Reset {
                 at_cycle,
                 at: mcu.reset_at,
+                waits_for_host_hello: mcu.reset_waits_for_host_hello,
             }),
             (None, None) => None,
         },

@@ -12,6 +12,7 @@
 //! stall_counts_cycles = false  # true: the cycle counter counts the stalled slots
 //! reset_after = 20             # the board resets
 //! reset_at = "cycle-start"     # or "mid-cycle", "telemetry"
+//! reset_waits_for_host_hello = false  # true: after its boot, no cycle until a HostHello
 //! ```
 //!
 //! The same as the `--lose-telemetry-*`, `--stall-*` and `--reset-*` flags of a virtual-mcu
@@ -38,6 +39,8 @@ pub struct McuSettings {
     /// Reset the board this many cycles after the first host Setpoint, at `reset_at`.
     pub reset_after: Option<u64>,
     pub reset_at: ResetPoint,
+    /// After the reset's boot McuHello, the board runs no cycle until a HostHello arrives.
+    pub reset_waits_for_host_hello: bool,
 }
 
 impl McuSettings {
@@ -50,6 +53,7 @@ impl McuSettings {
         stall_counts_cycles: false,
         reset_after: None,
         reset_at: ResetPoint::CycleStart,
+        reset_waits_for_host_hello: false,
     };
 }
 
