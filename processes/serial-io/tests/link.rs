@@ -748,7 +748,9 @@ fn a_missing_port_is_a_clear_error() {
 #[test]
 fn a_stop_command_stops_the_wheels_at_once() {
     let (ns, dir) = unique();
-    let mcu = start_mcu(&dir, &[]);
+    // At 4x: at 10x a loaded machine's late answers are refused for their age (2 cycles of
+    // 48 ms) and the robot may not reach speed within the test's cycles.
+    let mcu = start_mcu_scaled(&dir, &[], GAP_TIME_SCALE);
     let mut planner = Planner::new(&ns);
     let bus = Bus::open(&ns, "test-launcher").unwrap();
     let mut commands = bus.output::<shared_types::Command>().unwrap();
