@@ -11,7 +11,7 @@ use crate::bridge::{telemetry_sample, wheel_pair, wire_time_ns, CycleCounter, Se
 use crate::counters::{BadFrames, Counters};
 use link_protocol::{
     encode, handshake_check, DecodeError, Decoder, Frame, HostHello, McuHello, Message, SeqClass,
-    SequenceTracker, Setpoint, Telemetry as WireTelemetry, WheelSpeeds as WireSpeeds,
+    SequenceTracker, Setpoint, StatusFlags, Telemetry as WireTelemetry, WheelSpeeds as WireSpeeds,
     MAX_FRAME_LEN,
 };
 use runtime::{Clock, RuntimeError};
@@ -88,6 +88,17 @@ pub struct LinkMachine {
     hellos_outstanding: u32,
     /// Telemetry was taken since the McuHello that brought the link up.
     telemetry_since_hello: bool,
+    /// Telemetry was taken at all: from then on the board has run cycles of the mission.
+    telemetry_ever: bool,
+    /// Frames rejected while linked since the last Telemetry taken: the sequence numbers of
+    /// the next Telemetry count them as lost, unless a reset restarts the numbering first.
+    bad_since_telemetry: u64,
+    /// The port was lost after telemetry flowed (why): the McuHello after reopening it is a
+    /// reset (opening the port resets an Arduino; an unplugged board lost its power).
+    reopened_mid_run: Option<String>,
+    /// A reset mid-run was seen and Stop sent: the fault the run ends with, once a Telemetry
+    /// of the board reports the wheels stopped or at the deadline (ns) without one.
+    resetting: Option<(u64, String)>,
     /// Host cycle of the newest telemetry when the last setpoint arrived.
     last_setpoint_cycle: Option<u64>,
     stale_stopped: bool,
@@ -120,6 +131,10 @@ impl LinkMachine {
             last_clock: None,
             hellos_outstanding: 0,
             telemetry_since_hello: false,
+            telemetry_ever: false,
+            bad_since_telemetry: 0,
+            reopened_mid_run: None,
+            resetting: None,
             last_setpoint_cycle: None,
             stale_stopped: false,
             stopped_by_command: false,
@@ -218,12 +233,20 @@ impl LinkMachine {
         }
         runtime::say!(
             "serial-io: FAULT: link to {} lost ({why}); no telemetry until it is back, \
-             reconnecting",
-            self.config.port_name
+             reconnecting{}",
+            self.config.port_name,
+            if self.telemetry_ever {
+                " (a reopened port is a reset: the run ends as a fault once the board answers)"
+            } else {
+                ""
+            }
         );
         wire.close();
         self.open = false;
         self.counters.link_losses += 1;
+        if self.telemetry_ever && self.reopened_mid_run.is_none() {
+            self.reopened_mid_run = Some(why.to_string());
+        }
         // The MCU's own watchdog covers the outage; the fail-safe re-arms with the first
         // setpoint after the reconnect (a cycle gap across the outage is not a stale stream).
         self.last_setpoint_cycle = None;
@@ -244,6 +267,7 @@ impl LinkMachine {
                 self.tracker.reset();
                 self.hellos_outstanding = 0;
                 self.telemetry_since_hello = false;
+                self.bad_since_telemetry = 0;
                 self.state = State::Handshaking {
                     deadline: now + self.hello_timeout_ns(),
                     next_hello: now + HELLO_REPEAT_NS,
@@ -282,6 +306,15 @@ impl LinkMachine {
 
     /// Acts on the timers; returns the next deadline.
     pub fn tick(&mut self, now: u64, wire: &mut impl Wire) -> Result<u64, Box<dyn Error>> {
+        if let Some((deadline, fault)) = &self.resetting {
+            if now < *deadline {
+                return Ok(*deadline);
+            }
+            return Err(Box::new(runtime::McuReset(format!(
+                "{fault}; no Telemetry of the board confirmed the stop within {} ms",
+                self.config.silence_ns / 1_000_000
+            ))));
+        }
         match self.state {
             State::Down { retry_at } if now >= retry_at => self.open(now, wire)?,
             State::Handshaking { deadline, .. } if now >= deadline => {
@@ -370,6 +403,7 @@ impl LinkMachine {
                     Some(Err(e)) => {
                         if self.is_up() {
                             self.bad_linked.count(&e);
+                            self.bad_since_telemetry += 1;
                             self.report_bad_frame(&e);
                         } else {
                             self.bad_unlinked.count(&e);
@@ -404,6 +438,10 @@ impl LinkMachine {
         match frame.message {
             Message::McuHello(hello) => {
                 self.counters.mcu_hellos += 1;
+                if self.resetting.is_some() {
+                    // The answer to the reset's HostHello: the run is ending anyway.
+                    return Ok(());
+                }
                 let check = handshake_check(&hello)
                     .map_err(|e| e.to_string())
                     .and_then(|()| match &self.config.robot {
@@ -415,6 +453,20 @@ impl LinkMachine {
                     wire.close();
                     self.open = false;
                     return Err(format!("{}: {e}; link refused", self.config.port_name).into());
+                }
+                if let Some(lost) = self.reopened_mid_run.take() {
+                    // Whatever its seq: the host cannot tell a board that kept running from one
+                    // that reset when the port opened, so it takes the worse.
+                    let why = format!(
+                        "the port was reopened after the link was lost ({lost}): opening the \
+                         port resets an Arduino (DTR), and an unplugged board lost its power"
+                    );
+                    // Up, so that the board's Telemetry can confirm the stop.
+                    self.state = State::Up {
+                        hello,
+                        last_frame_ns: arrived,
+                    };
+                    return self.mcu_reset(arrived, &why, wire);
                 }
                 let was_up = self.is_up();
                 // A boot McuHello (seq 0: the MCU numbers its frames from 0 at boot) or one
@@ -457,6 +509,9 @@ impl LinkMachine {
                     hello,
                     last_frame_ns: arrived,
                 };
+                if let Some((_, fault)) = &self.resetting {
+                    return self.confirm_reset_stop(&w, &hello, arrived, fault.clone(), uplink);
+                }
                 // Frames lost on the wire since the last one (unknown after a resync).
                 let lost = match self.tracker.classify(frame.seq) {
                     SeqClass::Duplicate => {
@@ -476,9 +531,15 @@ impl LinkMachine {
                         Some(u64::from(lost))
                     }
                 };
+                // The rejected frames since the last Telemetry are in `lost` (or unknown after
+                // a resync); a Telemetry that shows a reset restarted the numbering, so they
+                // are counted there.
+                let rejected = std::mem::take(&mut self.bad_since_telemetry);
                 if let Some(why) = self.reset_evidence(&w) {
+                    self.bad_since_telemetry = rejected;
                     return self.mcu_reset(arrived, &why, wire);
                 }
+                self.telemetry_ever = true;
                 self.telemetry_since_hello = true;
                 let cycle = self.cycles.next(w.cycle);
                 self.last_telemetry_len = len;
@@ -525,12 +586,14 @@ impl LinkMachine {
         None
     }
 
-    /// The board reset mid-run. Policy (docs/protocol.md section 7): the run ends as a fault
+    /// The board reset mid-run. Policy (docs/protocol.md section 7.1): the run ends as a fault
     /// with the wheels stopped. The counts and the motion since the last Telemetry went with
     /// the board's RAM, so the pose can no longer be measured, and a pose that is not
     /// measured must not end the mission as reached. A HostHello first (a board that waits for
-    /// one after its boot answers it), then Stop; no setpoint is written any more, no
-    /// telemetry published; the error ends the process with `runtime::EXIT_MCU_RESET`.
+    /// one after its boot answers it), then Stop; no setpoint is written any more. The first
+    /// Telemetry that reports `STOPPED` is published (the run sees the robot stopped) and ends
+    /// the process with `runtime::EXIT_MCU_RESET` ([`Self::confirm_reset_stop`]); so does the
+    /// silence limit without one ([`Self::tick`]).
     fn mcu_reset(
         &mut self,
         now: u64,
@@ -538,6 +601,15 @@ impl LinkMachine {
         wire: &mut impl Wire,
     ) -> Result<(), Box<dyn Error>> {
         self.counters.mcu_resets += 1;
+        // Frames the board sent before it reset that arrived cut or corrupted (a reset while
+        // a Telemetry was on the wire): its numbering restarted, so no later seq counts them.
+        let cut = std::mem::take(&mut self.bad_since_telemetry);
+        self.counters.lost_frames += cut;
+        let cut_note = match cut {
+            0 => String::new(),
+            1 => "; 1 frame before it arrived cut or corrupted, counted as lost".to_string(),
+            n => format!("; {n} frames before it arrived cut or corrupted, counted as lost"),
+        };
         if let Err(e) = self.send(wire, Message::HostHello(HostHello::current())) {
             self.lose(now, &format!("writing HostHello: {e}"), wire);
         }
@@ -546,11 +618,41 @@ impl LinkMachine {
         let last = self
             .last_clock
             .map_or_else(|| "none".to_string(), |(_, c, _)| c.to_string());
-        Err(Box::new(runtime::McuReset(format!(
+        let fault = format!(
             "FAULT: the microcontroller on {} reset during the run ({why}; last Telemetry at \
-             MCU cycle {last}): the motion since then is lost with its RAM, so the pose is no \
-             longer measured; wheels stopped, the run ends as a fault",
+             MCU cycle {last}{cut_note}): the motion since then is lost with its RAM, so the \
+             pose is no longer measured; Stop sent, the run ends as a fault",
             self.config.port_name
+        );
+        runtime::say!("serial-io: {fault}; waiting for the board to report its wheels stopped");
+        self.resetting = Some((now.saturating_add(self.config.silence_ns), fault));
+        Ok(())
+    }
+
+    /// A Telemetry after a reset's Stop: one that reports `STOPPED` is published, so that the
+    /// run sees the wheels stopped, and ends the process with the reset's fault; others are
+    /// dropped.
+    fn confirm_reset_stop(
+        &mut self,
+        w: &WireTelemetry,
+        hello: &McuHello,
+        arrived: u64,
+        fault: String,
+        uplink: &mut impl Uplink,
+    ) -> Result<(), Box<dyn Error>> {
+        if !w.status.contains(StatusFlags::STOPPED) {
+            return Ok(());
+        }
+        let cycle = self.cycles.next(w.cycle);
+        let mut t = telemetry_sample(w, hello, cycle, WheelPair::default(), 0);
+        t.header.stamps.set(Stamp::TelemetryArrived, arrived);
+        if self.streaming || uplink.subscribers_ready() {
+            uplink.publish(t)?;
+            self.counters.telemetry_published += 1;
+        }
+        Err(Box::new(runtime::McuReset(format!(
+            "{fault}; the board reports its wheels stopped (MCU cycle {})",
+            w.cycle
         ))))
     }
 
@@ -946,6 +1048,107 @@ mod tests {
         r.hello();
         assert!(r.m.is_up());
         assert_eq!(r.m.counters.reconnects, 1);
+    }
+
+    /// A reset while a Telemetry is on the wire: the cut frame is rejected, then the boot
+    /// McuHello restarts the board's numbering, so no later seq would count the cut frame. It
+    /// is counted as lost, and the fault says so.
+    #[test]
+    fn a_telemetry_cut_by_a_reset_is_counted_as_lost() {
+        let mut r = Rig::linked();
+        for _ in 0..3 {
+            r.telemetry();
+        }
+        assert_eq!(r.m.counters.lost_frames, 0);
+        let mut f = [0u8; MAX_FRAME_LEN];
+        let (_, n) = r.fw.run_cycle(&mut f);
+        r.feed(&f[..n / 2]).expect("half a frame");
+        r.fw.boot_slot();
+        let mut h = [0u8; MAX_FRAME_LEN];
+        let m = r.fw.hello_frame(&mut h);
+        let mut boot = vec![0u8];
+        boot.extend_from_slice(&h[..m]);
+        r.feed(&boot)
+            .expect("a reset mid-run: HostHello and Stop sent");
+        assert!(matches!(
+            r.wire.take_messages()[..],
+            [
+                Message::HostHello(_),
+                Message::Stop,
+                Message::Stop,
+                Message::Stop
+            ]
+        ));
+        let published = r.up.published.len();
+        // The rebooted board's first Telemetry (stopped since its boot) confirms the stop.
+        let mut f = [0u8; MAX_FRAME_LEN];
+        let (_, n) = r.fw.run_cycle(&mut f);
+        let e = r.feed(&f[..n]).expect_err("the reset's fault");
+        assert!(e.downcast_ref::<runtime::McuReset>().is_some(), "{e}");
+        assert!(
+            e.to_string()
+                .contains("the board reports its wheels stopped"),
+            "{e}"
+        );
+        assert_eq!(r.up.published.len(), published + 1);
+        let last = r.up.published[published];
+        assert_ne!(last.status & shared_types::STATUS_STOPPED, 0, "{last:?}");
+        assert!(
+            e.to_string()
+                .contains("1 frame before it arrived cut or corrupted, counted as lost"),
+            "{e}"
+        );
+        assert_eq!(r.m.counters.lost_frames, 1);
+        assert_eq!(r.m.counters.mcu_resets, 1);
+    }
+
+    /// Reopening the port after telemetry flowed is a reset, whatever the McuHello's seq (on
+    /// an Arduino opening the port resets the board): HostHello, Stop, the reset's fault.
+    #[test]
+    fn a_port_reopened_mid_run_is_a_reset() {
+        let mut r = Rig::linked();
+        r.telemetry();
+        r.telemetry();
+        let now = r.clock.now_ns();
+        r.m.lose(now, "read error", &mut r.wire);
+        r.clock.advance_ns(BACKOFF_MIN_NS);
+        r.m.tick(r.clock.now_ns(), &mut r.wire).expect("reopened");
+        assert!(matches!(r.m.state(), State::Handshaking { .. }));
+        assert!(matches!(
+            r.wire.take_messages()[..],
+            [Message::HostHello(_)]
+        ));
+        // This board kept running (its McuHello answers the HostHello, seq not 0).
+        let mut f = [0u8; MAX_FRAME_LEN];
+        let n = r.fw.hello_frame(&mut f);
+        r.feed(&f[..n]).expect("a reset: HostHello and Stop sent");
+        let sent = r.wire.take_messages();
+        assert!(
+            matches!(
+                sent[..],
+                [
+                    Message::HostHello(_),
+                    Message::Stop,
+                    Message::Stop,
+                    Message::Stop
+                ]
+            ),
+            "{sent:?}"
+        );
+        assert_eq!(r.m.counters.mcu_resets, 1);
+        assert_eq!(r.m.counters.reconnects, 0);
+        // No Telemetry confirms the stop: the fault at the silence limit, saying so.
+        r.clock.advance_ns(3_000_000_000);
+        let e =
+            r.m.tick(r.clock.now_ns(), &mut r.wire)
+                .expect_err("the fault");
+        assert!(e.downcast_ref::<runtime::McuReset>().is_some(), "{e}");
+        assert!(e.to_string().contains("the port was reopened"), "{e}");
+        assert!(
+            e.to_string()
+                .contains("no Telemetry of the board confirmed"),
+            "{e}"
+        );
     }
 
     #[test]

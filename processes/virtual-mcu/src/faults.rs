@@ -44,7 +44,8 @@ pub struct Stall {
 }
 
 /// Where in its cycle a scheduled reset hits the board.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum ResetPoint {
     /// Before the cycle runs: the last Telemetry went out whole.
     CycleStart,
@@ -60,6 +61,9 @@ pub enum ResetPoint {
 pub struct Reset {
     pub at_cycle: u64,
     pub at: ResetPoint,
+    /// After its boot McuHello the board waits for a HostHello before it runs a cycle (a
+    /// firmware written that way; this project's does not wait).
+    pub waits_for_host_hello: bool,
 }
 
 /// What to inject (all probabilities in [0, 1]).
