@@ -125,7 +125,7 @@ fn a_websocket_client_sees_tf_and_poses_every_cycle_of_a_live_run() {
         assert!(!caps.contains(&json!(refused)), "{refused} in {caps:?}");
     }
     let mut channels: BTreeMap<String, (u64, Value)> = BTreeMap::new();
-    while channels.len() < 10 {
+    while channels.len() < 13 {
         let m = next_json(&mut ws);
         if m["op"] != "advertise" {
             continue;
@@ -143,6 +143,7 @@ fn a_websocket_client_sees_tf_and_poses_every_cycle_of_a_live_run() {
         "/scene",
         "/world",
         "/scan",
+        "/goal_status",
         "apfnav/telemetry",
         "apfnav/pose",
         "apfnav/setpoint",
@@ -271,4 +272,351 @@ fn a_remote_bind_address_is_refused_without_allow_remote() {
         "{err}"
     );
     assert!(!out.join("summary.json").exists(), "nothing started");
+}
+
+/// A namespace of its own per run, so that the test can open the run's bus.
+fn namespace(tag: &str) -> String {
+    static N: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    format!("{tag}{}_{n}", std::process::id())
+}
+
+/// A real-time run (about 30 s: time to talk to the bridge) on its own namespace, the bridge
+/// holding it until a client subscribed.
+fn start_goal_run(out: &Path, ns: &str, goals: bool) -> Child {
+    let mut c = Command::new(EXE);
+    c.arg("--config")
+        .arg(repo().join("launch.toml"))
+        .arg("--out")
+        .arg(out)
+        .args(["--quiet", "--max-duration", "120s", "--namespace", ns])
+        .args(["--swap", "foxglove=builtin"])
+        .args(["--set", "foxglove.bind=\"127.0.0.1:0\""])
+        .args(["--set", "foxglove.wait_for_client=true"]);
+    if goals {
+        c.arg("--goals");
+    }
+    c.stdout(std::process::Stdio::null());
+    c.spawn().expect("launcher starts")
+}
+
+/// serverInfo, then the server's channels by topic.
+fn handshake(ws: &mut Ws) -> (Value, BTreeMap<String, u64>) {
+    let info = next_json(ws);
+    assert_eq!(info["op"], "serverInfo", "{info}");
+    let mut channels = BTreeMap::new();
+    while !channels.contains_key("/goal_status") {
+        let m = next_json(ws);
+        if m["op"] != "advertise" {
+            continue;
+        }
+        for c in m["channels"].as_array().expect("channels") {
+            let topic = c["topic"].as_str().expect("topic").to_string();
+            channels.insert(topic, c["id"].as_u64().expect("id"));
+        }
+    }
+    (info, channels)
+}
+
+fn send_json(ws: &mut Ws, v: Value) {
+    ws.send(Message::text(v.to_string())).expect("send");
+}
+
+/// A client `messageData` frame: opcode 1, the client channel id, the payload.
+fn publish(ws: &mut Ws, channel: u32, payload: &str) {
+    let mut frame = vec![1u8];
+    frame.extend_from_slice(&channel.to_le_bytes());
+    frame.extend_from_slice(payload.as_bytes());
+    ws.send(Message::binary(frame)).expect("publish");
+}
+
+fn pose_stamped(frame: &str, x: f64, y: f64, yaw: f64) -> String {
+    json!({
+        "header": { "stamp": { "sec": 0, "nanosec": 0 }, "frame_id": frame },
+        "pose": {
+            "position": { "x": x, "y": y, "z": 0.0 },
+            "orientation": { "x": 0.0, "y": 0.0, "z": (yaw / 2.0).sin(), "w": (yaw / 2.0).cos() },
+        },
+    })
+    .to_string()
+}
+
+/// Reads until `done` says the `/goal_status` messages and server statuses so far suffice.
+fn read_statuses(
+    ws: &mut Ws,
+    goal_status_sub: u32,
+    mut done: impl FnMut(&[Value], &[Value]) -> bool,
+) -> (Vec<Value>, Vec<Value>) {
+    let (mut goal_status, mut server_status) = (Vec::new(), Vec::new());
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !done(&goal_status, &server_status) {
+        assert!(
+            Instant::now() < deadline,
+            "waiting for statuses; /goal_status {goal_status:?}, server {server_status:?}"
+        );
+        match ws.read().expect("the bridge is up") {
+            Message::Binary(b) => {
+                if let Some((id, v)) = message_data(&b) {
+                    if id == goal_status_sub {
+                        goal_status.push(v);
+                    }
+                }
+            }
+            Message::Text(t) => {
+                let v: Value = serde_json::from_str(t.as_str()).expect("JSON");
+                if v["op"] == "status" {
+                    server_status.push(v);
+                }
+            }
+            _ => {}
+        }
+    }
+    (goal_status, server_status)
+}
+
+/// Takes the goals the bridge published on the run's bus until `n` came.
+fn take_goals(
+    input: &runtime::Input<shared_types::GoalSample>,
+    n: usize,
+) -> Vec<shared_types::GoalSample> {
+    let mut got = Vec::new();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while got.len() < n {
+        assert!(Instant::now() < deadline, "goals on the bus: {got:?}");
+        match input.try_take().expect("receive") {
+            Some(g) => got.push(g),
+            None => std::thread::sleep(Duration::from_millis(10)),
+        }
+    }
+    got
+}
+
+#[test]
+fn a_clients_goal_pose_reaches_the_bus_and_the_runs_goal_states_reach_the_client() {
+    use shared_types::{GoalRefusal, GoalSample, GoalSource, GoalState, GoalStatusSample};
+    let (out, ns) = (temp_dir("foxglove-goals"), namespace("fxg"));
+    let mut child = start_goal_run(&out, &ns, true);
+    let address = wait_address(&out, &mut child);
+    // The test stands in for the mission: it reads the `goal` service and answers on
+    // `goal_status`, as the planner will.
+    let bus = runtime::Bus::open(&ns, "test-mission").expect("the run's bus");
+    let goals_in = bus.input::<GoalSample>(64).expect("goal input");
+    let mut status_out = bus.output::<GoalStatusSample>().expect("status output");
+
+    let mut ws = connect(&address);
+    let (info, channels) = handshake(&mut ws);
+    let caps = info["capabilities"].as_array().cloned().unwrap_or_default();
+    assert_eq!(caps, vec![json!("clientPublish")], "{info}");
+    assert_eq!(info["supportedEncodings"], json!(["json"]), "{info}");
+    send_json(
+        &mut ws,
+        json!({ "op": "subscribe", "subscriptions": [{ "id": 0, "channelId": channels["/goal_status"] }] }),
+    );
+    let channel = |id: u32, topic: &str, encoding: &str, schema: &str| json!({ "id": id, "topic": topic, "encoding": encoding, "schemaName": schema });
+    send_json(
+        &mut ws,
+        json!({ "op": "advertise", "channels": [
+            channel(1, "/goal_pose", "json", "geometry_msgs/msg/PoseStamped"),
+            channel(2, "/goal_pose", "json", "foxglove.PoseInFrame"),
+            channel(3, "/cmd_vel", "json", "geometry_msgs/msg/Twist"),
+            channel(4, "/goal_pose", "cdr", "geometry_msgs/msg/PoseStamped"),
+            channel(5, "/goal_pose", "json", "geometry_msgs/msg/PointStamped"),
+        ]}),
+    );
+
+    // Two goals, the way the 3D panel's pose tool and a PoseInFrame publisher send them.
+    publish(
+        &mut ws,
+        1,
+        &pose_stamped("world", 2.0, 1.0, std::f64::consts::FRAC_PI_2),
+    );
+    let in_frame = json!({
+        "timestamp": { "sec": 0, "nsec": 0 }, "frame_id": "world",
+        "pose": { "position": { "x": 1.5, "y": 0.5, "z": 0.0 },
+                  "orientation": { "x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0 } },
+    });
+    publish(&mut ws, 2, &in_frame.to_string());
+    let got = take_goals(&goals_in, 2);
+    for (g, (x, y, heading)) in got
+        .iter()
+        .zip([(2.0, 1.0, std::f64::consts::FRAC_PI_2), (1.5, 0.5, 0.0)])
+    {
+        assert_eq!((g.x_m, g.y_m), (x, y), "{g:?}");
+        assert!(
+            (g.heading_rad - heading).abs() < 1e-9 && g.has_heading == 1,
+            "{g:?}"
+        );
+        assert_eq!(g.source, GoalSource::Foxglove as u32);
+        assert_eq!(g.refusal(), GoalRefusal::None, "{g:?}");
+    }
+    assert!(got[1].id > got[0].id, "ids go up: {got:?}");
+
+    // The run's answers (here the stand-in mission's) reach the client on /goal_status.
+    let answer = |g: &GoalSample, state: GoalState, refusal: GoalRefusal| GoalStatusSample {
+        id: g.id,
+        source: g.source,
+        state: state as u32,
+        refusal: refusal as u32,
+        x_m: g.x_m,
+        y_m: g.y_m,
+        estimated_error_m: 1.25,
+        ..GoalStatusSample::default()
+    };
+    status_out
+        .publish(answer(&got[0], GoalState::Active, GoalRefusal::None))
+        .expect("status");
+    status_out
+        .publish(answer(
+            &got[1],
+            GoalState::Refused,
+            GoalRefusal::InsideObstacle,
+        ))
+        .expect("status");
+    let (goal_status, _) = read_statuses(&mut ws, 0, |g, _| g.len() >= 2);
+    assert_eq!(goal_status[0]["id"], got[0].id, "{goal_status:?}");
+    assert_eq!(goal_status[0]["state"], "active");
+    assert_eq!(goal_status[1]["state"], "refused");
+    assert_eq!(goal_status[1]["refusal"], "inside_obstacle");
+    assert!(
+        goal_status[1]["reason"]
+            .as_str()
+            .is_some_and(|r| r.contains("obstacle")),
+        "{goal_status:?}"
+    );
+
+    // Everything else is refused, told to the client and on /goal_status, never on the bus.
+    // Spaced so that the rate (a burst of 5, then 2 per second) takes each.
+    let refused = [
+        (
+            3,
+            pose_stamped("world", 1.0, 1.0, 0.0),
+            "topic \"/cmd_vel\"",
+        ),
+        (4, pose_stamped("world", 1.0, 1.0, 0.0), "encoding \"cdr\""),
+        (
+            5,
+            pose_stamped("world", 1.0, 1.0, 0.0),
+            "schema \"geometry_msgs/msg/PointStamped\"",
+        ),
+        (1, "{\"header\":".to_string(), "malformed"),
+        (1, pose_stamped("map", 1.0, 1.0, 0.0), "frame_id \"map\""),
+    ];
+    for (ch, payload, _) in &refused {
+        std::thread::sleep(Duration::from_millis(600));
+        publish(&mut ws, *ch, payload);
+    }
+    let (goal_status, server_status) = read_statuses(&mut ws, 0, |g, _| g.len() >= refused.len());
+    for ((_, _, why), status) in refused.iter().zip(&goal_status) {
+        assert_eq!(status["state"], "refused", "{status}");
+        assert_eq!(status["refusal"], "malformed", "{status}");
+        assert_eq!(status["id"], 0, "{status}");
+        let reason = status["reason"].as_str().unwrap_or("");
+        assert!(reason.contains(why), "{why:?} not in {reason:?}");
+    }
+    assert!(
+        server_status.iter().any(|s| s["message"]
+            .as_str()
+            .is_some_and(|m| m.contains("goal refused"))),
+        "{server_status:?}"
+    );
+
+    // A flood: only what the rate allows is read at all, and none of it is a goal.
+    let flood = 30;
+    let started = Instant::now();
+    for _ in 0..flood {
+        publish(&mut ws, 3, &pose_stamped("world", 1.0, 1.0, 0.0));
+    }
+    let flood_s = started.elapsed().as_secs_f64();
+    // Then one more goal: once it is on the bus, everything sent before it was handled.
+    std::thread::sleep(Duration::from_millis(1200));
+    publish(&mut ws, 1, &pose_stamped("world", 0.5, 0.5, 0.0));
+    let last = take_goals(&goals_in, 1);
+    assert_eq!(
+        (last[0].x_m, last[0].y_m),
+        (0.5, 0.5),
+        "only the last goal came: {last:?}"
+    );
+    assert_eq!(
+        goals_in.try_take().expect("receive"),
+        None,
+        "nothing else on the bus"
+    );
+    drop((goals_in, status_out, bus));
+    let _ = ws.close(None);
+
+    let status = child.wait().expect("launcher exits");
+    let summary = read_json(&out.join("summary.json")).expect("summary.json");
+    assert!(status.success(), "{status}: {summary}");
+    // No mission takes goals yet: the run is the scenario's.
+    assert_eq!(summary["end_reason"], "goal_reached");
+    let c = &summary["processes"]["foxglove"]["facts"]["counters"]["goals"];
+    let n = |k: &str| c[k].as_u64().unwrap_or_else(|| panic!("{k} in {c}"));
+    assert_eq!(n("forwarded"), 3, "{c}");
+    assert_eq!(n("refused_encoding"), 1, "{c}");
+    assert_eq!(n("refused_schema"), 1, "{c}");
+    assert_eq!(n("refused_malformed"), 1, "{c}");
+    assert_eq!(n("refused_frame"), 1, "{c}");
+    // The flood's messages were refused by the rate or, within it, by their topic.
+    assert_eq!(n("refused_topic") - 1 + n("refused_flood"), flood, "{c}");
+    let allowed = (5.0 + 2.0 * flood_s).ceil() as u64;
+    assert!(n("refused_flood") >= flood - allowed, "{c} ({flood_s} s)");
+    assert_eq!(n("refused_not_accepted"), 0, "{c}");
+    assert!(n("statuses_sent") >= 7, "{c}");
+}
+
+#[test]
+fn without_accept_goals_the_server_is_read_only_and_a_published_goal_is_refused_and_counted() {
+    let (out, ns) = (temp_dir("foxglove-no-goals"), namespace("fxn"));
+    let mut child = start_goal_run(&out, &ns, false);
+    let address = wait_address(&out, &mut child);
+    let mut ws = connect(&address);
+    let (info, channels) = handshake(&mut ws);
+    let caps = info["capabilities"].as_array().cloned().unwrap_or_default();
+    assert!(!caps.contains(&json!("clientPublish")), "{info}");
+    send_json(
+        &mut ws,
+        json!({ "op": "subscribe", "subscriptions": [{ "id": 0, "channelId": channels["/goal_status"] }] }),
+    );
+    send_json(
+        &mut ws,
+        json!({ "op": "advertise", "channels": [
+            { "id": 1, "topic": "/goal_pose", "encoding": "json", "schemaName": "geometry_msgs/msg/PoseStamped" },
+        ]}),
+    );
+    publish(&mut ws, 1, &pose_stamped("world", 2.0, 1.0, 0.0));
+    // The SDK's server refuses both, the advertisement and the data, with an error status each.
+    let (_, server_status) = read_statuses(&mut ws, 0, |_, s| s.len() >= 2);
+    let messages: Vec<&str> = server_status
+        .iter()
+        .filter_map(|s| s["message"].as_str())
+        .collect();
+    assert!(messages[0].contains("clientPublish"), "{messages:?}");
+    assert!(messages[1].contains("Unknown channel"), "{messages:?}");
+    // Nothing could reach the bus: once the bridge is on it (its reader of goal states is
+    // there), it is no publisher of goals at all.
+    let bus = runtime::Bus::open(&ns, "test-observer").expect("the run's bus");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while bus
+        .subscriber_count::<shared_types::GoalStatusSample>()
+        .expect("count")
+        == 0
+    {
+        assert!(Instant::now() < deadline, "the bridge never joined the bus");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert_eq!(
+        bus.publisher_count::<shared_types::GoalSample>()
+            .expect("count"),
+        0
+    );
+    drop(bus);
+    let _ = ws.close(None);
+
+    let status = child.wait().expect("launcher exits");
+    let summary = read_json(&out.join("summary.json")).expect("summary.json");
+    assert!(status.success(), "{status}: {summary}");
+    assert_eq!(summary["end_reason"], "goal_reached", "the run unchanged");
+    let c = &summary["processes"]["foxglove"]["facts"]["counters"]["goals"];
+    assert_eq!(c["forwarded"], 0, "{c}");
+    assert!(c["refused_by_server"].as_u64() >= Some(2), "{c}");
 }

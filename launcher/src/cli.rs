@@ -197,6 +197,25 @@ struct RunArgs {
     /// 1 to 48 characters of A-Z, a-z, 0-9, '_' and '-'.
     #[arg(long, value_parser = parse_namespace)]
     namespace: Option<String>,
+    /// Let the bridges that are on take goals while the run goes: `/goal_pose` from Foxglove
+    /// clients, `<key_prefix>/goal` from Zenoh peers (foxglove.accept_goals and
+    /// zenoh.accept_goals = true). Starts no bridge: swap one in, e.g. --swap foxglove=builtin.
+    #[arg(long)]
+    goals: bool,
+}
+
+/// The settings `--goals` stands for.
+pub const GOALS_SETS: [&str; 2] = ["foxglove.accept_goals=true", "zenoh.accept_goals=true"];
+
+impl RunArgs {
+    /// `--set` as given, after what `--goals` stands for (so a `--set` may still override it).
+    fn all_sets(&self) -> Vec<String> {
+        let goals = GOALS_SETS
+            .iter()
+            .filter(|_| self.goals)
+            .map(|s| s.to_string());
+        goals.chain(self.sets.iter().cloned()).collect()
+    }
 }
 
 /// Entry of the `apf-nav` binary.
@@ -510,7 +529,7 @@ fn run_command(r: &RunArgs) -> i32 {
             return 1;
         }
     };
-    let launch = match Launch::load(&config, &r.sets, &r.swaps) {
+    let launch = match Launch::load(&config, &r.all_sets(), &r.swaps) {
         Ok(l) => l,
         Err(e) => {
             runtime::say!("error: {e}");

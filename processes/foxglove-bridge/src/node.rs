@@ -1,8 +1,10 @@
 //! The bridge process: the channels, the server, then `runtime::run_sink_after_cycle` over every service
 //! into [`BridgeSink`] until termination; the facts file at the end.
 
+use crate::intake::GoalIntake;
+use crate::sdk_refusals::SdkRefusals;
 use crate::server::{self, WORLD_TOPIC};
-use crate::sink::{BridgeSink, Out, ServiceOut};
+use crate::sink::{BridgeSink, GoalLane, Out, ServiceOut};
 use crate::{BridgeCounters, FoxgloveSection, SettingsError};
 use clap::Parser;
 use foxglove::{ChannelBuilder, Context, FoxgloveError, Schema};
@@ -53,10 +55,11 @@ pub enum BridgeError {
 #[derive(Debug, Parser)]
 #[command(
     name = "foxglove-bridge",
-    about = "Serves the run's services live over the Foxglove WebSocket protocol (read-only)"
+    about = "Serves the run's services live over the Foxglove WebSocket protocol, and takes goals from clients when accept_goals is on"
 )]
 pub struct Args {
-    /// The `[foxglove]` table of the launch file (`bind`, `allow_remote`, `message_backlog`).
+    /// The `[foxglove]` table of the launch file (`bind`, `allow_remote`, `message_backlog`,
+    /// `accept_goals`, ...).
     #[command(flatten)]
     pub foxglove: Settings<FoxgloveSection>,
     #[command(flatten)]
@@ -145,6 +148,17 @@ pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters
         views::schema::WORLD_SCHEMA_NAME,
         &views::schema::world(),
     )?;
+    let status_out = channel(
+        &ctx,
+        views::goal::GOAL_STATUS_TOPIC,
+        views::goal::GOAL_STATUS_SCHEMA_NAME,
+        &views::goal::goal_status_schema(),
+    )?;
+    // Before the server's threads start, so that every refusal of theirs is counted.
+    let sdk_refusals = SdkRefusals::install();
+    let accept_goals = args.foxglove.accept_goals;
+    let first_goal_id = (unix_minus_monotonic_ns(0) / 1000).clamp(1, i128::from(u64::MAX)) as u64;
+    let (intake, intake_rx) = GoalIntake::new(accept_goals, first_goal_id);
     // Pin first: the server's tokio threads inherit this thread's CPU set, so they share the
     // bridge's core instead of landing on the pipeline's. (No SCHED_FIFO for them: only the
     // sink thread gets the slot's priority, in `common.start` below.)
@@ -158,11 +172,16 @@ pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters
             ));
         }
     }
-    let live = server::start(&ctx, &args.foxglove)?;
+    let live = server::start(&ctx, &args.foxglove, intake)?;
     std::fs::create_dir_all(&args.out)
         .map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
     write_address(&args.out, live.address)?;
-    runtime::say!("foxglove-bridge: serving ws://{} (read-only)", live.address);
+    let mode = if accept_goals {
+        "taking goals on /goal_pose"
+    } else {
+        "read-only"
+    };
+    runtime::say!("foxglove-bridge: serving ws://{} ({mode})", live.address);
     if args.foxglove.wait_for_client {
         runtime::say!("foxglove-bridge: waiting for a client to subscribe before joining the run");
         if !live.watch.wait_subscribed(|| termination.requested()) {
@@ -181,6 +200,20 @@ pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters
         None => {}
     }
     let inputs = AfterCycleInputs::open(&bus, 256)?;
+    let goals = GoalLane {
+        status_out,
+        status_in: bus.input(64)?,
+        intake: intake_rx,
+        // Without accept_goals the bridge is no publisher of goals at all.
+        goal_out: if accept_goals {
+            Some(bus.output()?)
+        } else {
+            None
+        },
+        forwarded: 0,
+        cycle: 0,
+        sdk_refusals,
+    };
     let mut sink = BridgeSink {
         services: service_outs,
         views: view_outs,
@@ -193,6 +226,7 @@ pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters
         received: 0,
         missed: 0,
         unsubscribed: 0,
+        goals,
     };
     // Woken once per cycle (its report): the bridge adds no wake-up to the cycle's path. The
     // tick bounds how late a new client's /scene and /world come, and samples of a link

@@ -1,9 +1,12 @@
-//! The Foxglove SDK's WebSocket server: started on the configured address, read-only (no
-//! capabilities advertised: no client publishing, services, parameters or assets), and a
-//! listener that counts clients and notes who asked for the latched `/scene` and `/world`.
+//! The Foxglove SDK's WebSocket server: started on the configured address, read-only unless
+//! `accept_goals` (then only `clientPublish` with the JSON encoding; never services, parameters
+//! or assets), and a listener that counts clients, notes who asked for the latched `/scene` and
+//! `/world`, and hands what clients publish to the [`GoalIntake`].
 
+use crate::goal_pose::JSON_ENCODING;
+use crate::intake::GoalIntake;
 use crate::settings::FoxgloveSettings;
-use foxglove::websocket::{ChannelView, Client, ServerListener};
+use foxglove::websocket::{Capability, ChannelView, Client, ClientChannel, ServerListener};
 use foxglove::{Context, WebSocketServerHandle};
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -18,7 +21,7 @@ pub const WORLD_TOPIC: &str = "/world";
 pub const SUBSCRIPTIONS_SETTLE: Duration = Duration::from_millis(200);
 
 /// What the server's callbacks saw (they run on the SDK's threads).
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub struct Watch {
     pub connected: AtomicU64,
     pub subscriptions: AtomicU64,
@@ -27,9 +30,21 @@ pub struct Watch {
     pub world_wanted: AtomicBool,
     /// Set (and signalled) at the first subscription.
     subscribed: (Mutex<bool>, Condvar),
+    /// Where client messages go.
+    pub intake: GoalIntake,
 }
 
 impl Watch {
+    pub fn new(intake: GoalIntake) -> Self {
+        Self {
+            connected: AtomicU64::new(0),
+            subscriptions: AtomicU64::new(0),
+            world_wanted: AtomicBool::new(false),
+            subscribed: (Mutex::new(false), Condvar::new()),
+            intake,
+        }
+    }
+
     /// Blocks until a client subscribed to a channel and its subscriptions settled (none new
     /// for [`SUBSCRIPTIONS_SETTLE`]), or `stop()` is true (checked every 100 ms); true when a
     /// client subscribed. A client's one `subscribe` message reaches the listener as one call
@@ -76,6 +91,14 @@ impl ServerListener for Watch {
             self.world_wanted.store(true, Ordering::Release);
         }
     }
+
+    fn on_client_advertise(&self, client: Client, channel: &ClientChannel) {
+        self.intake.on_advertise(&client, channel);
+    }
+
+    fn on_message_data(&self, client: Client, channel: &ClientChannel, payload: &[u8]) {
+        self.intake.on_message(&client, channel, payload);
+    }
 }
 
 pub struct Live {
@@ -84,16 +107,23 @@ pub struct Live {
     pub watch: Arc<Watch>,
 }
 
-/// Starts the server on `settings.bind` (checked first) for the channels of `ctx`.
+/// Starts the server on `settings.bind` (checked first) for the channels of `ctx`; client
+/// messages go to `intake`.
 pub fn start(
     ctx: &Arc<Context>,
     settings: &FoxgloveSettings,
+    intake: GoalIntake,
 ) -> Result<Live, crate::node::BridgeError> {
     settings.check()?;
-    let watch = Arc::new(Watch::default());
+    let watch = Arc::new(Watch::new(intake));
     let bind = settings.bind;
-    let handle = ctx
-        .websocket_server()
+    let mut server = ctx.websocket_server();
+    if settings.accept_goals {
+        server = server
+            .capabilities([Capability::ClientPublish])
+            .supported_encodings([JSON_ENCODING]);
+    }
+    let handle = server
         .name("apf-nav")
         .bind(bind.ip().to_string(), bind.port())
         .message_backlog_size(settings.message_backlog)

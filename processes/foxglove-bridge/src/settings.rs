@@ -27,6 +27,10 @@ pub struct FoxgloveSettings {
     /// never delays the link, odometry or planner on the same core (docs/live-view.md has the
     /// measurement).
     pub sched_idle: bool,
+    /// Take goals from clients: declare the `clientPublish` capability (JSON) and forward each
+    /// valid `/goal_pose` message to the run's `goal` service. Off, the server stays read-only
+    /// (the launcher's `--goals` turns it on).
+    pub accept_goals: bool,
 }
 
 impl Default for FoxgloveSettings {
@@ -37,6 +41,7 @@ impl Default for FoxgloveSettings {
             message_backlog: DEFAULT_MESSAGE_BACKLOG,
             wait_for_client: false,
             sched_idle: true,
+            accept_goals: false,
         }
     }
 }
@@ -91,6 +96,7 @@ mod tests {
         let s = parse("").expect("parses");
         assert_eq!(s.bind.to_string(), "127.0.0.1:8765");
         assert!(!s.allow_remote);
+        assert!(!s.accept_goals, "read-only unless asked");
         s.check().expect("the defaults are usable");
     }
 

@@ -1,16 +1,20 @@
 //! The bridge as a `runtime::SampleSink`: each sample goes, as the logger's JSON, to its
 //! service's channel, and its Foxglove messages (`views::derived`) to theirs. A channel no
-//! client subscribed to costs a counter increment: nothing is encoded for it.
+//! client subscribed to costs a counter increment: nothing is encoded for it. After each
+//! wake-up it publishes the goals clients sent on the run's `goal` service, and puts every goal
+//! state of the run (`goal_status`) and the bridge's own refusals on `/goal_status`.
 
-use crate::counters::BridgeCounters;
+use crate::counters::{BridgeCounters, GoalCounters};
+use crate::intake::Intake;
 use crate::server::Watch;
 use foxglove::{PartialMetadata, RawChannel};
-use runtime::SampleSink;
+use runtime::{Input, Output, SampleSink};
 use serde::Serialize;
-use shared_types::Sample;
+use shared_types::{GoalSample, GoalStatusSample, Sample};
 use std::any::Any;
 use std::error::Error;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::Receiver;
 use std::sync::Arc;
 use views::derived::{Derived, View};
 
@@ -52,6 +56,24 @@ pub struct BridgeSink {
     pub received: u64,
     pub missed: u64,
     pub unsubscribed: u64,
+    pub goals: GoalLane,
+}
+
+/// Goals in and goal states out.
+pub struct GoalLane {
+    /// `/goal_status`.
+    pub status_out: Out,
+    /// The run's goal states.
+    pub status_in: Input<GoalStatusSample>,
+    /// What clients sent, checked (see `intake`).
+    pub intake: Receiver<Intake>,
+    /// The run's `goal` service; opened only when the bridge takes goals.
+    pub goal_out: Option<Output<GoalSample>>,
+    pub forwarded: u64,
+    /// The last cycle seen (a goal is stamped with it).
+    pub cycle: u64,
+    /// Error statuses the SDK sent to clients (`sdk_refusals`), if counted.
+    pub sdk_refusals: Option<Arc<AtomicU64>>,
 }
 
 /// Encodes `message` into `buf` and logs it on `out` if anyone listens; counts either way.
@@ -109,7 +131,7 @@ impl BridgeSink {
             .iter()
             .map(|s| &s.out)
             .chain(&self.views)
-            .chain(std::iter::once(&self.world));
+            .chain([&self.world, &self.goals.status_out]);
         BridgeCounters {
             address,
             received: self.received,
@@ -119,7 +141,54 @@ impl BridgeSink {
             clients_connected: self.watch.connected.load(Ordering::Relaxed),
             subscriptions: self.watch.subscriptions.load(Ordering::Relaxed),
             sent_by_topic: outs.map(|o| (o.topic.to_string(), o.sent)).collect(),
+            goals: self.goal_counters(),
         }
+    }
+
+    fn goal_counters(&self) -> GoalCounters {
+        let mut c = GoalCounters::default();
+        self.watch.intake.counters(&mut c);
+        c.forwarded = self.goals.forwarded;
+        c.statuses_sent = self.goals.status_out.sent;
+        c.refused_by_server = self
+            .goals
+            .sdk_refusals
+            .as_ref()
+            .map_or(0, |n| n.load(Ordering::Relaxed));
+        c
+    }
+
+    /// Publishes the goals clients sent, and sends the run's goal states and the refusals.
+    fn pass_goals(&mut self, unix_ns: u64) -> Result<(), Box<dyn Error>> {
+        let Self {
+            goals,
+            buf,
+            unsubscribed,
+            ..
+        } = self;
+        goals.status_in.clear_events();
+        while let Some(status) = goals.status_in.try_take()? {
+            let message = views::goal::goal_status_message(&status, None);
+            send(&mut goals.status_out, buf, unsubscribed, unix_ns, &message)?;
+        }
+        while let Ok(item) = goals.intake.try_recv() {
+            match item {
+                Intake::Goal(mut goal) => {
+                    // Queued only when the bridge takes goals, which opened the output.
+                    if let Some(out) = &mut goals.goal_out {
+                        goal.header.cycle = goals.cycle;
+                        out.publish(goal)?;
+                        goals.forwarded += 1;
+                    }
+                }
+                Intake::Refused(mut status, reason) => {
+                    status.header.cycle = goals.cycle;
+                    let message = views::goal::goal_status_message(&status, Some(&reason));
+                    send(&mut goals.status_out, buf, unsubscribed, unix_ns, &message)?;
+                }
+            }
+        }
+        Ok(())
     }
 }
 
@@ -150,6 +219,7 @@ impl SampleSink for BridgeSink {
             .find(|s| s.out.topic == T::SERVICE)
             .ok_or_else(|| format!("no channel for service {}", T::SERVICE))?;
         let seq = sample.header().seq;
+        self.goals.cycle = self.goals.cycle.max(sample.header().cycle);
         *received += 1;
         if let Some(last) = service.last_seq {
             // A lower number is a restarted publisher, not a loss.
@@ -171,6 +241,6 @@ impl SampleSink for BridgeSink {
         if self.watch.world_wanted.swap(false, Ordering::AcqRel) {
             self.send_world(self.unix_ns(now_ns))?;
         }
-        Ok(())
+        self.pass_goals(self.unix_ns(now_ns))
     }
 }

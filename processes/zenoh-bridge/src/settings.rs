@@ -28,6 +28,10 @@ pub struct ZenohSettings {
     /// With a remote slot: how long to wait at start for the other host's bridge.
     #[serde(with = "humantime_serde")]
     pub peer_timeout: Duration,
+    /// Take goals from Zenoh peers on `<key_prefix>/goal` into the run's `goal` service. Off, a
+    /// goal published there is refused (answered on `<key_prefix>/goal_status`) and counted,
+    /// and nothing enters the run (the launcher's `--goals` turns it on).
+    pub accept_goals: bool,
 }
 
 impl Default for ZenohSettings {
@@ -39,6 +43,7 @@ impl Default for ZenohSettings {
             connect: Vec::new(),
             allow_remote: false,
             peer_timeout: Duration::from_secs(30),
+            accept_goals: false,
         }
     }
 }
