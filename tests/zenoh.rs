@@ -636,3 +636,284 @@ fn a_remote_slot_waiting_for_its_peer_cannot_outlast_max_duration() {
         "{text}"
     );
 }
+
+/// A goal request as docs/zenoh.md lays it out (136 bytes): id @80, source @88 (3 = Zenoh),
+/// mode @92 (0 = replace), x_m @96, y_m @104, heading_rad @112, has_heading @120,
+/// precision_m @128.
+fn goal_bytes(id: u64, source: u32, x_m: f64, y_m: f64) -> Vec<u8> {
+    let mut b = vec![0u8; 136];
+    b[80..88].copy_from_slice(&id.to_le_bytes());
+    b[88..92].copy_from_slice(&source.to_le_bytes());
+    b[96..104].copy_from_slice(&x_m.to_le_bytes());
+    b[104..112].copy_from_slice(&y_m.to_le_bytes());
+    b
+}
+
+/// A goal state as docs/zenoh.md lays it out (128 bytes): (id @80, state @92, refusal @96).
+fn goal_status_fields(b: &[u8]) -> (u64, u32, u32) {
+    assert_eq!(b.len(), 128, "a GoalStatusSample");
+    let u32_at = |i: usize| u32::from_le_bytes(b[i..i + 4].try_into().expect("4 bytes"));
+    (
+        u64::from_le_bytes(b[80..88].try_into().expect("8 bytes")),
+        u32_at(92),
+        u32_at(96),
+    )
+}
+
+const GOAL_ENCODING: &str = "application/octet-stream;apfnav.GoalSample.v1";
+
+/// A real-time run (about 30 s) with the bridge listening on `port`, on its own namespace.
+fn goal_run(out: &Path, port: u16, keys: &(String, String), ns: &str, goals: bool) -> Child {
+    let mut c = Command::new(EXE);
+    c.arg("--config")
+        .arg(repo().join("launch.toml"))
+        .arg("--out")
+        .arg(out)
+        .args(["--quiet", "--max-duration", "120s", "--namespace", ns])
+        .args(["--swap", "zenoh=builtin"])
+        .args(["--set", &format!("zenoh.key_prefix=\"{}\"", keys.0)])
+        .args(["--set", &format!("zenoh.peer_prefix=\"{}\"", keys.1)])
+        .args([
+            "--set",
+            &format!(
+                "zenoh.listen={}",
+                toml_list(&format!("tcp/127.0.0.1:{port}"))
+            ),
+        ]);
+    if goals {
+        c.arg("--goals");
+    }
+    c.stdout(Stdio::null()).stderr(Stdio::null());
+    c.spawn().expect("launcher starts")
+}
+
+/// The test's peer, once the run's bridge is there (its liveliness token is declared after its
+/// subscribers), with the goal states it hears.
+fn goal_peer(port: u16, keys: &(String, String)) -> (zenoh::Session, Received) {
+    let session = peer_session(port);
+    let alive = format!("{}/bridge_alive", keys.0);
+    let deadline = Instant::now() + Duration::from_secs(60);
+    'wait: loop {
+        assert!(Instant::now() < deadline, "the bridge never appeared");
+        let replies = session.liveliness().get(&alive).wait().expect("liveliness");
+        while let Ok(r) = replies.recv() {
+            if r.result().is_ok() {
+                break 'wait;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let heard: Received = Default::default();
+    let sink = std::sync::Arc::clone(&heard);
+    session
+        .declare_subscriber(format!("{}/goal_status", keys.0))
+        .callback(move |s| {
+            let item = (
+                s.key_expr().as_str().to_string(),
+                s.encoding().to_string(),
+                s.payload().to_bytes().into_owned(),
+            );
+            sink.lock().expect("lock").push(item);
+        })
+        .background()
+        .wait()
+        .expect("goal_status subscriber");
+    (session, heard)
+}
+
+fn put(session: &zenoh::Session, key: &str, encoding: &str, bytes: Vec<u8>) {
+    session
+        .put(key, bytes)
+        .encoding(zenoh::bytes::Encoding::from(encoding))
+        .wait()
+        .expect("put");
+}
+
+/// Waits until `heard` holds `n` goal states; returns (id, state, refusal) of each.
+fn goal_states(heard: &Received, n: usize) -> Vec<(u64, u32, u32)> {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        let got = heard.lock().expect("lock").clone();
+        if got.len() >= n {
+            return got
+                .iter()
+                .map(|(_, encoding, b)| {
+                    assert_eq!(
+                        encoding,
+                        "application/octet-stream;apfnav.GoalStatusSample.v1"
+                    );
+                    goal_status_fields(b)
+                })
+                .collect();
+        }
+        assert!(
+            Instant::now() < deadline,
+            "goal states heard: {}",
+            got.len()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn namespace(tag: &str) -> String {
+    static N: AtomicU32 = AtomicU32::new(0);
+    format!(
+        "{tag}{}_{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    )
+}
+
+/// The run's bus, once the bridge is on it (its reader of goal states is there).
+fn bus_with_bridge(ns: &str) -> runtime::Bus {
+    let bus = runtime::Bus::open(ns, "test-mission").expect("the run's bus");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while bus
+        .subscriber_count::<shared_types::GoalStatusSample>()
+        .expect("count")
+        == 0
+    {
+        assert!(Instant::now() < deadline, "the bridge never joined the bus");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    bus
+}
+
+#[test]
+fn goals_from_a_zenoh_peer_reach_the_bus_checked_and_the_runs_goal_states_reach_the_peer() {
+    use shared_types::{GoalRefusal, GoalSample, GoalState, GoalStatusSample};
+    let (port, keys, ns) = (free_port(), prefixes(), namespace("zg"));
+    let out = temp_dir("zenoh-goals");
+    let mut child = goal_run(&out, port, &keys, &ns, true);
+    wait_running(&out, 1);
+    // The test stands in for the mission: it reads `goal` and answers on `goal_status`.
+    let bus = bus_with_bridge(&ns);
+    let goals_in = bus.input::<GoalSample>(64).expect("goal input");
+    let mut status_out = bus.output::<GoalStatusSample>().expect("status output");
+    let (peer, heard) = goal_peer(port, &keys);
+    let key = format!("{}/goal", keys.0);
+
+    put(&peer, &key, GOAL_ENCODING, goal_bytes(11, 3, 2.0, 1.0));
+    put(
+        &peer,
+        &key,
+        GOAL_ENCODING,
+        goal_bytes(12, 3, 2.0, 1.0)[..100].to_vec(),
+    );
+    put(
+        &peer,
+        &key,
+        "application/octet-stream;apfnav.Other.v1",
+        goal_bytes(13, 3, 2.0, 1.0),
+    );
+    put(&peer, &key, GOAL_ENCODING, goal_bytes(14, 3, f64::NAN, 1.0));
+    put(&peer, &key, GOAL_ENCODING, goal_bytes(15, 1, 2.0, 1.0));
+    put(&peer, &key, GOAL_ENCODING, goal_bytes(16, 3, 0.5, 0.25));
+    // Only the two valid requests entered the run, whole and in order.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let mut got = Vec::new();
+    while got.len() < 2 {
+        assert!(Instant::now() < deadline, "goals on the bus: {got:?}");
+        match goals_in.try_take().expect("receive") {
+            Some(g) => got.push(g),
+            None => std::thread::sleep(Duration::from_millis(10)),
+        }
+    }
+    assert_eq!(
+        got.iter().map(|g| (g.id, g.x_m, g.y_m)).collect::<Vec<_>>(),
+        vec![(11, 2.0, 1.0), (16, 0.5, 0.25)]
+    );
+    assert_eq!(
+        goals_in.try_take().expect("receive"),
+        None,
+        "nothing else came"
+    );
+    // The refusals were answered on goal_status, each with its reason, before any state of
+    // the run (the bridge answers each request as it takes it).
+    let refused = goal_states(&heard, 4);
+    let refused_state = GoalState::Refused as u32;
+    assert_eq!(
+        refused,
+        vec![
+            (0, refused_state, GoalRefusal::Malformed as u32),
+            (0, refused_state, GoalRefusal::Malformed as u32),
+            (14, refused_state, GoalRefusal::NotFinite as u32),
+            (15, refused_state, GoalRefusal::Malformed as u32),
+        ]
+    );
+    // The run's own states go out on the same key.
+    for (g, state) in got.iter().zip([GoalState::Preempted, GoalState::Active]) {
+        status_out
+            .publish(GoalStatusSample {
+                id: g.id,
+                source: g.source,
+                state: state as u32,
+                x_m: g.x_m,
+                y_m: g.y_m,
+                ..GoalStatusSample::default()
+            })
+            .expect("status");
+    }
+    let states = goal_states(&heard, 6);
+    assert_eq!(
+        states[4..],
+        [
+            (11, GoalState::Preempted as u32, 0),
+            (16, GoalState::Active as u32, 0)
+        ]
+    );
+    drop((goals_in, status_out, bus, peer));
+
+    let status = child.wait().expect("launcher exits");
+    let s = summary(&out);
+    assert!(status.success(), "{status}: {s}");
+    assert_eq!(
+        s["end_reason"], "goal_reached",
+        "no mission takes goals yet"
+    );
+    let c = &counters(&s, "zenoh")["goals"];
+    assert_eq!(n(&c["received"]), 2, "{c}");
+    assert_eq!(n(&c["refused_format"]), 2, "{c}");
+    assert_eq!(n(&c["refused_invalid"]), 2, "{c}");
+    assert_eq!(n(&c["refused_not_accepted"]), 0, "{c}");
+    assert_eq!(n(&c["statuses_published"]), 6, "{c}");
+}
+
+#[test]
+fn without_accept_goals_a_zenoh_goal_is_refused_counted_and_never_enters_the_run() {
+    use shared_types::{GoalRefusal, GoalSample, GoalState};
+    let (port, keys, ns) = (free_port(), prefixes(), namespace("zn"));
+    let out = temp_dir("zenoh-no-goals");
+    let mut child = goal_run(&out, port, &keys, &ns, false);
+    wait_running(&out, 1);
+    let bus = bus_with_bridge(&ns);
+    assert_eq!(
+        bus.publisher_count::<GoalSample>().expect("count"),
+        0,
+        "the bridge is no publisher of goals"
+    );
+    drop(bus);
+    let (peer, heard) = goal_peer(port, &keys);
+    put(
+        &peer,
+        &format!("{}/goal", keys.0),
+        GOAL_ENCODING,
+        goal_bytes(21, 3, 2.0, 1.0),
+    );
+    assert_eq!(
+        goal_states(&heard, 1),
+        vec![(
+            21,
+            GoalState::Refused as u32,
+            GoalRefusal::NotAccepted as u32
+        )]
+    );
+    drop(peer);
+    let status = child.wait().expect("launcher exits");
+    let s = summary(&out);
+    assert!(status.success(), "{status}: {s}");
+    assert_eq!(s["end_reason"], "goal_reached", "the run unchanged");
+    let c = &counters(&s, "zenoh")["goals"];
+    assert_eq!(n(&c["refused_not_accepted"]), 1, "{c}");
+    assert_eq!(n(&c["received"]), 0, "{c}");
+}

@@ -156,6 +156,28 @@ pub struct BridgeCounters {
     pub refused_format: u64,
     /// Samples from Zenoh dropped because the bridge's queue into the run was full.
     pub in_queue_full: u64,
+    /// Goal requests from `<key_prefix>/goal`, and the goal states put on
+    /// `<key_prefix>/goal_status`.
+    #[serde(default)]
+    pub goals: GoalCounts,
+}
+
+/// What the Zenoh bridge did with goal requests from peers. Nothing refused enters the run.
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq, Eq)]
+pub struct GoalCounts {
+    /// Requests published on the run's `goal` service.
+    pub received: u64,
+    /// Refused because the bridge takes no goals (`zenoh.accept_goals = false`).
+    pub refused_not_accepted: u64,
+    /// Refused for their schema or size.
+    pub refused_format: u64,
+    /// Refused by the request's own checks (unknown codes, a non-finite number, a negative
+    /// precision, a source other than Zenoh).
+    pub refused_invalid: u64,
+    /// Dropped because the queue into the run was full.
+    pub in_queue_full: u64,
+    /// Goal states put on `<key_prefix>/goal_status`: the run's, and the bridge's refusals.
+    pub statuses_published: u64,
 }
 
 impl BridgeCounters {

@@ -49,8 +49,8 @@ pub use bus::{
 pub use clock::{Clock, ManualClock, MonotonicClock};
 pub use error::{CannotWrite, McuReset, RuntimeError, EXIT_CANNOT_WRITE, EXIT_MCU_RESET};
 pub use facts::{
-    read_counters, BridgeCounters, ChannelCounters, FactsCounters, LinkCounters, LoggerCounters,
-    ProcessFacts, ResourceUsage, ServiceCounts, StageCounters,
+    read_counters, BridgeCounters, ChannelCounters, FactsCounters, GoalCounts, LinkCounters,
+    LoggerCounters, ProcessFacts, ResourceUsage, ServiceCounts, StageCounters,
 };
 pub use fdwait::{run_fd_device, FdDevice, FdSlot, FdWaiter, MAX_WAIT_FDS};
 pub use link::{run_fd_link, FdLink, LinkHandler, LinkSide};

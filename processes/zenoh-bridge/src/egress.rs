@@ -8,10 +8,10 @@
 //! (not batched) at `InteractiveHigh` priority, for the hop's latency.
 
 use crate::codec::{encode, MAX_WIRE_BYTES};
-use crate::services::{RemoteSlot, Service};
+use crate::services::{goal_status_key, octet_stream, RemoteSlot, Service, GOAL_STATUS_SCHEMA};
 use crate::BridgeError;
 use runtime::{BridgeCounters, SampleSink, ServiceCounts};
-use shared_types::Sample;
+use shared_types::{GoalStatusSample, Sample};
 use std::error::Error;
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
 use std::thread::JoinHandle;
@@ -22,13 +22,21 @@ use zenoh::Wait;
 /// Samples waiting for the sender thread (as many as an iceoryx2 input buffers).
 const QUEUE: usize = 256;
 
-/// One encoded sample: its service, length and bytes.
-type Item = (Service, usize, [u8; MAX_WIRE_BYTES]);
+/// Where an encoded sample goes: a service's key, or `<key_prefix>/goal_status`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Lane {
+    Sample(Service),
+    GoalStatus,
+}
+
+/// One encoded sample: its lane, length and bytes.
+type Item = (Lane, usize, [u8; MAX_WIRE_BYTES]);
 
 /// What the sender thread counted.
 #[derive(Debug, Default, Clone, Copy)]
 struct SendCounts {
     published: ServiceCounts,
+    goal_statuses: u64,
     put_errors: u64,
 }
 
@@ -53,24 +61,49 @@ pub struct Egress {
     out_queue_full: u64,
 }
 
-fn send(publishers: [Option<Publisher<'static>>; 5], rx: Receiver<Item>) -> SendCounts {
+fn send(
+    publishers: [Option<Publisher<'static>>; 5],
+    goal_status: Publisher<'static>,
+    rx: Receiver<Item>,
+) -> SendCounts {
     let mut c = SendCounts::default();
     // Ends when the sink side is dropped and the queue is empty.
-    while let Ok((service, len, bytes)) = rx.recv() {
-        let Some(p) = &publishers[service.index()] else {
-            continue;
+    while let Ok((lane, len, bytes)) = rx.recv() {
+        let p = match lane {
+            Lane::Sample(service) => publishers[service.index()].as_ref(),
+            Lane::GoalStatus => Some(&goal_status),
         };
-        match p.put(&bytes[..len]).wait() {
-            Ok(()) => *count(&mut c.published, service) += 1,
-            Err(_) => c.put_errors += 1,
+        let Some(p) = p else { continue };
+        match (p.put(&bytes[..len]).wait(), lane) {
+            (Ok(()), Lane::Sample(service)) => *count(&mut c.published, service) += 1,
+            (Ok(()), Lane::GoalStatus) => c.goal_statuses += 1,
+            (Err(_), _) => c.put_errors += 1,
         }
     }
     c
 }
 
+fn declare_publisher(
+    session: &zenoh::Session,
+    key: String,
+    encoding: zenoh::bytes::Encoding,
+) -> Result<Publisher<'static>, BridgeError> {
+    session
+        .declare_publisher(key.clone())
+        .encoding(encoding)
+        .congestion_control(CongestionControl::Block)
+        .priority(Priority::InteractiveHigh)
+        .express(true)
+        .wait()
+        .map_err(|e| BridgeError::Zenoh {
+            what: format!("declaring the publisher {key}"),
+            cause: e.to_string(),
+        })
+}
+
 impl Egress {
-    /// Declares `<prefix>/<service>` for every service whose producer runs on this host and
-    /// starts the sender thread.
+    /// Declares `<prefix>/<service>` for every service whose producer runs on this host, and
+    /// `<prefix>/goal_status`, and starts the sender thread.
     pub fn declare(
         session: &zenoh::Session,
         prefix: &str,
@@ -79,25 +112,18 @@ impl Egress {
         let mut publishers: [Option<Publisher<'static>>; 5] = Default::default();
         let mut outbound = [false; 5];
         for s in Service::ALL.into_iter().filter(|s| !s.is_inbound(remote)) {
-            let key = s.key(prefix);
-            let p = session
-                .declare_publisher(key.clone())
-                .encoding(s.encoding())
-                .congestion_control(CongestionControl::Block)
-                .priority(Priority::InteractiveHigh)
-                .express(true)
-                .wait()
-                .map_err(|e| BridgeError::Zenoh {
-                    what: format!("declaring the publisher {key}"),
-                    cause: e.to_string(),
-                })?;
-            publishers[s.index()] = Some(p);
+            publishers[s.index()] = Some(declare_publisher(session, s.key(prefix), s.encoding())?);
             outbound[s.index()] = true;
         }
+        let goal_status = declare_publisher(
+            session,
+            goal_status_key(prefix),
+            octet_stream(GOAL_STATUS_SCHEMA),
+        )?;
         let (tx, rx) = sync_channel(QUEUE);
         let sender = std::thread::Builder::new()
             .name("zenoh-out".into())
-            .spawn(move || send(publishers, rx))
+            .spawn(move || send(publishers, goal_status, rx))
             .map_err(|e| BridgeError::Sink(format!("cannot start the sender thread: {e}")))?;
         Ok(Self {
             tx: Some(tx),
@@ -120,6 +146,7 @@ impl Egress {
             .transpose()?
             .unwrap_or_default();
         into.published = sent.published;
+        into.goals.statuses_published = sent.goal_statuses;
         into.put_errors = sent.put_errors;
         into.missed = self.missed;
         into.out_queue_full = self.out_queue_full;
@@ -149,7 +176,7 @@ impl SampleSink for Egress {
         self.last_seq[i] = seq;
         let len = encode(sample, &mut self.buf)?.len();
         let Some(tx) = &self.tx else { return Ok(()) };
-        match tx.try_send((service, len, self.buf)) {
+        match tx.try_send((Lane::Sample(service), len, self.buf)) {
             Ok(()) => {}
             Err(TrySendError::Full(_)) => self.out_queue_full += 1,
             Err(TrySendError::Disconnected(_)) => {
@@ -161,5 +188,22 @@ impl SampleSink for Egress {
 
     fn after_wake(&mut self, _now_ns: u64) -> Result<(), Box<dyn Error>> {
         Ok(())
+    }
+}
+
+impl Egress {
+    /// Queues a goal state for `<key_prefix>/goal_status` (never waits: a full queue drops it
+    /// and counts it in `out_queue_full`, as any sample).
+    pub fn put_goal_status(&mut self, status: &GoalStatusSample) -> Result<(), Box<dyn Error>> {
+        let len = encode(status, &mut self.buf)?.len();
+        let Some(tx) = &self.tx else { return Ok(()) };
+        match tx.try_send((Lane::GoalStatus, len, self.buf)) {
+            Ok(()) => Ok(()),
+            Err(TrySendError::Full(_)) => {
+                self.out_queue_full += 1;
+                Ok(())
+            }
+            Err(TrySendError::Disconnected(_)) => Err("the Zenoh sender thread ended".into()),
+        }
     }
 }

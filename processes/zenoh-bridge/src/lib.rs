@@ -8,6 +8,9 @@
 //! - [`egress`]: out, as a `runtime::SampleSink` in the sink runner.
 //! - [`ingress`]: in, a thread with its own iceoryx2 node.
 //! - [`session`]: the Zenoh configuration (loopback by default, no scouting).
+//! - [`goal_request`], [`goals`]: goal requests from peers on `<key_prefix>/goal` (checked,
+//!   and only with `accept_goals`) into the run, and its goal states out on
+//!   `<key_prefix>/goal_status`.
 
 // A node's stderr is its log file in the run directory: `eprintln!` would panic when that
 // cannot be written (a full disk), so nodes write through `runtime::say!`.
@@ -16,6 +19,9 @@
 pub mod codec;
 #[cfg(feature = "transport")]
 pub mod egress;
+pub mod goal_request;
+#[cfg(feature = "transport")]
+pub mod goals;
 #[cfg(feature = "transport")]
 pub mod ingress;
 #[cfg(feature = "transport")]

@@ -2,14 +2,16 @@
 //! remote slots the inbound subscribers and their publishing thread.
 
 use crate::egress::Egress;
+use crate::goals::GoalIntake;
 use crate::ingress::Ingress;
 use crate::services::{alive_key, RemoteSlot};
 use crate::{session, BridgeError, ZenohSection, ZenohSettings};
 use clap::Parser;
 use runtime::{
     run_sink, run_sink_after_cycle, AfterCycleInputs, AllInputs, BridgeCounters, CommonArgs,
-    MonotonicClock, Settings, Termination,
+    MonotonicClock, SampleSink, Settings, Termination,
 };
+use shared_types::Sample;
 use std::error::Error;
 use std::ffi::OsString;
 use std::time::{Duration, Instant};
@@ -84,6 +86,31 @@ fn wait_for_peer(
     Ok(())
 }
 
+/// What the sink runner feeds: the samples out, and after each wake-up the goals in and the
+/// goal states out.
+struct Bridge {
+    egress: Egress,
+    goals: GoalIntake,
+    /// The last cycle seen (goals and refusals are stamped with it).
+    cycle: u64,
+}
+
+impl SampleSink for Bridge {
+    fn record<T: Sample + serde::Serialize>(
+        &mut self,
+        sample: &T,
+        now_ns: u64,
+    ) -> Result<(), Box<dyn Error>> {
+        self.cycle = self.cycle.max(sample.header().cycle);
+        self.egress.record(sample, now_ns)
+    }
+
+    fn after_wake(&mut self, now_ns: u64) -> Result<(), Box<dyn Error>> {
+        self.egress.after_wake(now_ns)?;
+        self.goals.pass(&mut self.egress, self.cycle)
+    }
+}
+
 /// How the bridge reads the run: woken by every sample, or once per cycle.
 enum Inputs {
     Each(Box<AllInputs>),
@@ -108,7 +135,13 @@ pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters
     } else {
         Inputs::Each(Box::new(AllInputs::open(&bus, 256)?))
     };
-    let mut egress = Egress::declare(&session, &settings.key_prefix, &args.remote)?;
+    let egress = Egress::declare(&session, &settings.key_prefix, &args.remote)?;
+    let goals = GoalIntake::declare(&session, &bus, &settings.key_prefix, settings.accept_goals)?;
+    let mut bridge = Bridge {
+        egress,
+        goals,
+        cycle: 0,
+    };
     let ingress = if args.remote.is_empty() {
         None
     } else {
@@ -146,13 +179,15 @@ pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters
     };
     let tick = Duration::from_millis(100);
     let sunk = match &inputs {
-        Inputs::Each(i) => run_sink(i, &mut egress, &MonotonicClock, termination, tick),
+        Inputs::Each(i) => run_sink(i, &mut bridge, &MonotonicClock, termination, tick),
         Inputs::AfterCycle(i) => {
-            run_sink_after_cycle(i, &mut egress, &MonotonicClock, termination, tick)
+            run_sink_after_cycle(i, &mut bridge, &MonotonicClock, termination, tick)
         }
     };
     let mut counters = BridgeCounters::default();
+    let Bridge { egress, goals, .. } = bridge;
     egress.finish(&mut counters)?;
+    goals.counts(&mut counters.goals);
     let inbound = thread.map(|t| t.join().map_err(|_| BridgeError::Panicked));
     if let Some(result) = inbound {
         let c = result??;

@@ -75,7 +75,7 @@ impl Service {
     /// The Zenoh encoding of the service's samples: raw bytes with the type name as schema.
     #[cfg(feature = "transport")]
     pub fn encoding(self) -> zenoh::bytes::Encoding {
-        zenoh::bytes::Encoding::APPLICATION_OCTET_STREAM.with_schema(self.schema())
+        octet_stream(self.schema())
     }
 
     /// The slot whose process publishes the service; `None` for the launcher's commands, which
@@ -97,6 +97,27 @@ impl Service {
     pub fn key(self, prefix: &str) -> String {
         format!("{prefix}/{}", self.key_suffix())
     }
+}
+
+/// The schema (type name) of a goal request on `<key_prefix>/goal`.
+pub const GOAL_SCHEMA: &str = "apfnav.GoalSample.v1";
+/// The schema (type name) of a goal state on `<key_prefix>/goal_status`.
+pub const GOAL_STATUS_SCHEMA: &str = "apfnav.GoalStatusSample.v1";
+
+/// Where a peer sends goal requests to this host's run.
+pub fn goal_key(prefix: &str) -> String {
+    format!("{prefix}/goal")
+}
+
+/// Where this host's bridge puts every goal state of its run.
+pub fn goal_status_key(prefix: &str) -> String {
+    format!("{prefix}/goal_status")
+}
+
+/// Raw bytes with a type name as the schema (`application/octet-stream;apfnav.GoalSample.v1`).
+#[cfg(feature = "transport")]
+pub fn octet_stream(schema: &'static str) -> zenoh::bytes::Encoding {
+    zenoh::bytes::Encoding::APPLICATION_OCTET_STREAM.with_schema(schema)
 }
 
 /// The liveliness token a bridge declares under its own prefix once its subscribers are
