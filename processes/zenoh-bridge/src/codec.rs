@@ -480,6 +480,59 @@ mod tests {
         assert_eq!(sizes, [448, 144, 152, 96, 88]);
     }
 
+    /// The goal samples: the offsets docs/zenoh.md gives, no padding, bytes = memory.
+    #[test]
+    fn the_goal_samples_are_their_documented_bytes() {
+        use shared_types::{GoalSample, GoalStatusSample};
+        use std::mem::{offset_of, size_of};
+        assert_eq!(size_of::<GoalSample>(), 136);
+        assert_eq!(offset_of!(GoalSample, id), 80);
+        assert_eq!(offset_of!(GoalSample, source), 88);
+        assert_eq!(offset_of!(GoalSample, mode), 92);
+        assert_eq!(offset_of!(GoalSample, x_m), 96);
+        assert_eq!(offset_of!(GoalSample, y_m), 104);
+        assert_eq!(offset_of!(GoalSample, heading_rad), 112);
+        assert_eq!(offset_of!(GoalSample, has_heading), 120);
+        assert_eq!(offset_of!(GoalSample, precision_m), 128);
+        assert_eq!(size_of::<GoalStatusSample>(), 128);
+        assert_eq!(offset_of!(GoalStatusSample, id), 80);
+        assert_eq!(offset_of!(GoalStatusSample, source), 88);
+        assert_eq!(offset_of!(GoalStatusSample, state), 92);
+        assert_eq!(offset_of!(GoalStatusSample, refusal), 96);
+        assert_eq!(offset_of!(GoalStatusSample, x_m), 104);
+        assert_eq!(offset_of!(GoalStatusSample, y_m), 112);
+        assert_eq!(offset_of!(GoalStatusSample, estimated_error_m), 120);
+        roundtrip(
+            &GoalSample {
+                header: header(8),
+                id: 9,
+                source: 3,
+                mode: 1,
+                x_m: 1.5,
+                y_m: -2.5,
+                heading_rad: 0.75,
+                has_heading: 1,
+                _pad: 0,
+                precision_m: 0.1,
+            },
+            136,
+        );
+        roundtrip(
+            &GoalStatusSample {
+                header: header(9),
+                id: 10,
+                source: 3,
+                state: 4,
+                refusal: 2,
+                _pad: 0,
+                x_m: 1.5,
+                y_m: -2.5,
+                estimated_error_m: 0.125,
+            },
+            128,
+        );
+    }
+
     #[test]
     fn a_nan_crosses_as_its_bits_for_the_receiver_to_refuse() {
         let mut s = SetpointSample::default();
