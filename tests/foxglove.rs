@@ -620,3 +620,97 @@ fn without_accept_goals_the_server_is_read_only_and_a_published_goal_is_refused_
     assert_eq!(c["forwarded"], 0, "{c}");
     assert!(c["refused_by_server"].as_u64() >= Some(2), "{c}");
 }
+
+/// A held run taking goals from Foxglove, at 5x real time, with `scenario`.
+fn held_goal_run(out: &Path, scenario: &str) -> Child {
+    let mut c = Command::new(EXE);
+    c.arg("--config")
+        .arg(repo().join("launch.toml"))
+        .arg("--out")
+        .arg(out)
+        .args(["--quiet", "--max-duration", "300s", "--goals"])
+        .args(["--swap", "foxglove=builtin"])
+        .args(["--set", "foxglove.bind=\"127.0.0.1:0\""])
+        .args(["--set", "foxglove.wait_for_client=true"])
+        .args(["--set", "mission.hold=true"])
+        .args(["--set", "sim.time_scale=5"])
+        .args(["--set", &format!("scenario=\"{scenario}\"")]);
+    c.stdout(std::process::Stdio::null());
+    c.spawn().expect("launcher starts")
+}
+
+/// Runs the independent Python client (`websockets`) with `steps`; its JSON line.
+fn python_goal_client(out: &Path, steps: &[&str]) -> Value {
+    let o = Command::new("python3")
+        .arg(repo().join("tests/foxglove_goal_client.py"))
+        .arg(out)
+        .args(steps)
+        .output()
+        .expect("python3 runs");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{}\n{stdout}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_str(stdout.trim()).expect("the client's JSON line")
+}
+
+/// Ends a held run as a person would, with Ctrl-C; its exit status and summary.
+fn interrupt(mut child: Child, out: &Path) -> (std::process::ExitStatus, Value) {
+    // SAFETY: a plain kill(2) of our own child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let status = child.wait().expect("launcher exits");
+    (
+        status,
+        read_json(&out.join("summary.json")).expect("summary.json"),
+    )
+}
+
+#[test]
+#[ignore = "needs the mission to take goals"]
+fn a_pose_published_from_foxglove_is_reached_and_a_second_one_preempts_the_first() {
+    let out = temp_dir("foxglove-held");
+    let child = held_goal_run(&out, "scenarios/paper.toml");
+    // (3, 3) beyond the scenario's goal, then (3.5, 0.5), replaced on the way by (3.5, 3): all
+    // more than 1.3 m from every obstacle.
+    let result = python_goal_client(&out, &["reach:3.0,3.0", "preempt:3.5,0.5:3.5,3.0"]);
+    let goals = result["goals"].as_array().expect("goals");
+    let states: Vec<&str> = goals.iter().filter_map(|g| g["state"].as_str()).collect();
+    assert_eq!(states, ["reached", "preempted", "reached"], "{result}");
+    for g in goals.iter().filter(|g| g["state"] == "reached") {
+        let e = g["true_error_m"].as_f64().expect("true error");
+        println!("goal ({}, {}): true error {e:.3} m", g["x_m"], g["y_m"]);
+        assert!(e <= 0.25, "{g}");
+    }
+    let (status, summary) = interrupt(child, &out);
+    // The exit code is the last goal's outcome: reached.
+    assert_eq!(status.code(), Some(0), "{summary}");
+    let c = &summary["processes"]["foxglove"]["facts"]["counters"]["goals"];
+    assert_eq!(c["forwarded"], 3, "{c}");
+}
+
+#[test]
+#[ignore = "needs the mission to take goals"]
+fn goals_in_a_wall_or_far_outside_are_refused_on_goal_status_and_the_robot_stays() {
+    let out = temp_dir("foxglove-refused");
+    let child = held_goal_run(&out, "scenarios/room_door.toml");
+    // First the robot is brought to rest at the scenario's goal; then the wall dividing the
+    // rooms (x = 1.5) and a point far outside the world.
+    let result = python_goal_client(
+        &out,
+        &[
+            "reach:2.5,1.1",
+            "refuse:1.5,0.3:inside_obstacle",
+            "refuse:50.0,50.0:out_of_bounds",
+        ],
+    );
+    let goals = result["goals"].as_array().expect("goals");
+    for g in &goals[1..] {
+        assert_eq!(g["state"], "refused", "{result}");
+        println!("refused: {} (moved {} m)", g["reason"], g["moved_m"]);
+    }
+    let (_, summary) = interrupt(child, &out);
+    let c = &summary["processes"]["foxglove"]["facts"]["counters"]["goals"];
+    assert_eq!(c["forwarded"], 3, "{c}");
+}

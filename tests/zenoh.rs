@@ -917,3 +917,66 @@ fn without_accept_goals_a_zenoh_goal_is_refused_counted_and_never_enters_the_run
     assert_eq!(n(&c["refused_not_accepted"]), 1, "{c}");
     assert_eq!(n(&c["received"]), 0, "{c}");
 }
+
+#[test]
+#[ignore = "needs the mission to take goals"]
+fn goals_from_a_python_zenoh_peer_are_reached_preempted_and_refused_in_a_held_run() {
+    let (port, keys) = (free_port(), prefixes());
+    let out = temp_dir("zenoh-held");
+    let mut c = Command::new(EXE);
+    c.arg("--config")
+        .arg(repo().join("launch.toml"))
+        .arg("--out")
+        .arg(&out)
+        .args(["--quiet", "--max-duration", "300s", "--goals"])
+        .args(["--swap", "zenoh=builtin"])
+        .args(["--set", "mission.hold=true", "--set", "sim.time_scale=5"])
+        .args(["--set", &format!("zenoh.key_prefix=\"{}\"", keys.0)])
+        .args(["--set", &format!("zenoh.peer_prefix=\"{}\"", keys.1)])
+        .args([
+            "--set",
+            &format!(
+                "zenoh.listen={}",
+                toml_list(&format!("tcp/127.0.0.1:{port}"))
+            ),
+        ])
+        .stdout(Stdio::null());
+    let mut child = c.spawn().expect("launcher starts");
+    // The independent peer (PyPI eclipse-zenoh): a goal reached, one preempted by the next,
+    // then a NaN, a point obstacle of the paper's and a point far outside, each refused with
+    // its code (1 not finite, 3 inside an obstacle, 2 out of bounds) while the robot stays.
+    let o = Command::new("python3")
+        .arg(repo().join("tests/zenoh_goal_client.py"))
+        .arg(format!("tcp/127.0.0.1:{port}"))
+        .arg(&keys.0)
+        .args([
+            "reach:3.0,3.0",
+            "preempt:3.5,0.5:3.5,3.0",
+            "refuse:nan,1.0:1",
+            "refuse:1.48,1.44:3",
+            "refuse:50.0,50.0:2",
+        ])
+        .output()
+        .expect("python3 runs");
+    let stdout = String::from_utf8_lossy(&o.stdout).to_string();
+    let ok = o.status.success();
+    // SAFETY: a plain kill(2) of our own child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let status = child.wait().expect("launcher exits");
+    assert!(ok, "{}\n{stdout}", String::from_utf8_lossy(&o.stderr));
+    let result: Value = serde_json::from_str(stdout.trim()).expect("the client's JSON line");
+    for g in result["goals"].as_array().expect("goals") {
+        if g["state"] == "reached" {
+            let e = g["true_error_m"].as_f64().expect("true error");
+            println!("goal {}: true error {e:.3} m", g["id"]);
+            assert!(e <= 0.25, "{g}");
+        }
+    }
+    let s = summary(&out);
+    // The exit code is the last goal's outcome: reached (the refused ones never became goals).
+    assert_eq!(status.code(), Some(0), "{s}");
+    let goals = &counters(&s, "zenoh")["goals"];
+    // The NaN is the bridge's to refuse; the obstacle and the bounds are the mission's.
+    assert_eq!(n(&goals["received"]), 5, "{goals}");
+    assert_eq!(n(&goals["refused_invalid"]), 1, "{goals}");
+}
