@@ -31,6 +31,7 @@ EXPECTED = {
     "/scene": "foxglove.SceneUpdate",
     "/world": "apfnav.World.v1",
     "/scan": "foxglove.LaserScan",
+    "/goal_status": "apfnav.GoalStatus.v1",
     "apfnav/telemetry": None,
     "apfnav/pose": None,
     "apfnav/setpoint": None,
