@@ -15,27 +15,43 @@ pub enum Refused {
     Invalid,
 }
 
-/// A request refused, and the state that answers it on `<key_prefix>/goal_status`.
+/// A request refused: why, and what of it the answer echoes.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Refusal {
     pub why: Refused,
-    pub status: GoalStatusSample,
+    pub code: GoalRefusal,
+    /// The request's id, source and position (0 for a request that is not one).
+    pub id: u64,
+    pub source: u32,
+    pub x_m: f64,
+    pub y_m: f64,
+}
+
+impl Refusal {
+    /// The state that answers the request on `<key_prefix>/goal_status`.
+    pub fn status(&self) -> GoalStatusSample {
+        GoalStatusSample {
+            id: self.id,
+            source: self.source,
+            state: GoalState::Refused as u32,
+            refusal: self.code as u32,
+            x_m: self.x_m,
+            y_m: self.y_m,
+            estimated_error_m: -1.0,
+            ..GoalStatusSample::default()
+        }
+    }
 }
 
 fn refusal(why: Refused, code: GoalRefusal, goal: Option<&GoalSample>) -> Refusal {
     Refusal {
         why,
-        status: GoalStatusSample {
-            id: goal.map_or(0, |g| g.id),
-            // The request's, echoed (a request that is not one is answered as Zenoh's).
-            source: goal.map_or(GoalSource::Zenoh as u32, |g| g.source),
-            state: GoalState::Refused as u32,
-            refusal: code as u32,
-            x_m: goal.map_or(0.0, |g| g.x_m),
-            y_m: goal.map_or(0.0, |g| g.y_m),
-            estimated_error_m: -1.0,
-            ..GoalStatusSample::default()
-        },
+        code,
+        id: goal.map_or(0, |g| g.id),
+        // The request's, echoed (a request that is not one is answered as Zenoh's).
+        source: goal.map_or(GoalSource::Zenoh as u32, |g| g.source),
+        x_m: goal.map_or(0.0, |g| g.x_m),
+        y_m: goal.map_or(0.0, |g| g.y_m),
     }
 }
 
@@ -103,13 +119,13 @@ mod tests {
         let bytes = wire(&goal());
         let r = check_goal(&bytes[..100], true).expect_err("short");
         assert_eq!(r.why, Refused::Format);
-        assert_eq!(r.status.refusal, GoalRefusal::Malformed as u32);
-        assert_eq!(r.status.id, 0);
+        assert_eq!(r.status().refusal, GoalRefusal::Malformed as u32);
+        assert_eq!(r.status().id, 0);
         let r = check_goal(&bytes, false).expect_err("goals off");
         assert_eq!(r.why, Refused::NotAccepted);
-        assert_eq!(r.status.refusal, GoalRefusal::NotAccepted as u32);
-        assert_eq!((r.status.id, r.status.x_m), (41, 2.5), "echoed");
-        assert_eq!(r.status.state, GoalState::Refused as u32);
+        assert_eq!(r.status().refusal, GoalRefusal::NotAccepted as u32);
+        assert_eq!((r.status().id, r.status().x_m), (41, 2.5), "echoed");
+        assert_eq!(r.status().state, GoalState::Refused as u32);
         let cases = [
             (
                 GoalSample {
@@ -136,11 +152,7 @@ mod tests {
         ];
         for (g, code) in cases {
             let r = check_goal(&wire(&g), true).expect_err("refused");
-            assert_eq!(
-                (r.why, r.status.refusal),
-                (Refused::Invalid, code as u32),
-                "{g:?}"
-            );
+            assert_eq!((r.why, r.code), (Refused::Invalid, code), "{g:?}");
         }
     }
 }

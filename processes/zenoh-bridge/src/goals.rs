@@ -97,7 +97,9 @@ impl GoalIntake {
                 }
                 // Checked goals come only when goals are taken, which opened the output.
                 (Ok(_), None) => self.counts.refused_not_accepted += 1,
-                (Err(Refusal { why, mut status }), _) => {
+                (Err(refused), _) => {
+                    let Refusal { why, .. } = refused;
+                    let mut status = refused.status();
                     match why {
                         Refused::Format => self.counts.refused_format += 1,
                         Refused::NotAccepted => self.counts.refused_not_accepted += 1,
