@@ -34,15 +34,19 @@ pub struct AllInputs {
 }
 
 impl AllInputs {
-    /// Subscribes to every service, keeping up to `buffer` unread samples each.
+    /// Subscribes to every service, keeping up to `buffer` unread samples each. Telemetry
+    /// last: the launcher starts the link once a reader subscribed to telemetry, so every
+    /// other input must be there by then.
     pub fn open(bus: &Bus, buffer: usize) -> Result<Self, RuntimeError> {
+        let (pose, setpoint) = (bus.input(buffer)?, bus.input(buffer)?);
+        let (report, command, scan) = (bus.input(buffer)?, bus.input(buffer)?, bus.input(buffer)?);
         Ok(Self {
             telemetry: bus.input(buffer)?,
-            pose: bus.input(buffer)?,
-            setpoint: bus.input(buffer)?,
-            report: bus.input(buffer)?,
-            command: bus.input(buffer)?,
-            scan: bus.input(buffer)?,
+            pose,
+            setpoint,
+            report,
+            command,
+            scan,
         })
     }
 }
@@ -82,15 +86,24 @@ pub struct AfterCycleInputs {
 }
 
 impl AfterCycleInputs {
-    /// Subscribes to every service, keeping up to `buffer` unread samples each.
+    /// Subscribes to every service, keeping up to `buffer` unread samples each. Telemetry
+    /// last: the launcher starts the link once a reader subscribed to telemetry, and a reader
+    /// under SCHED_IDLE on a busy machine opened its later inputs cycles after that (the
+    /// Foxglove bridge never saw the first 7 poses of a run).
     pub fn open(bus: &Bus, buffer: usize) -> Result<Self, RuntimeError> {
+        let (pose, setpoint) = (
+            Unnotified::open(bus, buffer)?,
+            Unnotified::open(bus, buffer)?,
+        );
+        let scan = Unnotified::open(bus, buffer)?;
+        let (report, command) = (bus.input(buffer)?, bus.input(buffer)?);
         Ok(Self {
             telemetry: Unnotified::open(bus, buffer)?,
-            pose: Unnotified::open(bus, buffer)?,
-            setpoint: Unnotified::open(bus, buffer)?,
-            scan: Unnotified::open(bus, buffer)?,
-            report: bus.input(buffer)?,
-            command: bus.input(buffer)?,
+            pose,
+            setpoint,
+            scan,
+            report,
+            command,
         })
     }
 }
