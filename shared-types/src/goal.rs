@@ -109,6 +109,9 @@ pub enum GoalState {
     Unreachable = 5,
     Stalled = 6,
     Timeout = 7,
+    /// Accepted but never driven to: a goal before it was not reached (stalled, timeout,
+    /// unreachable), so the ones queued behind it were dropped.
+    Cancelled = 8,
 }
 
 impl GoalState {
@@ -122,6 +125,7 @@ impl GoalState {
             5 => Self::Unreachable,
             6 => Self::Stalled,
             7 => Self::Timeout,
+            8 => Self::Cancelled,
             _ => return None,
         })
     }
@@ -136,6 +140,7 @@ impl GoalState {
             Self::Unreachable => "unreachable",
             Self::Stalled => "stalled",
             Self::Timeout => "timeout",
+            Self::Cancelled => "cancelled",
         }
     }
 
@@ -207,7 +212,7 @@ impl GoalRefusal {
 #[cfg_attr(
     feature = "iceoryx2",
     derive(ZeroCopySend),
-    type_name("apfnav.GoalStatusSample.v1")
+    type_name("apfnav.GoalStatusSample.v2")
 )]
 pub struct GoalStatusSample {
     /// `header.cycle` is the cycle at which the state changed.
@@ -309,12 +314,12 @@ mod tests {
 
     #[test]
     fn every_code_reads_back() {
-        for v in 0..8 {
+        for v in 0..9 {
             let s = GoalState::from_u32(v).expect("state");
             assert_eq!(s as u32, v);
             assert_eq!(s.is_final(), v >= 2, "{}", s.name());
         }
-        assert!(GoalState::from_u32(8).is_none());
+        assert!(GoalState::from_u32(9).is_none());
         for v in 0..9 {
             assert_eq!(GoalRefusal::from_u32(v).expect("refusal") as u32, v);
         }

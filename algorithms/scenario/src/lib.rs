@@ -24,6 +24,11 @@
 //! [[polygons]]                  # at least 3 corners, either sense
 //! points = [[2.0, -0.5], [2.5, -0.5], [2.25, 0.0]]
 //!
+//! [[waypoints]]                # visited in order before [goal]; optional
+//! x_m = 1.0
+//! y_m = 0.5
+//! precision_radius_m = 0.2      # default: the goal's
+//!
 //! [robot]
 //! body_radius_m = 0.10          # the robot collides closer than this (default 0.10)
 //!
@@ -44,7 +49,7 @@ pub use error::ScenarioError;
 pub use mission_state::MissionState;
 pub use validate::{
     GAIN_MAX, MAX_CIRCLES, MAX_POINTS, MAX_POLYGONS, MAX_POLYGON_POINTS, MAX_POLYGON_POINTS_TOTAL,
-    MAX_WALLS, WHEEL_SPEED_MAX_RAD_S,
+    MAX_WALLS, MAX_WAYPOINTS, WHEEL_SPEED_MAX_RAD_S,
 };
 
 /// The largest scenario file read, in bytes: far above any world within the size limits
@@ -57,7 +62,7 @@ pub const MIN_CYCLE: std::time::Duration = std::time::Duration::from_millis(1);
 pub const MAX_CYCLE: std::time::Duration = std::time::Duration::from_secs(10);
 pub use params::{
     ApfParams, ControllerParams, Goal, MissionLimits, MotorParams, Obstacle, Perception, PiGains,
-    RobotParams, StartPose,
+    RobotParams, StartPose, Waypoint,
 };
 pub use world::{Circle, Point2, Polygon, SensorSettings, Wall, World};
 
@@ -78,6 +83,9 @@ pub struct Scenario {
     pub perception: Perception,
     pub start: StartPose,
     pub goal: Goal,
+    /// Points visited in order before `goal` (at most [`MAX_WAYPOINTS`]).
+    #[serde(default)]
+    pub waypoints: Vec<Waypoint>,
     /// The paper's obstacles: points (`radius_m = 0`) or circles.
     #[serde(default)]
     pub obstacles: Vec<Obstacle>,
@@ -173,6 +181,20 @@ impl Scenario {
             Ok((s, _)) => s,
             Err(e) => panic!("the built-in paper scenario is invalid: {e}"),
         }
+    }
+
+    /// The goals in the order they are visited: each waypoint (with the goal's precision
+    /// radius unless it has its own), then the goal.
+    pub fn goals(&self) -> Vec<Goal> {
+        self.waypoints
+            .iter()
+            .map(|w| Goal {
+                x_m: w.x_m,
+                y_m: w.y_m,
+                precision_radius_m: w.precision_radius_m.unwrap_or(self.goal.precision_radius_m),
+            })
+            .chain(std::iter::once(self.goal))
+            .collect()
     }
 
     pub fn start_pose(&self) -> Pose2 {

@@ -26,6 +26,16 @@ fn default_precision_radius_m() -> f64 {
     0.1
 }
 
+/// A point to pass on the way to the goal (`[[waypoints]]`), visited in the file's order
+/// before `[goal]`. Without its own precision radius it takes the goal's.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Waypoint {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub precision_radius_m: Option<f64>,
+}
+
 /// A known obstacle. The paper's obstacles are points (`radius_m = 0`); with a body radius the
 /// repulsive field is measured from the obstacle's surface.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]

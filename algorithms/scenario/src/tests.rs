@@ -351,3 +351,67 @@ fn worlds_past_the_size_limits_are_refused() {
     assert!(e.to_string().contains("at most 1048576"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Waypoints are validated as the goal is: finite, within the world's bound, a positive
+/// precision radius, clear of every obstacle by the body radius; each failure names its key.
+#[test]
+fn bad_waypoints_are_refused_with_the_key_named() {
+    let wp = |body: &str| format!("{MINIMAL}[[waypoints]]\nx_m = 0.5\ny_m = 0.0\n{body}");
+    let cases: &[(&str, String, &str)] = &[
+        (
+            "NaN",
+            format!("{MINIMAL}[[waypoints]]\nx_m = nan\ny_m = 0\n"),
+            "`waypoints[0].x_m` is NaN",
+        ),
+        (
+            "beyond the world",
+            format!("{MINIMAL}[[waypoints]]\nx_m = 0\ny_m = 3e4\n"),
+            "`waypoints[0].y_m` is 30000",
+        ),
+        (
+            "zero precision",
+            wp("precision_radius_m = 0\n"),
+            "waypoints[0].precision_radius_m",
+        ),
+        (
+            "inside a point obstacle's circle",
+            wp("[[obstacles]]\nx_m = 0.55\ny_m = 0\nradius_m = 0.1\n"),
+            "`obstacles[0]` at (0.55, 0) with radius 0.1 m covers waypoints[0] (0.5, 0)",
+        ),
+        (
+            "inside a wall",
+            wp("[[walls]]\nfrom = [0.5, -1]\nto = [0.5, -0.05]\nthickness_m = 0.05\n"),
+            "`walls[0]` is 0.025 m from waypoints[0] (0.5, 0), closer than the robot's body",
+        ),
+        ("an unknown key", wp("heading = 1\n"), "heading"),
+    ];
+    for (what, text, needle) in cases {
+        let e = Scenario::parse(text, "t").expect_err(what).to_string();
+        assert!(e.contains(needle), "{what}: {e}");
+    }
+    let many: String = (0..=MAX_WAYPOINTS)
+        .map(|i| format!("[[waypoints]]\nx_m = {}\ny_m = 0.5\n", i as f64 * 0.01))
+        .collect();
+    let e = Scenario::parse(&format!("{MINIMAL}{many}"), "t").expect_err("too many");
+    assert!(
+        e.to_string()
+            .contains("`waypoints` has 63 entries: at most 62"),
+        "{e}"
+    );
+}
+
+#[test]
+fn the_goals_are_the_waypoints_in_order_then_the_goal() {
+    let text = format!(
+        "{MINIMAL}[[waypoints]]\nx_m = 0.5\ny_m = 0\n\
+         [[waypoints]]\nx_m = 0.5\ny_m = 0.5\nprecision_radius_m = 0.3\n"
+    );
+    let (s, _) = Scenario::parse(&text, "t").expect("valid");
+    let goals: Vec<(f64, f64, f64)> = s
+        .goals()
+        .iter()
+        .map(|g| (g.x_m, g.y_m, g.precision_radius_m))
+        .collect();
+    assert_eq!(goals, [(0.5, 0.0, 0.1), (0.5, 0.5, 0.3), (1.0, 1.0, 0.1)]);
+    assert_eq!(Scenario::paper().goals(), [Scenario::paper().goal]);
+}

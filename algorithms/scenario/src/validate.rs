@@ -98,6 +98,8 @@ pub const MAX_POLYGONS: usize = 256;
 /// The most corners of one polygon, and of all polygons together.
 pub const MAX_POLYGON_POINTS: usize = 256;
 pub const MAX_POLYGON_POINTS_TOTAL: usize = 4096;
+/// The most waypoints before the goal: the planner's goal queue holds them all at once.
+pub const MAX_WAYPOINTS: usize = 62;
 
 /// A world past the size limits, named by its key.
 fn world_size(s: &Scenario) -> Result<(), Failure> {
@@ -106,6 +108,7 @@ fn world_size(s: &Scenario) -> Result<(), Failure> {
         ("walls", s.walls.len(), MAX_WALLS),
         ("circles", s.circles.len(), MAX_CIRCLES),
         ("polygons", s.polygons.len(), MAX_POLYGONS),
+        ("waypoints", s.waypoints.len(), MAX_WAYPOINTS),
     ];
     for (key, n, max) in counts {
         if n > max {
@@ -164,6 +167,17 @@ pub fn validate(s: &Scenario) -> Result<Vec<String>, Failure> {
         s.goal.precision_radius_m,
         WORLD_LIMIT_M,
     )?;
+    for (i, w) in s.waypoints.iter().enumerate() {
+        coordinate(&format!("waypoints[{i}].x_m"), w.x_m)?;
+        coordinate(&format!("waypoints[{i}].y_m"), w.y_m)?;
+        if let Some(r) = w.precision_radius_m {
+            positive(
+                &format!("waypoints[{i}].precision_radius_m"),
+                r,
+                WORLD_LIMIT_M,
+            )?;
+        }
+    }
 
     let a = &s.apf;
     positive("apf.xi", a.xi, GAIN_MAX)?;
@@ -260,7 +274,11 @@ pub fn validate(s: &Scenario) -> Result<Vec<String>, Failure> {
         let what = format!("at ({}, {}) with radius {} m", o.x_m, o.y_m, o.radius_m);
         let d_start = (s.start.x_m - o.x_m).hypot(s.start.y_m - o.y_m) - o.radius_m;
         let d_goal = (s.goal.x_m - o.x_m).hypot(s.goal.y_m - o.y_m) - o.radius_m;
-        keep_clear(s, &format!("obstacles[{i}]"), &what, d_start, d_goal)?;
+        let key = format!("obstacles[{i}]");
+        keep_clear(s, &key, &what, d_start, d_goal)?;
+        keep_waypoints_clear(s, &key, &what, |x, y| {
+            (x - o.x_m).hypot(y - o.y_m) - o.radius_m
+        })?;
         if d_goal <= a.rho0_m {
             warnings.push(format!(
                 "obstacles[{i}] at ({}, {}) is {:.2} m from the goal, within its influence radius \
@@ -279,7 +297,10 @@ pub fn validate(s: &Scenario) -> Result<Vec<String>, Failure> {
             "",
             shape.signed_distance_m(start),
             shape.signed_distance_m(goal),
-        )
+        )?;
+        keep_waypoints_clear(s, &key, "", |x, y| {
+            shape.signed_distance_m(Point2::new(x, y))
+        })
     };
     for (i, w) in s.walls.iter().enumerate() {
         shaped(format!("walls[{i}]"), w, w.check())?;
@@ -294,6 +315,36 @@ pub fn validate(s: &Scenario) -> Result<Vec<String>, Failure> {
         .check()
         .map_err(|(field, reason)| (format!("sensor.{field}"), reason))?;
     Ok(warnings)
+}
+
+/// Refuses an obstacle that covers a waypoint or comes closer to it than the robot's body
+/// radius, as [`keep_clear`] does for the start and the goal; `distance_m` is the signed
+/// distance from the obstacle's surface to a point.
+fn keep_waypoints_clear(
+    s: &Scenario,
+    key: &str,
+    what: &str,
+    distance_m: impl Fn(f64, f64) -> f64,
+) -> Result<(), Failure> {
+    let body = s.robot.body_radius_m;
+    let sep = if what.is_empty() { "" } else { " " };
+    for (i, w) in s.waypoints.iter().enumerate() {
+        let d = distance_m(w.x_m, w.y_m);
+        let place = format!("waypoints[{i}] ({}, {})", w.x_m, w.y_m);
+        if d <= 0.0 {
+            return Err((key.to_string(), format!("{what}{sep}covers {place}")));
+        }
+        if d < body {
+            return Err((
+                key.to_string(),
+                format!(
+                    "{what}{sep}is {d:.3} m from {place}, closer than the robot's body radius \
+                     robot.body_radius_m = {body} m: the robot would touch it there"
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Refuses an obstacle that covers the start or the goal, or comes closer to either than the

@@ -8,6 +8,7 @@
 //!   telemetry and a sink of setpoints.
 //! - [`SensorStage`]: telemetry (its true pose) in, a range scan of the world out (`plant::Scanner`).
 
+mod goals;
 mod mcu;
 mod odometry;
 mod planner;
@@ -15,6 +16,7 @@ mod resume;
 mod sensor;
 mod stage;
 
+pub use goals::{scenario_goals, GoalEntry, GoalQueue, MAX_GOALS};
 pub use mcu::SimMicrocontroller;
 pub use odometry::{OdometryConfig, OdometryStage};
 pub use planner::{

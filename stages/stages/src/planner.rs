@@ -1,3 +1,4 @@
+use crate::goals::{GoalEntry, GoalQueue};
 use crate::{SideStage, Stage, StepOutcome};
 use apf::controller::wheel_speeds_from_force;
 use apf::escape::{
@@ -7,7 +8,6 @@ use apf::field::{resultant_force, ResultantForce};
 use apf::force_limit::limit_force;
 use apf::sensed::{sensed_resultant_force, SensedObstacles};
 use apf::AggregationChoice;
-use apf::MissionMonitor;
 use apf::PlannerVariant;
 use apf::RouteParams;
 use apf::Vec2;
@@ -15,9 +15,10 @@ use kinematics::{Pose2, RobotGeometry, WheelSpeeds};
 use scenario::{ApfParams, ControllerParams, Obstacle, Perception, Scenario};
 use shared_types::Stamp;
 use shared_types::{
-    MissionState, PoseEstimate, SampleError, ScanSample, SetpointSample, MAX_SCAN_BEAMS,
+    GoalSample, GoalStatusSample, MissionState, PoseEstimate, SampleError, ScanSample,
+    SetpointSample, MAX_SCAN_BEAMS,
 };
-use world::{Point2, Polygon, Shape, Wall};
+use world::{Point2, Polygon, Shape, Wall, World};
 
 /// Everything the planner needs, built once from the scenario and the launch options.
 #[derive(Debug, Clone)]
@@ -25,6 +26,8 @@ pub struct PlannerConfig {
     pub apf: ApfParams,
     pub controller: ControllerParams,
     pub geometry: RobotGeometry,
+    /// The goal driven to: the first of the scenario's goals (its first waypoint, else its
+    /// goal); the planner moves it as its goal queue moves on.
     pub goal: Vec2,
     /// The point and circle obstacles the planner is told (with `perception = "known"`: the
     /// file's `obstacles`, then its `circles`; with "sensed": none).
@@ -87,7 +90,12 @@ impl PlannerConfig {
             apf: scenario.apf,
             controller: scenario.controller,
             geometry: scenario.robot.geometry(),
-            goal: Vec2::new(scenario.goal.x_m, scenario.goal.y_m),
+            goal: scenario
+                .goals()
+                .first()
+                .map_or(Vec2::new(scenario.goal.x_m, scenario.goal.y_m), |g| {
+                    Vec2::new(g.x_m, g.y_m)
+                }),
             obstacles,
             walls,
             polygons,
@@ -102,8 +110,6 @@ impl PlannerConfig {
     }
 }
 
-/// The planner's state: its configuration, the mission monitor, and room for the cycle's
-/// obstacles (the fixed ones, then one nearest point per wall and polygon).
 /// The escape variant's memory (`apf::escape`): when the robot last made progress towards the
 /// goal, and the committed vortex direction if any. Unused by the paper's variant.
 #[derive(Debug, Clone, Default)]
@@ -202,12 +208,17 @@ pub fn plan_known_route(
         // The planner is told nothing of a sensed world: planning on it would be cheating.
         return Err(RouteFailure::Grid(ROUTE_NEEDS_KNOWN_WORLD.to_string()));
     }
-    let world = scenario.world();
     let start = scenario.start_pose();
-    let (start, goal) = (
-        Point2::new(start.x_m, start.y_m),
-        Point2::new(config.goal.x, config.goal.y),
-    );
+    route_between(config, &scenario.world(), Point2::new(start.x_m, start.y_m))
+}
+
+/// The route from `start` to the config's goal on `world`.
+fn route_between(
+    config: &PlannerConfig,
+    world: &World,
+    start: Point2,
+) -> Result<route::Route, RouteFailure> {
+    let goal = Point2::new(config.goal.x, config.goal.y);
     let settings = route::RouteSettings {
         body_radius_m: config.body_radius_m,
         margin_m: config.route.margin_m,
@@ -218,9 +229,9 @@ pub fn plan_known_route(
     let border_m = settings.comfortable_m() + 0.3;
     let interest_m = settings.comfortable_m() + config.route.resolution_m;
     let spec =
-        route::GridSpec::covering(&world, &[start, goal], border_m, config.route.resolution_m)
+        route::GridSpec::covering(world, &[start, goal], border_m, config.route.resolution_m)
             .map_err(|e| RouteFailure::Grid(e.to_string()))?;
-    let grid = route::ClearanceGrid::from_world(spec, &world, interest_m);
+    let grid = route::ClearanceGrid::from_world(spec, world, interest_m);
     route::plan_route(&grid, start, goal, &settings)
         .map_err(|e| RouteFailure::Unreachable(e.to_string()))
 }
@@ -231,6 +242,8 @@ pub fn plan_known_route(
 struct RouteMemory {
     follower: route::RouteFollower,
     failure: Option<RouteFailure>,
+    /// The known world, kept to plan again when the goal changes.
+    world: World,
 }
 
 impl RouteMemory {
@@ -239,7 +252,23 @@ impl RouteMemory {
         let failure = Self::route(config, scenario)
             .map(|r| follower.set_route(&r.waypoints))
             .err();
-        Self { follower, failure }
+        Self {
+            follower,
+            failure,
+            world: scenario.world(),
+        }
+    }
+
+    /// A new route from `from` to the config's (new) goal. Runs once per goal change, not
+    /// per cycle: the search allocates.
+    fn replan(&mut self, config: &PlannerConfig, from: Point2) {
+        self.failure = if config.sensed.is_some() {
+            Some(RouteFailure::Grid(ROUTE_NEEDS_KNOWN_WORLD.to_string()))
+        } else {
+            route_between(config, &self.world, from)
+                .map(|r| self.follower.set_route(&r.waypoints))
+                .err()
+        };
     }
 
     fn route(config: &PlannerConfig, scenario: &Scenario) -> Result<route::Route, RouteFailure> {
@@ -271,11 +300,16 @@ impl RouteMemory {
     }
 }
 
-/// The planner's state: its configuration and the mission monitor.
+/// The planner's state: its configuration and its goals (each with its mission monitor).
 #[derive(Debug, Clone)]
 pub struct PlannerStage {
     config: PlannerConfig,
-    monitor: MissionMonitor,
+    goals: GoalQueue,
+    /// The goal queue's generation `config.goal` was last set from.
+    aimed_generation: u64,
+    /// Where the planner last acted (the start before the first pose): a new goal's route
+    /// starts here.
+    last_position: Vec2,
     cycle_obstacles: Vec<Obstacle>,
     escape: EscapeMemory,
     sensed: Option<SensedMemory>,
@@ -344,14 +378,17 @@ impl PlannerStage {
         cycle_obstacles.extend_from_slice(&config.obstacles);
         let route =
             (config.variant == PlannerVariant::Route).then(|| RouteMemory::plan(&config, scenario));
-        let mut monitor = MissionMonitor::new(scenario.goal, scenario.limits);
+        let mut goals = GoalQueue::from_scenario(scenario);
         match route.as_ref().map(|r| &r.failure) {
-            Some(Some(RouteFailure::Unreachable(_))) => monitor.unreachable(),
-            Some(Some(RouteFailure::Grid(_))) => monitor.fault(),
+            Some(Some(RouteFailure::Unreachable(_))) => goals.unreachable(),
+            Some(Some(RouteFailure::Grid(_))) => goals.fault(),
             _ => {}
         }
+        let start = scenario.start_pose();
         Self {
-            monitor,
+            aimed_generation: goals.generation(),
+            goals,
+            last_position: Vec2::new(start.x_m, start.y_m),
             sensed: config.sensed.map(SensedMemory::new),
             config,
             cycle_obstacles,
@@ -375,6 +412,50 @@ impl PlannerStage {
     /// Whether this planner senses its obstacles (and so wants a scan each cycle).
     pub fn is_sensed(&self) -> bool {
         self.sensed.is_some()
+    }
+
+    /// A goal asked for at run time: checked and queued or made active at once (see
+    /// [`GoalQueue::request`]); a new active goal is driven to from the next cycle. What became
+    /// of it is in [`Self::take_goal_changes`].
+    pub fn request_goal(&mut self, goal: &GoalSample) {
+        self.goals.request(goal);
+        self.aim_at_current_goal();
+    }
+
+    /// Hands every goal status change since the last call to `f` (see
+    /// [`GoalQueue::take_changes`]).
+    pub fn take_goal_changes(&mut self, f: impl FnMut(&GoalStatusSample)) -> u64 {
+        self.goals.take_changes(f)
+    }
+
+    /// The goal being driven to, if any.
+    pub fn current_goal(&self) -> Option<&GoalEntry> {
+        self.goals.current()
+    }
+
+    /// When the active goal changed: the field pulls towards the new one, the escape variant
+    /// forgets its commitment, and the route variant plans a route from where the robot is. A
+    /// goal no route reaches ends `unreachable`. Returns whether the goal changed.
+    fn aim_at_current_goal(&mut self) -> bool {
+        if self.goals.generation() == self.aimed_generation {
+            return false;
+        }
+        self.aimed_generation = self.goals.generation();
+        let Some(goal) = self.goals.current().copied() else {
+            return true;
+        };
+        self.config.goal = Vec2::new(goal.x_m, goal.y_m);
+        self.escape = EscapeMemory::default();
+        if let Some(route) = self.route.as_mut() {
+            let from = Point2::new(self.last_position.x, self.last_position.y);
+            route.replan(&self.config, from);
+            match route.failure {
+                Some(RouteFailure::Unreachable(_)) => self.goals.unreachable(),
+                Some(RouteFailure::Grid(_)) => self.goals.fault(),
+                None => {}
+            }
+        }
+        true
     }
 }
 
@@ -447,7 +528,7 @@ impl PlannerStage {
             .check()
             .and_then(|()| scan.map_or(Ok(()), |s| s.check()))
         {
-            self.monitor.fault();
+            self.goals.fault();
             return Err(e);
         }
         if scan.is_none() {
@@ -458,9 +539,11 @@ impl PlannerStage {
         } else {
             input.pose.into()
         };
-        let time_s = input.header.cycle as f64 * self.config.cycle_s;
+        let cycle = input.header.cycle;
+        let time_s = cycle as f64 * self.config.cycle_s;
         let position = Vec2::new(pose.x_m, pose.y_m);
-        if let Some(route) = self.route.as_mut() {
+        self.last_position = position;
+        if self.route.is_some() {
             let (x_m, y_m) = (pose.x_m, pose.y_m);
             refresh_cycle_obstacles(&self.config, &mut self.cycle_obstacles, position);
             let body_m = self.config.body_radius_m;
@@ -469,14 +552,26 @@ impl PlannerStage {
             }
             let nearest = nearest_surface(&self.cycle_obstacles, position);
             let free_m = nearest.map_or(f64::INFINITY, |(d, _)| d);
-            let (virtual_goal, remaining_m) = route.target(&self.config, position, free_m);
-            let verdict = self
-                .monitor
-                .update_with_progress(x_m, y_m, remaining_m, time_s);
+            let target = |s: &mut Self| {
+                s.route.as_mut().map_or((s.config.goal, 0.0), |r| {
+                    r.target(&s.config, position, free_m)
+                })
+            };
+            let (mut virtual_goal, remaining_m) = target(self);
+            let mut verdict = self
+                .goals
+                .update_with_progress(x_m, y_m, remaining_m, time_s, cycle);
+            if self.aim_at_current_goal() {
+                virtual_goal = target(self).0;
+                verdict.state = self.goals.state();
+            }
             let resultant = self.route_force(position, pose.theta_rad, virtual_goal, nearest);
             return self.finish(input, pose, verdict, resultant);
         }
-        let verdict = self.monitor.update(pose.x_m, pose.y_m, time_s);
+        let mut verdict = self.goals.update(pose.x_m, pose.y_m, time_s, cycle);
+        if self.aim_at_current_goal() {
+            verdict.state = self.goals.state();
+        }
         let (apf, vortex, goal) = (self.config.apf, self.config.vortex, self.config.goal);
         if let (Some(sensed), Some(scan)) = (self.sensed.as_mut(), scan) {
             sensed.take_scan(scan, input.pose.into());
@@ -613,7 +708,7 @@ impl PlannerStage {
         // never publishes a non-finite speed. It latches a fault, and its runner publishes the
         // explicit stop in place of this output.
         if let Err(e) = out.check() {
-            self.monitor.fault();
+            self.goals.fault();
             return Err(e);
         }
         Ok(out)
@@ -625,7 +720,7 @@ impl PlannerStage {
     pub fn fallback(&self, error: &SampleError, input: &PoseEstimate) -> SetpointSample {
         if error.sample == "scan" && error.field == STALE_SCAN_FIELD {
             SetpointSample {
-                state: self.monitor.state() as u32,
+                state: self.goals.state() as u32,
                 ..self.stop_sample(input)
             }
         } else {
