@@ -680,3 +680,36 @@ fn the_route_variant_on_a_sensed_world_is_refused_before_the_run() {
     assert!(stderr.contains("perception = \"sensed\""), "{stderr}");
     assert!(!out.join("summary.json").exists());
 }
+
+/// The shipped tour of three waypoints and the goal through the real pipeline (lockstep), as
+/// in process: the same goals reached in the same order at the same cycles, with the same
+/// errors, and the same end.
+#[test]
+fn waypoints_are_visited_in_order_through_the_pipeline_as_in_process() {
+    let scenario_file = "scenarios/waypoints.toml";
+    let (_, s) = run(
+        "waypoints",
+        &[LOCKSTEP, &format!("scenario=\"{scenario_file}\"")],
+    );
+    assert_eq!(s["end_reason"], "goal_reached", "{s}");
+    assert_clean(&s);
+    let (scenario, _) = scenario::Scenario::load(&repo().join(scenario_file)).expect("scenario");
+    let (expected, _) = mission::simulate(&scenario, &mission::MissionOptions::EXPERIMENT_2);
+    assert_matches_in_process(&s, &expected);
+    let goals = s["goals"].as_array().expect("goals");
+    assert_eq!(goals.len(), 4, "{s}");
+    for (g, e) in goals.iter().zip(&expected.goals) {
+        assert_eq!(g["outcome"], "reached", "{g}");
+        assert_eq!(
+            (g["id"].as_u64(), g["source"].as_str()),
+            (Some(e.id), Some(e.source))
+        );
+        assert_eq!(g["cycles"].as_u64(), Some(e.cycles), "{g}\n{e:?}");
+        let close = |key: &str, v: Option<f64>| {
+            let v = v.expect("in process");
+            assert!((f(&g[key]) - v).abs() < 1e-3, "{key}: {g}\n{e:?}");
+        };
+        close("estimated_error_m", e.estimated_error_m);
+        close("true_error_m", e.true_error_m);
+    }
+}

@@ -612,8 +612,33 @@ fn simulate_command(
             );
         }
         outln!("{line}");
+        if o.goals.len() > 1 {
+            for g in &o.goals {
+                outln!("  {}", describe_goal(g));
+            }
+        }
     }
     0
+}
+
+/// One goal's outcome on one line: `goal 2 (scenario) at (2.800, 1.400): reached after 57
+/// cycles (27.4 s); estimate 0.183 m, truth 0.150 m from it`.
+pub fn describe_goal(g: &mission::GoalRecord) -> String {
+    let mut s = format!(
+        "goal {} ({}) at ({:.3}, {:.3}): {}",
+        g.id, g.source, g.x_m, g.y_m, g.outcome
+    );
+    if let Some(why) = g.refusal {
+        s += &format!(" ({why})");
+    }
+    s += &format!(" after {} cycles ({:.1} s)", g.cycles, g.time_s);
+    if let Some(e) = g.estimated_error_m {
+        s += &format!("; estimate {e:.3} m");
+    }
+    if let Some(t) = g.true_error_m {
+        s += &format!(", truth {t:.3} m");
+    }
+    s + " from it"
 }
 
 fn plot_command(runs: &[PathBuf], scenario: Option<&Path>, out: Option<&Path>) -> i32 {

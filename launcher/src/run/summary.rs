@@ -130,11 +130,12 @@ fn apply_truth(outcome: &mut mission::Outcome, truth: &[TruthLine], scenario: &S
             y_m: last.y_m,
             theta_rad: last.theta_rad,
         };
-        outcome.goal_error_m = (last.x_m - scenario.goal.x_m).hypot(last.y_m - scenario.goal.y_m);
+        let goal = outcome.goal;
+        outcome.goal_error_m = (last.x_m - goal.x_m).hypot(last.y_m - goal.y_m);
         outcome.pose_source = mission::PoseSource::Truth;
         outcome.truth = Some(mission::EndPose::new(
             kinematics::Pose2::new(last.x_m, last.y_m, last.theta_rad),
-            scenario,
+            &goal,
         ));
     }
     let start = scenario.start_pose();

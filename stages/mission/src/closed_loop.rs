@@ -1,7 +1,9 @@
 use crate::{EndReason, MissionOptions, Outcome, OutcomeTracker};
 use kinematics::Pose2;
 use scenario::{Perception, Scenario};
-use shared_types::{PoseEstimate, ScanSample, SetpointSample, Telemetry};
+use shared_types::{
+    GoalSample, GoalStatusSample, PoseEstimate, ScanSample, SetpointSample, Telemetry,
+};
 use stages::OdometryStage;
 use stages::PlannerStage;
 use stages::SensorStage;
@@ -109,6 +111,24 @@ impl Simulation {
     pub fn tracker(&self) -> &OutcomeTracker {
         &self.tracker
     }
+
+    /// A goal asked for at run time, taken before the next cycle by the planner and by the
+    /// host's verdict, as the pipeline's planner and launcher take one from service `goal`.
+    pub fn request_goal(&mut self, goal: &GoalSample) {
+        self.planner.request_goal(goal);
+        self.tracker.on_goal_request(goal);
+    }
+
+    /// The planner's goal status changes since the last call (what it publishes on
+    /// `goal_status`).
+    pub fn take_goal_status(&mut self, f: impl FnMut(&GoalStatusSample)) {
+        self.planner.take_goal_changes(f);
+    }
+}
+
+/// The most cycles a mission of `scenario` can run: each goal's timeout, and a margin.
+pub fn cycle_limit(scenario: &Scenario, cycle_s: f64) -> usize {
+    (scenario.limits.timeout_s / cycle_s).ceil() as usize * scenario.goals().len() + 10
 }
 
 /// Runs a mission until the planner reaches a final state (goal, stall, timeout, fault) or the
@@ -117,7 +137,7 @@ impl Simulation {
 pub fn simulate(scenario: &Scenario, options: &MissionOptions) -> (Outcome, Vec<CycleRecord>) {
     let mut sim = Simulation::new(scenario, options);
     let mut records = Vec::new();
-    let limit = (scenario.limits.timeout_s / options.cycle_s).ceil() as usize + 10;
+    let limit = cycle_limit(scenario, options.cycle_s);
     while records.len() < limit && !sim.tracker.ended() {
         records.push(sim.step());
     }

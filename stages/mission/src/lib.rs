@@ -3,13 +3,15 @@
 //! one process (for tests and parameter studies, far faster than real time).
 
 mod closed_loop;
+mod goal_log;
 mod options;
 mod outcome;
 mod verdict;
 
-pub use closed_loop::{simulate, CycleRecord, Simulation};
+pub use closed_loop::{cycle_limit, simulate, CycleRecord, Simulation};
+pub use goal_log::GoalRecord;
 pub use options::MissionOptions;
 pub use outcome::{
-    CollisionJson, EndPose, EndReason, Outcome, OutcomeTracker, PoseJson, PoseSource,
+    CollisionJson, EndPose, EndReason, GoalJson, Outcome, OutcomeTracker, PoseJson, PoseSource,
 };
 pub use verdict::{Disagreement, HostVerdict};

@@ -1,11 +1,13 @@
+use crate::goal_log::{GoalLog, GoalRecord};
 use crate::verdict::{Disagreement, HostVerdict};
 use kinematics::Pose2;
 use scenario::Scenario;
 use serde::Serialize;
 use shared_types::{
-    MissionState, PoseEstimate, SetpointSample, Telemetry, WheelPair, NO_CLEARANCE_M,
+    GoalSample, MissionState, PoseEstimate, SetpointSample, Telemetry, WheelPair, NO_CLEARANCE_M,
     STATUS_COLLISION, STATUS_SIMULATED,
 };
+use stages::GoalEntry;
 
 /// Why a run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -115,17 +117,37 @@ pub struct EndPose {
     pub pose: PoseJson,
     /// Distance from `pose` to the goal.
     pub goal_error_m: f64,
-    /// `goal_error_m` is within the scenario's `goal.precision_radius_m`.
+    /// `goal_error_m` is within the goal's precision radius.
     pub inside_precision_circle: bool,
 }
 
 impl EndPose {
-    pub fn new(pose: Pose2, scenario: &Scenario) -> Self {
-        let goal_error_m = pose.distance_to_m(scenario.goal.x_m, scenario.goal.y_m);
+    /// `pose` against `goal` (the run's last goal: [`Outcome::goal`]).
+    pub fn new(pose: Pose2, goal: &GoalJson) -> Self {
+        let goal_error_m = pose.distance_to_m(goal.x_m, goal.y_m);
         Self {
             pose: pose.into(),
             goal_error_m,
-            inside_precision_circle: goal_error_m <= scenario.goal.precision_radius_m,
+            inside_precision_circle: goal_error_m <= goal.precision_radius_m,
+        }
+    }
+}
+
+/// The goal a run's end is measured against: the last one driven to (the scenario's `[goal]`
+/// unless a run-time goal took its place): `goal` in the outcome's JSON.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct GoalJson {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub precision_radius_m: f64,
+}
+
+impl From<&GoalEntry> for GoalJson {
+    fn from(g: &GoalEntry) -> Self {
+        Self {
+            x_m: g.x_m,
+            y_m: g.y_m,
+            precision_radius_m: g.precision_m,
         }
     }
 }
@@ -166,6 +188,11 @@ pub struct Outcome {
     /// Where the robot collided; only present when `end_reason` is `collision`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub collision: Option<CollisionJson>,
+    /// The goal `reached`, `estimate`, `truth` and `goal_error_m` are about: the last one.
+    pub goal: GoalJson,
+    /// Every goal of the run (the scenario's waypoints and goal, and those asked for at run
+    /// time), in the order they were first seen, each with its outcome.
+    pub goals: Vec<GoalRecord>,
 }
 
 impl Outcome {
@@ -228,6 +255,7 @@ pub struct OutcomeTracker {
     driven: bool,
     /// The verdict of this host's own mission monitor, which the planner's state only claims.
     verdict: HostVerdict,
+    goal_log: GoalLog,
 }
 
 impl OutcomeTracker {
@@ -246,7 +274,29 @@ impl OutcomeTracker {
             collision: None,
             driven: false,
             verdict: HostVerdict::new(scenario, cycle_s),
+            goal_log: GoalLog::default(),
         }
+        .with_first_changes()
+    }
+
+    /// The host queue's changes at construction (the first goal active, the rest queued).
+    fn with_first_changes(mut self) -> Self {
+        self.log_goal_changes();
+        self
+    }
+
+    /// Takes the host's goal status changes into the goal log.
+    fn log_goal_changes(&mut self) {
+        let (log, estimate, cycle_s) = (&mut self.goal_log, self.odometry_pose, self.cycle_s);
+        self.verdict
+            .take_changes(|c| log.on_change(c, estimate, cycle_s));
+    }
+
+    /// A goal asked for at run time (service `goal`): the host's own queue takes it as the
+    /// planner does, and logs what became of it.
+    pub fn on_goal_request(&mut self, g: &GoalSample) {
+        self.verdict.on_request(g);
+        self.log_goal_changes();
     }
 
     pub fn on_telemetry(&mut self, t: &Telemetry) {
@@ -260,6 +310,7 @@ impl OutcomeTracker {
         {
             let p: Pose2 = t.true_pose.into();
             self.observe_position(p);
+            self.goal_log.on_true_pose(t.header.cycle, p);
             // The path between the cycles' end points, as the simulated robot measured it.
             if t.true_min_clearance_m < NO_CLEARANCE_M {
                 self.min_clearance_m = self.min_clearance_m.min(t.true_min_clearance_m);
@@ -294,6 +345,7 @@ impl OutcomeTracker {
             self.odometry_pose
         };
         let state = self.verdict.on_pose(acted, e.header.cycle, self.cycles);
+        self.log_goal_changes();
         if state.is_final() {
             self.conclude(state, e.header.cycle);
         }
@@ -391,9 +443,15 @@ impl OutcomeTracker {
         }
     }
 
+    /// Distance from [`Self::pose`] to the goal being driven to (or the last one).
     pub fn distance_to_goal_m(&self) -> f64 {
-        let p = self.pose();
-        p.distance_to_m(self.scenario.goal.x_m, self.scenario.goal.y_m)
+        let g = self.verdict.goal();
+        self.pose().distance_to_m(g.x_m, g.y_m)
+    }
+
+    /// The goal being driven to, or the last one that was.
+    pub fn goal(&self) -> &GoalEntry {
+        self.verdict.goal()
     }
 
     /// The outcome; `fallback` stands in when the planner never reached a final state. A
@@ -408,11 +466,13 @@ impl OutcomeTracker {
             ),
         };
         let final_pose = self.pose();
+        let goal = GoalJson::from(self.verdict.goal());
+        let cycles = mission_cycles.unwrap_or(self.cycles);
         Outcome {
             reached: end_reason == EndReason::GoalReached,
             end_reason,
-            estimate: EndPose::new(self.odometry_pose, &self.scenario),
-            truth: self.true_pose.map(|p| EndPose::new(p, &self.scenario)),
+            estimate: EndPose::new(self.odometry_pose, &goal),
+            truth: self.true_pose.map(|p| EndPose::new(p, &goal)),
             final_pose: final_pose.into(),
             odometry_pose: self.odometry_pose.into(),
             goal_error_m: self.distance_to_goal_m(),
@@ -422,6 +482,14 @@ impl OutcomeTracker {
             cycles: mission_cycles.unwrap_or(self.cycles),
             vortex_cycles: self.vortex_cycles,
             collision: self.collision,
+            goal,
+            goals: self.goal_log.finished(
+                end_reason.name(),
+                cycles,
+                self.cycle_s,
+                self.odometry_pose,
+                self.true_pose,
+            ),
         }
     }
 }

@@ -6,10 +6,14 @@
 //! planner that refused its input commands stops, and the run cannot go on without it. So is
 //! its `unreachable` (the route variant found no path and stops the robot): the host has no
 //! route layer to judge it by, and it can never make a run a success.
+//!
+//! The host follows the same goals as the planner: its own [`GoalQueue`] of the scenario's
+//! waypoints and goal, fed with the same run-time requests and checked the same way.
 
-use apf::MissionMonitor;
 use kinematics::Pose2;
 use scenario::{MissionState, Scenario};
+use shared_types::{GoalSample, GoalStatusSample};
+use stages::{GoalEntry, GoalQueue};
 
 /// A planner's final state that the robot host's own verdict did not confirm.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -45,8 +49,7 @@ impl Disagreement {
 /// The host's monitor, and the planner's first final claim until it is judged.
 #[derive(Debug, Clone)]
 pub struct HostVerdict {
-    monitor: MissionMonitor,
-    precision_radius_m: f64,
+    goals: GoalQueue,
     cycle_s: f64,
     distance_to_goal_m: f64,
     /// The newest pose estimate's cycle taken so far.
@@ -59,8 +62,7 @@ pub struct HostVerdict {
 impl HostVerdict {
     pub fn new(scenario: &Scenario, cycle_s: f64) -> Self {
         Self {
-            monitor: MissionMonitor::new(scenario.goal, scenario.limits),
-            precision_radius_m: scenario.goal.precision_radius_m,
+            goals: GoalQueue::from_scenario(scenario),
             cycle_s,
             distance_to_goal_m: f64::INFINITY,
             pose_cycle: None,
@@ -74,7 +76,7 @@ impl HostVerdict {
     /// is never taken past the link's). Returns the host's verdict.
     pub fn on_pose(&mut self, acted: Pose2, cycle: u64, link_cycles: u64) -> MissionState {
         let time_s = cycle.min(link_cycles) as f64 * self.cycle_s;
-        let v = self.monitor.update(acted.x_m, acted.y_m, time_s);
+        let v = self.goals.update(acted.x_m, acted.y_m, time_s, cycle);
         self.distance_to_goal_m = v.distance_to_goal_m;
         self.pose_cycle = self.pose_cycle.max(Some(cycle));
         self.judge(link_cycles);
@@ -101,7 +103,7 @@ impl HostVerdict {
         if !(seen || cycle > link_cycles) {
             return;
         }
-        let host = self.monitor.state();
+        let host = self.goals.state();
         let taken_as_is = matches!(claimed, MissionState::Fault | MissionState::Unreachable);
         if claimed != host && !taken_as_is {
             self.disagreement = Some(Disagreement {
@@ -110,10 +112,30 @@ impl HostVerdict {
                 host,
                 link_cycle: link_cycles.saturating_sub(1),
                 distance_to_goal_m: self.distance_to_goal_m,
-                precision_radius_m: self.precision_radius_m,
+                precision_radius_m: self.goals.current_or_last().precision_m,
             });
         }
         self.claim = None;
+    }
+
+    /// A goal asked for at run time, as the planner takes it ([`GoalQueue::request`]).
+    pub fn on_request(&mut self, goal: &GoalSample) {
+        self.goals.request(goal);
+    }
+
+    /// The host's goal status changes since the last call, oldest first.
+    pub fn take_changes(&mut self, f: impl FnMut(&GoalStatusSample)) {
+        self.goals.take_changes(f);
+    }
+
+    /// The goal being driven to, or the last one that was.
+    pub fn goal(&self) -> &GoalEntry {
+        self.goals.current_or_last()
+    }
+
+    /// The host's own verdict on the mission so far.
+    pub fn state(&self) -> MissionState {
+        self.goals.state()
     }
 
     /// The first claim the host did not confirm, if any.

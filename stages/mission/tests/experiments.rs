@@ -95,3 +95,40 @@ fn truth_and_estimate_are_reported_side_by_side() {
         "{o:?}"
     );
 }
+
+/// The paper's three experiments keep their figures with the goal queue in the loop (one goal:
+/// the scenario's).
+#[test]
+fn the_papers_three_experiments_keep_their_figures() {
+    let s = Scenario::paper();
+    for (options, end, goal_outcome, cycles, true_error_m) in [
+        (
+            MissionOptions::EXPERIMENT_1,
+            EndReason::Stalled,
+            "stalled",
+            54,
+            2.047,
+        ),
+        (
+            MissionOptions::EXPERIMENT_2,
+            EndReason::GoalReached,
+            "reached",
+            60,
+            0.202,
+        ),
+        (
+            MissionOptions::EXPERIMENT_3,
+            EndReason::GoalReached,
+            "reached",
+            68,
+            0.449,
+        ),
+    ] {
+        let (o, _) = simulate(&s, &options);
+        assert_eq!((o.end_reason, o.cycles), (end, cycles), "{o:?}");
+        assert!((o.goal_error_m - true_error_m).abs() < 5e-4, "{o:?}");
+        assert_eq!(o.goals.len(), 1, "{o:?}");
+        assert_eq!(o.goals[0].outcome, goal_outcome);
+        assert_eq!(o.goals[0].cycles, cycles);
+    }
+}
