@@ -152,6 +152,15 @@ impl Bus {
         Ok(self.event::<T>()?.dynamic_config().number_of_listeners())
     }
 
+    /// A subscriber without a listener: a publisher's send wakes nobody here (a side input
+    /// read at the owner's own pace, such as the planner's goal requests).
+    pub fn unnotified<T: Sample>(
+        &self,
+        buffer: usize,
+    ) -> Result<crate::Unnotified<T>, RuntimeError> {
+        crate::Unnotified::open(self, buffer)
+    }
+
     pub fn waker<T: Sample>(&self) -> Result<Waker<T>, RuntimeError> {
         Waker::open(self)
     }

@@ -103,11 +103,17 @@ pub struct LoggerCounters {
     /// The range sensor's scans (all zero when no sensor ran).
     #[serde(default)]
     pub scan: ChannelCounters,
+    /// Goal requests and statuses (all zero when no goal was asked for at run time; the
+    /// scenario's goals' statuses come from the planner).
+    #[serde(default)]
+    pub goal: ChannelCounters,
+    #[serde(default)]
+    pub goal_status: ChannelCounters,
 }
 
 impl LoggerCounters {
     /// Samples of the pipeline's own services the logger missed (the command service is the
-    /// launcher's, not counted).
+    /// launcher's and the goal requests come from outside: not counted).
     pub fn pipeline_missing(&self) -> u64 {
         [
             self.telemetry,
@@ -115,6 +121,7 @@ impl LoggerCounters {
             self.setpoint,
             self.cycle_report,
             self.scan,
+            self.goal_status,
         ]
         .iter()
         .map(|c| c.missing)

@@ -1,4 +1,7 @@
-use crate::{run_side_stage, run_stage, CommonArgs, MonotonicClock, SideStage, Stage, Termination};
+use crate::{
+    run_side_stage_with_hook, run_stage_with_hook, Bus, CommonArgs, MonotonicClock, NoHook,
+    RuntimeError, SideStage, Stage, StepHook, Termination,
+};
 use std::error::Error;
 use std::ffi::OsString;
 use std::time::Duration;
@@ -32,6 +35,15 @@ pub fn entry<A: clap::Parser>(
     }
 }
 
+/// A stage's counters in its facts, and its hook's beside them.
+#[derive(serde::Serialize)]
+struct HookedCounters<C> {
+    #[serde(flatten)]
+    stage: crate::StageCounters,
+    #[serde(flatten)]
+    hook: C,
+}
+
 /// Everything a transform-stage process does besides its step: signals, scheduling, the bus,
 /// its input and output ports, the loop, and the facts file at the end.
 pub fn serve_stage<S: Stage>(
@@ -39,12 +51,25 @@ pub fn serve_stage<S: Stage>(
     process: &str,
     stage: &mut S,
 ) -> Result<(), Box<dyn Error>> {
+    serve_stage_with_hook(common, process, stage, |_| Ok(NoHook))
+}
+
+/// [`serve_stage`] with a [`StepHook`] on ports of its own, opened by `hook` on the process's
+/// bus; its counters go into the facts beside the stage's.
+pub fn serve_stage_with_hook<S: Stage, H: StepHook<S>>(
+    common: &CommonArgs,
+    process: &str,
+    stage: &mut S,
+    hook: impl FnOnce(&Bus) -> Result<H, RuntimeError>,
+) -> Result<(), Box<dyn Error>> {
     let termination = Termination::install()?;
     let (bus, scheduling) = common.start(process)?;
     let input = bus.input::<S::Input>(16)?;
     let mut output = bus.output::<S::Output>()?;
-    let (_, counters) = run_stage(
+    let mut hook = hook(&bus)?;
+    let (_, counters) = run_stage_with_hook(
         stage,
+        &mut hook,
         &input,
         &mut output,
         common.wait,
@@ -56,10 +81,13 @@ pub fn serve_stage<S: Stage>(
     common.finish(
         process,
         scheduling,
-        crate::StageCounters {
-            processed: counters.processed(),
-            refused: counters.refused(),
-            input_gaps: counters.input_gaps(),
+        HookedCounters {
+            stage: crate::StageCounters {
+                processed: counters.processed(),
+                refused: counters.refused(),
+                input_gaps: counters.input_gaps(),
+            },
+            hook: hook.counters(),
         },
     );
     Ok(())
@@ -74,13 +102,26 @@ pub fn serve_side_stage<S: SideStage>(
     stage: &mut S,
     side_timeout: Duration,
 ) -> Result<(), Box<dyn Error>> {
+    serve_side_stage_with_hook(common, process, stage, side_timeout, |_| Ok(NoHook))
+}
+
+/// [`serve_side_stage`] with a [`StepHook`], as [`serve_stage_with_hook`].
+pub fn serve_side_stage_with_hook<S: SideStage, H: StepHook<S>>(
+    common: &CommonArgs,
+    process: &str,
+    stage: &mut S,
+    side_timeout: Duration,
+    hook: impl FnOnce(&Bus) -> Result<H, RuntimeError>,
+) -> Result<(), Box<dyn Error>> {
     let termination = Termination::install()?;
     let (bus, scheduling) = common.start(process)?;
     let side = bus.input::<S::Side>(16)?;
     let input = bus.input::<S::Input>(16)?;
     let mut output = bus.output::<S::Output>()?;
-    let (_, counters, pairing) = run_side_stage(
+    let mut hook = hook(&bus)?;
+    let (_, counters, pairing) = run_side_stage_with_hook(
         stage,
+        &mut hook,
         &input,
         &side,
         &mut output,
@@ -100,10 +141,13 @@ pub fn serve_side_stage<S: SideStage>(
     common.finish(
         process,
         scheduling,
-        crate::StageCounters {
-            processed: counters.processed(),
-            refused: counters.refused(),
-            input_gaps: counters.input_gaps(),
+        HookedCounters {
+            stage: crate::StageCounters {
+                processed: counters.processed(),
+                refused: counters.refused(),
+                input_gaps: counters.input_gaps(),
+            },
+            hook: hook.counters(),
         },
     );
     Ok(())

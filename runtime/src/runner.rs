@@ -75,11 +75,62 @@ impl Books {
     }
 }
 
+/// What a stage's process does on ports of its own around each step (the planner: the goal
+/// requests it takes before a step, the goal statuses it publishes after). Called once per
+/// input; it must not allocate or block.
+pub trait StepHook<S: Stage> {
+    /// What it counted, for the process's facts (beside the stage's counters).
+    type Counters: serde::Serialize;
+    fn before_step(&mut self, stage: &mut S) -> Result<(), RuntimeError>;
+    fn after_step(&mut self, stage: &mut S) -> Result<(), RuntimeError>;
+    fn counters(&self) -> Self::Counters;
+}
+
+/// No work around the steps.
+pub struct NoHook;
+
+impl<S: Stage> StepHook<S> for NoHook {
+    type Counters = ();
+    fn before_step(&mut self, _: &mut S) -> Result<(), RuntimeError> {
+        Ok(())
+    }
+    fn after_step(&mut self, _: &mut S) -> Result<(), RuntimeError> {
+        Ok(())
+    }
+    fn counters(&self) {}
+}
+
 /// The loop of every transform stage. Per cycle it allocates nothing: the sample is read in
 /// place, the step is a pure function, and the output is written into a loaned slot.
 #[allow(clippy::too_many_arguments)]
 pub fn run_stage<S: Stage>(
     stage: &mut S,
+    input: &Input<S::Input>,
+    output: &mut Output<S::Output>,
+    strategy: WaitStrategy,
+    clock: &impl Clock,
+    termination: &Termination,
+    max_cycles: Option<u64>,
+    on_refused: impl FnMut(&SampleError),
+) -> Result<(StageExit, StageCountersView), RuntimeError> {
+    run_stage_with_hook(
+        stage,
+        &mut NoHook,
+        input,
+        output,
+        strategy,
+        clock,
+        termination,
+        max_cycles,
+        on_refused,
+    )
+}
+
+/// [`run_stage`] with `hook` called before and after each step.
+#[allow(clippy::too_many_arguments)]
+pub fn run_stage_with_hook<S: Stage>(
+    stage: &mut S,
+    hook: &mut impl StepHook<S>,
     input: &Input<S::Input>,
     output: &mut Output<S::Output>,
     strategy: WaitStrategy,
@@ -103,13 +154,16 @@ pub fn run_stage<S: Stage>(
             let received_ns = clock.now_ns();
             let handled = input.with_next(|sample| {
                 let header = *sample.header();
+                let before = hook.before_step(stage);
                 let outcome = stage.step(sample);
-                (header, outcome)
+                (header, outcome, before)
             })?;
-            let Some((header, outcome)) = handled else {
+            let Some((header, outcome, before)) = handled else {
                 break;
             };
+            before?;
             books.conclude::<S>(header, outcome, received_ns, output, clock, &mut on_refused)?;
+            hook.after_step(stage)?;
         }
     }
 }
@@ -147,6 +201,36 @@ pub struct SideCounters {
 #[allow(clippy::too_many_arguments)]
 pub fn run_side_stage<S: SideStage>(
     stage: &mut S,
+    input: &Input<S::Input>,
+    side: &Input<S::Side>,
+    output: &mut Output<S::Output>,
+    strategy: WaitStrategy,
+    clock: &impl Clock,
+    termination: &Termination,
+    side_timeout: Duration,
+    max_cycles: Option<u64>,
+    on_refused: impl FnMut(&SampleError),
+) -> Result<(StageExit, StageCountersView, SideCounters), RuntimeError> {
+    run_side_stage_with_hook(
+        stage,
+        &mut NoHook,
+        input,
+        side,
+        output,
+        strategy,
+        clock,
+        termination,
+        side_timeout,
+        max_cycles,
+        on_refused,
+    )
+}
+
+/// [`run_side_stage`] with `hook` called before and after each step.
+#[allow(clippy::too_many_arguments)]
+pub fn run_side_stage_with_hook<S: SideStage>(
+    stage: &mut S,
+    hook: &mut impl StepHook<S>,
     input: &Input<S::Input>,
     side: &Input<S::Side>,
     output: &mut Output<S::Output>,
@@ -205,6 +289,7 @@ pub fn run_side_stage<S: SideStage>(
                     clock,
                 )?;
             }
+            hook.before_step(stage)?;
             let outcome = match latest.as_ref().filter(|s| s.header().cycle == cycle) {
                 Some(s) => {
                     pairing.paired += 1;
@@ -216,6 +301,7 @@ pub fn run_side_stage<S: SideStage>(
                 }
             };
             books.conclude::<S>(header, outcome, received_ns, output, clock, &mut on_refused)?;
+            hook.after_step(stage)?;
         }
     }
 }

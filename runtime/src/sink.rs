@@ -6,7 +6,8 @@
 
 use crate::{Bus, Clock, FdWaiter, Input, RuntimeError, Termination, Unnotified};
 use shared_types::{
-    Command, CycleReport, PoseEstimate, Sample, ScanSample, SetpointSample, Telemetry,
+    Command, CycleReport, GoalSample, GoalStatusSample, PoseEstimate, Sample, ScanSample,
+    SetpointSample, Telemetry,
 };
 use std::error::Error;
 use std::time::Duration;
@@ -31,6 +32,10 @@ pub struct AllInputs {
     report: Input<CycleReport>,
     command: Input<Command>,
     scan: Input<ScanSample>,
+    /// Goal requests and statuses: read when something else woke the sink (nobody waits on
+    /// them).
+    goal: Unnotified<GoalSample>,
+    goal_status: Unnotified<GoalStatusSample>,
 }
 
 impl AllInputs {
@@ -43,6 +48,8 @@ impl AllInputs {
             report: bus.input(buffer)?,
             command: bus.input(buffer)?,
             scan: bus.input(buffer)?,
+            goal: Unnotified::open(bus, buffer)?,
+            goal_status: Unnotified::open(bus, buffer)?,
         })
     }
 }
@@ -77,6 +84,8 @@ pub struct AfterCycleInputs {
     pose: Unnotified<PoseEstimate>,
     setpoint: Unnotified<SetpointSample>,
     scan: Unnotified<ScanSample>,
+    goal: Unnotified<GoalSample>,
+    goal_status: Unnotified<GoalStatusSample>,
     report: Input<CycleReport>,
     command: Input<Command>,
 }
@@ -89,6 +98,8 @@ impl AfterCycleInputs {
             pose: Unnotified::open(bus, buffer)?,
             setpoint: Unnotified::open(bus, buffer)?,
             scan: Unnotified::open(bus, buffer)?,
+            goal: Unnotified::open(bus, buffer)?,
+            goal_status: Unnotified::open(bus, buffer)?,
             report: bus.input(buffer)?,
             command: bus.input(buffer)?,
         })
@@ -118,6 +129,8 @@ pub fn run_sink_after_cycle(
         drain(&inputs.report, sink, clock)?;
         drain(&inputs.command, sink, clock)?;
         drain_with(|| inputs.scan.try_take(), sink, clock)?;
+        drain_with(|| inputs.goal.try_take(), sink, clock)?;
+        drain_with(|| inputs.goal_status.try_take(), sink, clock)?;
         sink.after_wake(clock.now_ns())?;
         if termination.requested() {
             return Ok(());
@@ -152,6 +165,8 @@ pub fn run_sink(
         drain(&inputs.report, sink, clock)?;
         drain(&inputs.command, sink, clock)?;
         drain(&inputs.scan, sink, clock)?;
+        drain_with(|| inputs.goal.try_take(), sink, clock)?;
+        drain_with(|| inputs.goal_status.try_take(), sink, clock)?;
         sink.after_wake(clock.now_ns())?;
         if termination.requested() {
             return Ok(());

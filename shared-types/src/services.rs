@@ -7,10 +7,19 @@ pub const CYCLE_REPORT: &str = "apfnav/cycle_report";
 pub const COMMAND: &str = "apfnav/command";
 /// The range sensor's scans (only when the `[sensor]` slot is on).
 pub const SCAN: &str = "apfnav/scan";
-/// Goal requests at run time (`GoalSample`), and what became of each (`GoalStatusSample`).
-/// Not in [`ALL`] yet: no process publishes them until the mission takes goals at run time.
+/// Goal requests at run time (`GoalSample`), and what became of each (`GoalStatusSample`,
+/// the planner's).
 pub const GOAL: &str = "apfnav/goal";
 pub const GOAL_STATUS: &str = "apfnav/goal_status";
 
 /// Every pub-sub service, for the logger and for cleanup checks.
-pub const ALL: [&str; 6] = [TELEMETRY, POSE, SETPOINT, CYCLE_REPORT, COMMAND, SCAN];
+pub const ALL: [&str; 8] = [
+    TELEMETRY,
+    POSE,
+    SETPOINT,
+    CYCLE_REPORT,
+    COMMAND,
+    SCAN,
+    GOAL,
+    GOAL_STATUS,
+];

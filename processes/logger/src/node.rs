@@ -122,6 +122,8 @@ pub fn run_with(
         cycle_report: logger.report(services::CYCLE_REPORT),
         command: logger.report(services::COMMAND),
         scan: logger.report(services::SCAN),
+        goal: logger.report(services::GOAL),
+        goal_status: logger.report(services::GOAL_STATUS),
     };
     // The whole path, whatever the trail's pace left out at the end.
     logger

@@ -9,8 +9,8 @@ use logger::foxglove::{
 use logger::node::{run_with, Args, MCAP_FILE, WORLD_TOPIC};
 use runtime::{Bus, Termination};
 use shared_types::{
-    services, Command, CycleReport, PoseEstimate, PoseSample, Sample, ScanSample, SetpointSample,
-    Stamp, Telemetry, STATUS_SIMULATED,
+    services, Command, CycleReport, GoalSample, GoalStatusSample, PoseEstimate, PoseSample, Sample,
+    ScanSample, SetpointSample, Stamp, Telemetry, STATUS_SIMULATED,
 };
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -85,6 +85,8 @@ fn wait_for_logger(bus: &Bus, logger: &Logger) {
             bus.subscriber_count::<CycleReport>(),
             bus.subscriber_count::<Command>(),
             bus.subscriber_count::<ScanSample>(),
+            bus.subscriber_count::<GoalSample>(),
+            bus.subscriber_count::<GoalStatusSample>(),
         ]
         .iter()
         .all(|c| matches!(c, Ok(n) if *n >= 1));
@@ -104,6 +106,8 @@ struct Publishers {
     report: runtime::Output<CycleReport>,
     command: runtime::Output<Command>,
     scan: runtime::Output<ScanSample>,
+    goal: runtime::Output<GoalSample>,
+    goal_status: runtime::Output<GoalStatusSample>,
 }
 
 fn stamped<T: Sample>(cycle: u64) -> T {
@@ -126,7 +130,7 @@ fn pose_of(c: u64, offset: f64) -> PoseSample {
     }
 }
 
-/// Messages per run of `cycles` cycles: 6 services, `/world`, `/scene`, `/odometry/pose` and
+/// Messages per run of `cycles` cycles: 8 services, `/world`, `/scene`, `/odometry/pose` and
 /// `/scan` per cycle, `/true/pose` per simulated (even) cycle.
 fn expected_messages(cycles: u64) -> u64 {
     // One /odometry/pose per pose, one /true/pose per simulated telemetry (every other cycle).
@@ -136,7 +140,7 @@ fn expected_messages(cycles: u64) -> u64 {
     // the end.
     let mut trail = logger::foxglove::Trail::new();
     let trail_writes = (0..poses).filter(|_| trail.push(0.0, 0.0)).count() as u64 + 1;
-    6 * cycles + cycles + 1 + 1 + poses + poses + trail_writes
+    8 * cycles + cycles + 1 + 1 + poses + poses + trail_writes
 }
 
 impl Publishers {
@@ -148,6 +152,8 @@ impl Publishers {
             report: bus.output().expect("output"),
             command: bus.output().expect("output"),
             scan: bus.output().expect("output"),
+            goal: bus.output().expect("output"),
+            goal_status: bus.output().expect("output"),
         }
     }
 
@@ -186,6 +192,20 @@ impl Publishers {
             };
             scan.ranges_m[..3].copy_from_slice(&[1.0, 2.0, shared_types::SCAN_NO_RETURN]);
             self.scan.publish(scan).expect("publish");
+            self.goal
+                .publish(GoalSample {
+                    id: c + 1,
+                    x_m: 1.0,
+                    ..stamped(c)
+                })
+                .expect("publish");
+            self.goal_status
+                .publish(GoalStatusSample {
+                    id: c + 1,
+                    state: 1,
+                    ..stamped(c)
+                })
+                .expect("publish");
         }
     }
 }

@@ -82,6 +82,8 @@ fn wait_for_subscribers(bus: &Bus, count: usize, mut alive: impl FnMut() -> bool
             bus.subscriber_count::<CycleReport>(),
             bus.subscriber_count::<Command>(),
             bus.subscriber_count::<shared_types::ScanSample>(),
+            bus.subscriber_count::<shared_types::GoalSample>(),
+            bus.subscriber_count::<shared_types::GoalStatusSample>(),
         ]
         .iter()
         .all(|c| matches!(c, Ok(n) if *n == count));
@@ -104,6 +106,8 @@ struct Publishers {
     report: runtime::Output<CycleReport>,
     command: runtime::Output<Command>,
     scan: runtime::Output<shared_types::ScanSample>,
+    goal: runtime::Output<shared_types::GoalSample>,
+    goal_status: runtime::Output<shared_types::GoalStatusSample>,
 }
 
 fn stamped<T: Sample>(cycle: u64) -> T {
@@ -126,6 +130,8 @@ impl Publishers {
             report: bus.output().expect("output"),
             command: bus.output().expect("output"),
             scan: bus.output().expect("output"),
+            goal: bus.output().expect("output"),
+            goal_status: bus.output().expect("output"),
         }
     }
 
@@ -138,6 +144,8 @@ impl Publishers {
             self.report.publish(stamped(c)).expect("publish");
             self.command.publish(stamped(c)).expect("publish");
             self.scan.publish(stamped(c)).expect("publish");
+            self.goal.publish(stamped(c)).expect("publish");
+            self.goal_status.publish(stamped(c)).expect("publish");
         }
     }
 }

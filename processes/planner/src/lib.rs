@@ -5,4 +5,5 @@
 // cannot be written (a full disk), so nodes write through `runtime::say!`.
 #![deny(clippy::print_stderr)]
 
+pub mod goals;
 pub mod node;

@@ -1,5 +1,6 @@
 //! The planner process: pose estimate in, setpoints out, through the shared runner.
 
+use crate::goals::GoalPorts;
 use clap::Parser;
 use runtime::{CommonArgs, Section, Settings};
 use scenario::Scenario;
@@ -68,9 +69,15 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
             );
         }
         if args.with_scan && stage.is_sensed() {
-            runtime::serve_side_stage(&args.common, "planner", &mut stage, args.scan_wait)
+            runtime::serve_side_stage_with_hook(
+                &args.common,
+                "planner",
+                &mut stage,
+                args.scan_wait,
+                GoalPorts::open,
+            )
         } else {
-            runtime::serve_stage(&args.common, "planner", &mut stage)
+            runtime::serve_stage_with_hook(&args.common, "planner", &mut stage, GoalPorts::open)
         }
     })
 }

@@ -12,6 +12,7 @@ pub use closed_loop::{cycle_limit, simulate, CycleRecord, Simulation};
 pub use goal_log::GoalRecord;
 pub use options::MissionOptions;
 pub use outcome::{
-    CollisionJson, EndPose, EndReason, GoalJson, Outcome, OutcomeTracker, PoseJson, PoseSource,
+    refusal_reason, CollisionJson, EndPose, EndReason, GoalJson, Outcome, OutcomeTracker, PoseJson,
+    PoseSource,
 };
 pub use verdict::{Disagreement, HostVerdict};

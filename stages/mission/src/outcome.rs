@@ -4,8 +4,8 @@ use kinematics::Pose2;
 use scenario::Scenario;
 use serde::Serialize;
 use shared_types::{
-    GoalSample, MissionState, PoseEstimate, SetpointSample, Telemetry, WheelPair, NO_CLEARANCE_M,
-    STATUS_COLLISION, STATUS_SIMULATED,
+    GoalRefusal, GoalSample, GoalSource, GoalState, GoalStatusSample, MissionState, PoseEstimate,
+    SetpointSample, Telemetry, WheelPair, NO_CLEARANCE_M, STATUS_COLLISION, STATUS_SIMULATED,
 };
 use stages::GoalEntry;
 
@@ -236,6 +236,49 @@ impl Outcome {
     }
 }
 
+/// A line for the run's events about a goal change, for a refusal and for any change of a goal
+/// asked for at run time (the scenario's own goals are in `goals` alone).
+fn goal_event(c: &GoalStatusSample) -> Option<String> {
+    let state = GoalState::from_u32(c.state)?;
+    let source = GoalSource::from_u32(c.source)?;
+    if state != GoalState::Refused && source == GoalSource::Scenario {
+        return None;
+    }
+    let mut line = format!(
+        "cycle {}: goal {} ({}) at ({:.3}, {:.3}) {}",
+        c.header.cycle,
+        c.id,
+        source.name(),
+        c.x_m,
+        c.y_m,
+        state.name()
+    );
+    if state == GoalState::Refused {
+        let why = GoalRefusal::from_u32(c.refusal).unwrap_or(GoalRefusal::Malformed);
+        line += &format!(": {}", refusal_reason(why));
+    }
+    Some(line)
+}
+
+/// Why a goal was refused, in words.
+pub fn refusal_reason(why: GoalRefusal) -> &'static str {
+    match why {
+        GoalRefusal::None => "not refused",
+        GoalRefusal::NotFinite => {
+            "a coordinate, the heading or the precision is not a finite number"
+        }
+        GoalRefusal::OutOfBounds => "outside the world's bound (±10000 m)",
+        GoalRefusal::InsideObstacle => {
+            "inside a known obstacle, or closer to one than the robot's body radius"
+        }
+        GoalRefusal::BadPrecision => "the precision radius is negative or beyond the world",
+        GoalRefusal::NotAccepted => "run-time goals are off where it came in",
+        GoalRefusal::QueueFull => "the goal queue is full",
+        GoalRefusal::RunEnding => "the run is ending (a fault stopped the robot)",
+        GoalRefusal::Malformed => "an unknown source or mode, a bad heading flag, or id 0",
+    }
+}
+
 /// Follows a run from its samples, in-process or across processes alike.
 #[derive(Debug, Clone)]
 pub struct OutcomeTracker {
@@ -256,6 +299,8 @@ pub struct OutcomeTracker {
     /// The verdict of this host's own mission monitor, which the planner's state only claims.
     verdict: HostVerdict,
     goal_log: GoalLog,
+    /// Lines for the run's events not yet taken: refusals, and what became of run-time goals.
+    goal_events: Vec<String>,
 }
 
 impl OutcomeTracker {
@@ -275,6 +320,7 @@ impl OutcomeTracker {
             driven: false,
             verdict: HostVerdict::new(scenario, cycle_s),
             goal_log: GoalLog::default(),
+            goal_events: Vec::new(),
         }
         .with_first_changes()
     }
@@ -287,9 +333,19 @@ impl OutcomeTracker {
 
     /// Takes the host's goal status changes into the goal log.
     fn log_goal_changes(&mut self) {
-        let (log, estimate, cycle_s) = (&mut self.goal_log, self.odometry_pose, self.cycle_s);
-        self.verdict
-            .take_changes(|c| log.on_change(c, estimate, cycle_s));
+        let (log, events) = (&mut self.goal_log, &mut self.goal_events);
+        let (estimate, cycle_s) = (self.odometry_pose, self.cycle_s);
+        self.verdict.take_changes(|c| {
+            log.on_change(c, estimate, cycle_s);
+            if let Some(line) = goal_event(c) {
+                events.push(line);
+            }
+        });
+    }
+
+    /// The goal events since the last call (refusals, and run-time goals' changes).
+    pub fn take_goal_events(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.goal_events)
     }
 
     /// A goal asked for at run time (service `goal`): the host's own queue takes it as the

@@ -197,6 +197,43 @@ pub fn for_service(service: &str) -> Option<(&'static str, Value)> {
                 }),
             ),
         ),
+        services::GOAL => (
+            "apfnav.GoalSample.v1",
+            object(
+                "GoalSample",
+                "a goal asked for at run time (the command line, a bridge)",
+                json!({
+                    "header": header(),
+                    "id": integer("chosen by the source, unique among its requests (never 0)"),
+                    "source": integer("0 scenario, 1 command line, 2 Foxglove, 3 Zenoh"),
+                    "mode": integer("0 replace (preempt everything), 1 append (queue)"),
+                    "x_m": number("the goal in the world frame, x"),
+                    "y_m": number("the goal in the world frame, y"),
+                    "heading_rad": number("the heading to end at (used only with has_heading = 1; not enforced)"),
+                    "has_heading": integer("1 when heading_rad is set"),
+                    "_pad": integer("0"),
+                    "precision_m": number("reached this close; 0 = the scenario's precision radius"),
+                }),
+            ),
+        ),
+        services::GOAL_STATUS => (
+            "apfnav.GoalStatusSample.v2",
+            object(
+                "GoalStatusSample",
+                "what became of a goal: one sample per change, the planner's",
+                json!({
+                    "header": header(),
+                    "id": integer("the request's id"),
+                    "source": integer("the request's source"),
+                    "state": integer("0 queued, 1 active, 2 reached, 3 preempted, 4 refused, 5 unreachable, 6 stalled, 7 timeout, 8 cancelled"),
+                    "refusal": integer("0 none, 1 not finite, 2 out of bounds, 3 inside an obstacle, 4 bad precision, 5 not accepted, 6 queue full, 7 run ending, 8 malformed"),
+                    "_pad": integer("0"),
+                    "x_m": number("the goal, x"),
+                    "y_m": number("the goal, y"),
+                    "estimated_error_m": number("the robot's estimated distance to the goal then; negative = unknown"),
+                }),
+            ),
+        ),
         _ => return None,
     })
 }
@@ -375,6 +412,8 @@ mod tests {
         check::<CycleReport>();
         check::<Command>();
         check::<ScanSample>();
+        check::<shared_types::GoalSample>();
+        check::<shared_types::GoalStatusSample>();
         for s in services::ALL {
             assert!(for_service(s).is_some(), "{s} has no schema");
         }

@@ -1,0 +1,75 @@
+//! The planner's goal ports: requests on `goal` taken before each step (all that wait, read
+//! without a listener, so a request never wakes the planner: it is taken with the next pose),
+//! and every status change published on `goal_status` after it. Nothing here allocates or
+//! blocks: the requests are copied out of shared memory and the statuses loaned into it.
+
+use runtime::{Bus, Output, RuntimeError, StepHook, Unnotified};
+use shared_types::{GoalSample, GoalState, GoalStatusSample};
+use stages::PlannerStage;
+
+/// Requests waiting between two poses: older ones are overwritten (and counted as lost by the
+/// requester's statuses never coming).
+const REQUEST_BUFFER: usize = 16;
+
+/// What the goal ports counted, in the planner's facts.
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+pub struct GoalCounters {
+    pub goal_requests: u64,
+    pub goals_refused: u64,
+    pub goal_statuses: u64,
+    /// Status changes that found no room in the queue's buffer (none expected).
+    pub goal_statuses_lost: u64,
+}
+
+pub struct GoalPorts {
+    requests: Unnotified<GoalSample>,
+    status: Output<GoalStatusSample>,
+    counters: GoalCounters,
+}
+
+impl GoalPorts {
+    pub fn open(bus: &Bus) -> Result<Self, RuntimeError> {
+        Ok(Self {
+            requests: bus.unnotified(REQUEST_BUFFER)?,
+            status: bus.output()?,
+            counters: GoalCounters::default(),
+        })
+    }
+
+    fn publish(&mut self, stage: &mut PlannerStage) -> Result<(), RuntimeError> {
+        let mut result = Ok(());
+        let (status, counters) = (&mut self.status, &mut self.counters);
+        counters.goal_statuses_lost = stage.take_goal_changes(|c| {
+            if c.state == GoalState::Refused as u32 {
+                counters.goals_refused += 1;
+            }
+            counters.goal_statuses += 1;
+            if result.is_ok() {
+                result = status.publish(*c).map(|_| ());
+            }
+        });
+        result
+    }
+}
+
+impl StepHook<PlannerStage> for GoalPorts {
+    type Counters = GoalCounters;
+
+    fn before_step(&mut self, stage: &mut PlannerStage) -> Result<(), RuntimeError> {
+        while let Some(g) = self.requests.try_take()? {
+            self.counters.goal_requests += 1;
+            stage.request_goal(&g);
+            // After each request: one request's changes always fit the queue's buffer.
+            self.publish(stage)?;
+        }
+        Ok(())
+    }
+
+    fn after_step(&mut self, stage: &mut PlannerStage) -> Result<(), RuntimeError> {
+        self.publish(stage)
+    }
+
+    fn counters(&self) -> GoalCounters {
+        self.counters
+    }
+}
