@@ -149,6 +149,8 @@ fn a_websocket_client_sees_tf_and_poses_every_cycle_of_a_live_run() {
         "apfnav/cycle_report",
         "apfnav/command",
         "apfnav/scan",
+        "apfnav/goal",
+        "apfnav/goal_status",
     ];
     assert_eq!(topics, expected.into_iter().collect(), "advertised topics");
     for (topic, (_, c)) in &channels {

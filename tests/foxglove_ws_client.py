@@ -37,6 +37,8 @@ EXPECTED = {
     "apfnav/cycle_report": None,
     "apfnav/command": None,
     "apfnav/scan": None,
+    "apfnav/goal": None,
+    "apfnav/goal_status": None,
 }
 
 
