@@ -503,3 +503,161 @@ fn a_bridge_left_out_of_the_build_is_refused_with_the_cargo_command_that_adds_it
         );
     }
 }
+
+/// A held run (`--hold`) on its own namespace, at 10x real time; returns the launcher.
+fn held_run(out: &std::path::Path, namespace: &str) -> std::process::Child {
+    Command::new(EXE)
+        .arg("--config")
+        .arg(common::repo().join("launch.toml"))
+        .arg("--out")
+        .arg(out)
+        .args(["--quiet", "--hold", "--max-duration", "120s", "--namespace"])
+        .arg(namespace)
+        .args(["--set", "sim.time_scale=10"])
+        .spawn()
+        .expect("launcher starts")
+}
+
+/// `apf-nav goal X Y` to `namespace`, with `extra` arguments.
+fn goal(namespace: &str, x: &str, y: &str, extra: &[&str]) -> Command {
+    let mut c = Command::new(EXE);
+    c.args(["goal", x, y, "--namespace", namespace]).args(extra);
+    c
+}
+
+/// Goals sent with `apf-nav goal` to a held run: the first is reached (exit 0); a second is
+/// preempted by a third (exit 2, then 0); a NaN goal, one inside an obstacle and one far
+/// outside the world are refused with their reasons (exit 1) and the robot does not move for
+/// them; the interrupted held run, its last goal reached, exits 0 with every goal's outcome.
+#[test]
+fn goals_sent_to_a_held_run_are_reached_preempted_or_refused_with_their_reasons() {
+    use std::io::BufRead;
+    let out = common::temp_dir("goal-held");
+    let namespace = format!("goalheld{}", std::process::id());
+    let mut launcher = held_run(&out, &namespace);
+    // The scenario's goal first: the run holds once it is reached.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    loop {
+        let line = common::read_json(&out.join("status.json"))
+            .and_then(|s| s["line"].as_str().map(String::from))
+            .unwrap_or_default();
+        if line.ends_with("goal_reached") {
+            break;
+        }
+        assert!(
+            launcher.try_wait().expect("wait").is_none(),
+            "the held run ended"
+        );
+        assert!(
+            std::time::Instant::now() < deadline,
+            "never reached: {line}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+
+    let first = goal(&namespace, "1.0", "2.5", &["--precision", "0.12"])
+        .output()
+        .expect("goal runs");
+    let text = String::from_utf8_lossy(&first.stdout);
+    assert_eq!(first.status.code(), Some(0), "{text}");
+    assert!(
+        text.contains("active") && text.contains("reached"),
+        "{text}"
+    );
+
+    // The second waits for its outcome; once it is being driven to, a third takes its place.
+    let mut second = goal(&namespace, "2.5", "1.0", &[])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .expect("goal runs");
+    let mut lines = std::io::BufReader::new(second.stdout.take().expect("stdout")).lines();
+    let mut seen = String::new();
+    for line in lines.by_ref() {
+        let line = line.expect("a line");
+        seen += &line;
+        if line.contains(": active") {
+            break;
+        }
+    }
+    assert!(seen.contains(": active"), "{seen}");
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let third = goal(&namespace, "1.5", "2.7", &[])
+        .output()
+        .expect("goal runs");
+    let text = String::from_utf8_lossy(&third.stdout);
+    assert_eq!(third.status.code(), Some(0), "{text}");
+    let rest: Vec<String> = lines.map(|l| l.expect("a line")).collect();
+    let status = second.wait().expect("wait");
+    assert_eq!(status.code(), Some(2), "{rest:?}");
+    assert!(rest.iter().any(|l| l.contains(": preempted")), "{rest:?}");
+
+    for (x, y, reason) in [
+        ("nan", "1.0", "not_finite"),
+        ("1.48", "1.44", "inside_obstacle"),
+        ("1e5", "0", "out_of_bounds"),
+    ] {
+        let refused = goal(&namespace, x, y, &[]).output().expect("goal runs");
+        let text = String::from_utf8_lossy(&refused.stdout);
+        assert_eq!(refused.status.code(), Some(1), "{text}");
+        assert!(text.contains(&format!("refused ({reason}: ")), "{text}");
+    }
+
+    // SAFETY: signalling the child we spawned.
+    unsafe { libc::kill(launcher.id() as i32, libc::SIGINT) };
+    let status = launcher.wait().expect("wait");
+    let s = common::read_json(&out.join("summary.json")).expect("summary.json");
+    assert_eq!(status.code(), Some(0), "the last goal was reached: {s}");
+    assert_eq!(s["end_reason"], "goal_reached", "{s}");
+    assert_eq!(s["robot_stopped"], true);
+    assert_eq!(s["leftover_resources"], serde_json::json!([]), "{s}");
+    let goals = s["goals"].as_array().expect("goals");
+    let outcomes: Vec<(&str, &str, Option<&str>)> = goals
+        .iter()
+        .map(|g| {
+            (
+                g["source"].as_str().unwrap_or("?"),
+                g["outcome"].as_str().unwrap_or("?"),
+                g["refusal"].as_str(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        outcomes,
+        [
+            ("scenario", "reached", None),
+            ("command_line", "reached", None),
+            ("command_line", "preempted", None),
+            ("command_line", "reached", None),
+            ("command_line", "refused", Some("not_finite")),
+            ("command_line", "refused", Some("inside_obstacle")),
+            ("command_line", "refused", Some("out_of_bounds")),
+        ],
+        "{s}"
+    );
+    assert_eq!(goals[1]["precision_m"], 0.12, "{s}");
+    let third = &goals[3];
+    let true_error_m = third["true_error_m"].as_f64().expect("simulated");
+    println!("third goal: true error {true_error_m:.3} m at its outcome");
+    assert!(true_error_m < 0.25, "{third}");
+    assert_eq!(s["goal"]["x_m"], 1.5);
+    // Nothing moved for the refused goals: from the third goal's outcome on, every setpoint
+    // is a stop.
+    let reached_cycle = third["cycles"].as_u64().expect("cycles");
+    let log = std::fs::read_to_string(out.join("log/setpoint.jsonl")).expect("setpoint log");
+    let mut after = 0;
+    for line in log.lines() {
+        let v: serde_json::Value = serde_json::from_str(line).expect("JSON");
+        let sp = &v["sample"];
+        if sp["header"]["cycle"]
+            .as_u64()
+            .is_some_and(|c| c >= reached_cycle)
+        {
+            after += 1;
+            assert_eq!(sp["wheels"]["right_rad_s"], 0.0, "{sp}");
+            assert_eq!(sp["wheels"]["left_rad_s"], 0.0, "{sp}");
+        }
+    }
+    assert!(after > 0, "setpoints after the third goal");
+    let events = s["events"].to_string();
+    assert!(events.contains("refused because"), "{events}");
+}

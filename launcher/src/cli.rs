@@ -141,6 +141,10 @@ enum Cmd {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Send a goal to a launch running on this machine and print its outcome: exit 0
+    /// reached, 1 refused (or no such launch), 2 stalled, timeout, unreachable, preempted or
+    /// cancelled, 3 the launch ended first.
+    Goal(crate::goal_cmd::GoalArgs),
     /// Show a running (or finished) launch: processes, restarts, the live line.
     Status {
         /// Its run directory (default: the newest under runs/).
@@ -193,6 +197,10 @@ struct RunArgs {
     /// No live status line.
     #[arg(long)]
     quiet: bool,
+    /// Keep the run alive after its last goal, the robot stopped, until a new goal, SIGINT or
+    /// the wall-clock limit (the same as --set mission.hold=true).
+    #[arg(long)]
+    hold: bool,
     /// iceoryx2 namespace of the run (default: a fresh one); a second launch on it is refused.
     /// 1 to 48 characters of A-Z, a-z, 0-9, '_' and '-'.
     #[arg(long, value_parser = parse_namespace)]
@@ -309,6 +317,7 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
             bare_samples: bare_samples.unwrap_or((cycles / 4).clamp(1, 2500)),
         }),
         Some(Cmd::Status { run }) => status_command(run),
+        Some(Cmd::Goal(a)) => crate::goal_cmd::goal_command(&a),
         Some(Cmd::Sweep(a)) => sweep_cmd::sweep_command(&a),
         Some(Cmd::Clean) => crate::clean::clean_command(),
         Some(Cmd::Repair { run }) => match export::repair::repair_run(&run) {
@@ -510,7 +519,11 @@ fn run_command(r: &RunArgs) -> i32 {
             return 1;
         }
     };
-    let launch = match Launch::load(&config, &r.sets, &r.swaps) {
+    let mut sets = r.sets.clone();
+    if r.hold {
+        sets.push("mission.hold=true".into());
+    }
+    let launch = match Launch::load(&config, &sets, &r.swaps) {
         Ok(l) => l,
         Err(e) => {
             runtime::say!("error: {e}");

@@ -119,6 +119,19 @@ pub struct LaunchConfig {
     /// `impl = "remote"` from the other host.
     #[serde(default = "default_zenoh", deserialize_with = "zenoh_slot")]
     pub zenoh: ZenohSlot,
+    /// What the run does with its goals (`[mission]`).
+    #[serde(default)]
+    pub mission: MissionSettings,
+}
+
+/// The `[mission]` table: the launcher's own handling of the goals.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MissionSettings {
+    /// Keep the run alive after its last goal, the robot stopped, until a new goal comes
+    /// (service `goal`: `apf-nav goal`, a bridge), SIGINT or `max_duration`. Off: the run ends
+    /// with its last goal.
+    pub hold: bool,
 }
 
 impl LaunchConfig {

@@ -35,6 +35,7 @@ pub mod console;
 pub mod error;
 pub mod exit;
 pub mod features;
+pub mod goal_cmd;
 pub mod latency;
 pub mod lock;
 // Still prints with `eprintln!` (a stderr whose reader went away can panic it).

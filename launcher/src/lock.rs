@@ -92,6 +92,21 @@ impl NamespaceLock {
     }
 }
 
+/// The launch holding `namespace`'s lock, if one runs: its pid and run directory, as its lock
+/// file says, and only while that pid lives (a lock file is removed when its launch ends, and
+/// a SIGKILLed launch's stays behind with a dead pid). Read only: taking the lock to test it
+/// could make a launch starting at that moment fail.
+pub fn holder(namespace: &str) -> Option<(u32, PathBuf)> {
+    check_namespace(namespace).ok()?;
+    let path = lock_dir().join(format!("{namespace}.lock"));
+    let text = shared_types::run_files::read_regular(&path, 64 * 1024).ok()?;
+    let text = String::from_utf8(text).ok()?;
+    let rest = text.strip_prefix("pid ")?;
+    let (pid, run) = rest.split_once(" run ")?;
+    let pid: u32 = pid.trim().parse().ok()?;
+    crate::status::alive(u64::from(pid)).then(|| (pid, PathBuf::from(run.trim())))
+}
+
 impl Drop for NamespaceLock {
     fn drop(&mut self) {
         let _ = std::fs::remove_file(&self.path);

@@ -7,7 +7,7 @@ use runtime::Unnotified;
 use runtime::{Bus, Input, MonotonicClock, Output, RuntimeError, WaitStrategy, Waker};
 use scenario::Scenario;
 use shared_types::{
-    Command, CommandKind, CycleReport, GoalSample, Header, PoseEstimate, ScanSample,
+    Command, CommandKind, CycleReport, GoalStatusSample, Header, PoseEstimate, ScanSample,
     SetpointSample, Telemetry, POSE_FROM_COUNTS, POSE_UNCOUNTED, STATUS_STOPPED, STATUS_WATCHDOG,
 };
 use std::time::{Duration, Instant};
@@ -19,9 +19,9 @@ pub struct Monitor {
     report: Input<CycleReport>,
     /// The range sensor's scans, for its latency rows (none arrive when it is off).
     scan: Input<ScanSample>,
-    /// Goal requests, taken by the host's own goal queue as the planner takes them (read
-    /// without a listener: a request wakes nobody).
-    goal: Unnotified<GoalSample>,
+    /// The planner's goal statuses: the host's own goal queue takes each run-time request
+    /// when the planner did (read without a listener: a status wakes nobody).
+    goal_status: Unnotified<GoalStatusSample>,
     command: Output<Command>,
     link_waker: Waker<SetpointSample>,
     pub tracker: OutcomeTracker,
@@ -104,7 +104,7 @@ impl Monitor {
             setpoint: bus.input(256)?,
             report: bus.input(256)?,
             scan: bus.input(16)?,
-            goal: bus.unnotified(16)?,
+            goal_status: bus.unnotified(256)?,
             command: bus.output()?,
             link_waker: bus.waker()?,
             tracker: OutcomeTracker::new(scenario, cycle_s),
@@ -159,11 +159,10 @@ impl Monitor {
             self.samples_seen += 1;
             self.tracker.on_setpoint(&s);
         }
-        // After the poses: a request is judged from the next pose on, as the planner takes it
-        // with its next pose.
-        while let Some(g) = self.goal.try_take()? {
+        // After the poses: a request is judged from the next pose on.
+        while let Some(c) = self.goal_status.try_take()? {
             self.samples_seen += 1;
-            self.tracker.on_goal_request(&g);
+            self.tracker.on_planner_status(&c);
         }
         self.new_events.extend(self.tracker.take_goal_events());
         while let Some(r) = self.report.try_take()? {

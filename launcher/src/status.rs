@@ -19,7 +19,7 @@ pub fn write(run_dir: &Path, status: &Value) {
 
 /// Whether a process runs: it exists and is not a zombie (a killed launcher's children stay
 /// zombies until someone reaps them).
-fn alive(pid: u64) -> bool {
+pub(crate) fn alive(pid: u64) -> bool {
     let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
         return false;
     };

@@ -206,7 +206,8 @@ impl GoalRefusal {
 }
 
 /// One change in a goal's life: service `goal_status`. Published when a request is queued,
-/// refused, becomes active and ends; the last one for a goal has a final `state`.
+/// refused, becomes active and ends; the last one for a goal has a final `state`. v2: the
+/// `cancelled` state, and the request's mode and precision echoed (size 136).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(
@@ -224,11 +225,31 @@ pub struct GoalStatusSample {
     pub state: u32,
     /// [`GoalRefusal`] as u32; 0 unless refused.
     pub refusal: u32,
-    pub _pad: u32,
+    /// [`GoalMode`] as u32 (the request's, echoed; the scenario's goals: `Append`).
+    pub mode: u32,
     pub x_m: f64,
     pub y_m: f64,
     /// The robot's estimated distance to the goal when the state changed (negative: unknown).
     pub estimated_error_m: f64,
+    /// The precision radius the goal is driven with (a request's 0 resolved to the scenario's).
+    pub precision_m: f64,
+}
+
+impl GoalStatusSample {
+    /// The request this status answers, as far as it says (the heading is not echoed): what
+    /// a second follower of the same goals (the robot host's verdict) takes it as.
+    pub fn request(&self) -> GoalSample {
+        GoalSample {
+            header: self.header,
+            id: self.id,
+            source: self.source,
+            mode: self.mode,
+            x_m: self.x_m,
+            y_m: self.y_m,
+            precision_m: self.precision_m,
+            ..GoalSample::default()
+        }
+    }
 }
 
 impl GoalSample {

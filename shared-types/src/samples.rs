@@ -420,6 +420,7 @@ mod layout {
         assert_eq!(size_of::<ScanSample>(), 4232);
         assert_eq!(offset_of!(ScanSample, ranges_m), 136);
         assert_eq!(size_of::<crate::GoalSample>(), 136);
-        assert_eq!(size_of::<crate::GoalStatusSample>(), 128);
+        assert_eq!(size_of::<crate::GoalStatusSample>(), 136);
+        assert_eq!(offset_of!(crate::GoalStatusSample, precision_m), 128);
     }
 }

@@ -10,6 +10,7 @@ use super::RunOptions;
 use crate::config::{Implementation, Launch};
 use crate::error::RunError;
 use mission::EndReason;
+use scenario::MissionState;
 use std::time::{Duration, Instant};
 
 /// What supervision found.
@@ -54,6 +55,8 @@ struct Watch {
     /// Each bridge's progress: its main thread's voluntary switches, and the telemetry cycle
     /// and time at which they last changed.
     bridges: Vec<(&'static str, u64, u64, Instant)>,
+    /// `mission.hold`: the run outlives its last goal.
+    hold: bool,
 }
 
 /// Runs until the mission ends, the link finishes, a fault, a limit or an interruption.
@@ -90,6 +93,7 @@ pub fn supervise(
         log_lost_since: None,
         disagreement_reported: false,
         bridges: Vec::new(),
+        hold: c.mission.hold,
     };
     let mut progress = crate::console::Progress::new(options.quiet);
     let mut last_status_file = Instant::now() - Duration::from_secs(1);
@@ -373,7 +377,13 @@ fn check_end(s: &Started, w: &mut Watch) {
     let last_cycle = s.monitor.last_telemetry_cycle.unwrap_or(0);
     // A collision ends the mission as the planner's verdict does: the robot is stopped there.
     let collided = s.monitor.tracker.collision().is_some();
-    if (state.is_final() || collided) && w.final_at.is_none() && !w.until_link_exits {
+    // Held: the last goal's end (the robot stopped by the planner) waits for a new goal; a
+    // fault or a collision still ends the run.
+    let held = w.hold && !collided && state.is_final() && state != MissionState::Fault;
+    if held || !(state.is_final() || collided) {
+        w.final_at = None;
+    }
+    if (state.is_final() || collided) && !held && w.final_at.is_none() && !w.until_link_exits {
         w.final_at = Some((last_cycle, Instant::now()));
     }
     if let Some((cycle, at)) = w.final_at {

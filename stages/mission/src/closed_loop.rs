@@ -35,6 +35,8 @@ pub struct Simulation {
     /// The simulated range sensor, with `perception = "sensed"`.
     sensor: Option<SensorStage>,
     tracker: OutcomeTracker,
+    /// The planner's goal statuses not yet taken ([`Self::take_goal_status`]).
+    goal_status: Vec<GoalStatusSample>,
 }
 
 /// What a stage step hands on, exactly as the runtime's runner does across processes: the
@@ -55,7 +57,18 @@ impl Simulation {
             sensor: (scenario.perception == Perception::Sensed)
                 .then(|| SensorStage::new(scenario.sensor, scenario.world())),
             tracker: OutcomeTracker::new(scenario, options.cycle_s),
+            goal_status: Vec::new(),
         }
+    }
+
+    /// The planner's new goal statuses go to the host's verdict, as the launcher takes them
+    /// from `goal_status`, and are kept for [`Self::take_goal_status`].
+    fn pass_goal_status(&mut self) {
+        let (tracker, kept) = (&mut self.tracker, &mut self.goal_status);
+        self.planner.take_goal_changes(|c| {
+            tracker.on_planner_status(c);
+            kept.push(*c);
+        });
     }
 
     /// One cycle: the robot drives, odometry integrates, the planner answers.
@@ -85,6 +98,7 @@ impl Simulation {
             Some(scan) => handed_on(self.planner.step_sensed_outcome(&p, scan)),
             None => handed_on(Stage::step(&mut self.planner, &p)),
         });
+        self.pass_goal_status();
         if let Some(s) = &setpoint {
             self.tracker.on_setpoint(s);
             if self.mcu.receive(s).is_err() {
@@ -116,13 +130,13 @@ impl Simulation {
     /// host's verdict, as the pipeline's planner and launcher take one from service `goal`.
     pub fn request_goal(&mut self, goal: &GoalSample) {
         self.planner.request_goal(goal);
-        self.tracker.on_goal_request(goal);
+        self.pass_goal_status();
     }
 
     /// The planner's goal status changes since the last call (what it publishes on
     /// `goal_status`).
-    pub fn take_goal_status(&mut self, f: impl FnMut(&GoalStatusSample)) {
-        self.planner.take_goal_changes(f);
+    pub fn take_goal_status(&mut self, mut f: impl FnMut(&GoalStatusSample)) {
+        self.goal_status.drain(..).for_each(|c| f(&c));
     }
 }
 

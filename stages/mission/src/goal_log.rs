@@ -15,6 +15,8 @@ pub struct GoalRecord {
     pub source: &'static str,
     pub x_m: f64,
     pub y_m: f64,
+    /// Its precision radius, m.
+    pub precision_m: f64,
     /// `reached`, `preempted`, `refused`, `unreachable`, `stalled`, `timeout`, `cancelled`
     /// (queued behind a goal that was not reached, or when the run ended); a goal still being
     /// driven to when the run ended has the run's end reason (`interrupted`, `fault`, ...).
@@ -32,7 +34,8 @@ pub struct GoalRecord {
     /// taken on (odometry's prediction when it predicts), or, for a goal the run's end
     /// decided, odometry's last pose.
     pub estimated_error_m: Option<f64>,
-    /// Distance from the simulated robot's true pose to the goal then (absent without one).
+    /// Distance from the simulated robot's true pose to the goal then (absent without one, and
+    /// for a refused goal, as is the estimate).
     pub true_error_m: Option<f64>,
 }
 
@@ -77,6 +80,7 @@ impl GoalLog {
                     source,
                     x_m: c.x_m,
                     y_m: c.y_m,
+                    precision_m: c.precision_m,
                     outcome: GoalState::Queued.name(),
                     refusal: None,
                     started_cycle: None,
@@ -99,6 +103,10 @@ impl GoalLog {
         }
         r.cycles = cycle + 1;
         r.time_s = (cycle + 1) as f64 * cycle_s;
+        if state == GoalState::Refused {
+            // Never driven to: no error to speak of.
+            return;
+        }
         // The verdict's own figure (on the pose it acted on), else odometry's estimate.
         r.estimated_error_m = Some(if c.estimated_error_m >= 0.0 {
             c.estimated_error_m

@@ -255,7 +255,7 @@ fn goal_event(c: &GoalStatusSample) -> Option<String> {
     );
     if state == GoalState::Refused {
         let why = GoalRefusal::from_u32(c.refusal).unwrap_or(GoalRefusal::Malformed);
-        line += &format!(": {}", refusal_reason(why));
+        line += &format!(" because {}", refusal_reason(why));
     }
     Some(line)
 }
@@ -292,6 +292,9 @@ pub struct OutcomeTracker {
     state: MissionState,
     /// Cycles up to the one where the planner reached its final state.
     mission_cycles: Option<u64>,
+    /// The host queue's generation when the mission concluded: a goal activated since (a
+    /// held run's new goal) reopens it, unless it ended in a fault.
+    concluded_generation: u64,
     /// The first collision the telemetry reported.
     collision: Option<CollisionJson>,
     /// Whether any telemetry showed the wheels commanded or turning.
@@ -301,6 +304,8 @@ pub struct OutcomeTracker {
     goal_log: GoalLog,
     /// Lines for the run's events not yet taken: refusals, and what became of run-time goals.
     goal_events: Vec<String>,
+    /// The run-time requests (source, id) the planner answered so far.
+    requests_seen: Vec<(u32, u64)>,
 }
 
 impl OutcomeTracker {
@@ -316,11 +321,13 @@ impl OutcomeTracker {
             vortex_cycles: 0,
             state: MissionState::Driving,
             mission_cycles: None,
+            concluded_generation: 0,
             collision: None,
             driven: false,
             verdict: HostVerdict::new(scenario, cycle_s),
             goal_log: GoalLog::default(),
             goal_events: Vec::new(),
+            requests_seen: Vec::new(),
         }
         .with_first_changes()
     }
@@ -348,11 +355,28 @@ impl OutcomeTracker {
         std::mem::take(&mut self.goal_events)
     }
 
-    /// A goal asked for at run time (service `goal`): the host's own queue takes it as the
-    /// planner does, and logs what became of it.
+    /// A goal asked for at run time: the host's own queue takes it as the planner does (its
+    /// own checks), and logs what became of it.
     pub fn on_goal_request(&mut self, g: &GoalSample) {
         self.verdict.on_request(g);
         self.log_goal_changes();
+    }
+
+    /// A goal status the planner published (service `goal_status`). The first one of each
+    /// run-time request is where the host learns of it: its own queue takes the request the
+    /// status echoes, when the planner took it. (Read from the requester's sample instead, a
+    /// request could be lost: a requester that exits once answered takes its publisher, and
+    /// with it the unread sample, away.) The scenario's goals the host has itself.
+    pub fn on_planner_status(&mut self, c: &GoalStatusSample) {
+        if c.source == GoalSource::Scenario as u32 {
+            return;
+        }
+        let key = (c.source, c.id);
+        if self.requests_seen.contains(&key) {
+            return;
+        }
+        self.requests_seen.push(key);
+        self.on_goal_request(&c.request());
     }
 
     pub fn on_telemetry(&mut self, t: &Telemetry) {
@@ -404,6 +428,8 @@ impl OutcomeTracker {
         self.log_goal_changes();
         if state.is_final() {
             self.conclude(state, e.header.cycle);
+        } else {
+            self.reopen();
         }
         true
     }
@@ -427,8 +453,20 @@ impl OutcomeTracker {
     fn conclude(&mut self, state: MissionState, cycle: u64) {
         if !self.state.is_final() {
             self.state = state;
+            self.concluded_generation = self.verdict.generation();
             // A sample's cycle comes from outside: never count past what the link ran.
             self.mission_cycles = Some((cycle + 1).min(self.cycles.max(1)));
+        }
+    }
+
+    /// A concluded mission (not a fault) goes on when a new goal became active since.
+    fn reopen(&mut self) {
+        if self.state.is_final()
+            && self.state != MissionState::Fault
+            && self.verdict.generation() != self.concluded_generation
+        {
+            self.state = MissionState::Driving;
+            self.mission_cycles = None;
         }
     }
 

@@ -133,6 +133,11 @@ impl HostVerdict {
         self.goals.current_or_last()
     }
 
+    /// Changes whenever the host's active goal does.
+    pub fn generation(&self) -> u64 {
+        self.goals.generation()
+    }
+
     /// The host's own verdict on the mission so far.
     pub fn state(&self) -> MissionState {
         self.goals.state()

@@ -32,6 +32,8 @@ pub struct GoalEntry {
     pub id: u64,
     /// [`GoalSource`] as u32.
     pub source: u32,
+    /// [`GoalMode`] as u32: how it was asked for (the scenario's goals queue: `Append`).
+    pub mode: u32,
     pub x_m: f64,
     pub y_m: f64,
     pub precision_m: f64,
@@ -60,6 +62,7 @@ pub fn scenario_goals(scenario: &Scenario) -> impl Iterator<Item = GoalEntry> + 
         .map(|(i, g)| GoalEntry {
             id: i as u64 + 1,
             source: GoalSource::Scenario as u32,
+            mode: GoalMode::Append as u32,
             x_m: g.x_m,
             y_m: g.y_m,
             precision_m: g.precision_radius_m,
@@ -136,6 +139,7 @@ impl GoalQueue {
         let first = goals.next().unwrap_or(GoalEntry {
             id: 1,
             source: GoalSource::Scenario as u32,
+            mode: GoalMode::Append as u32,
             x_m: scenario.goal.x_m,
             y_m: scenario.goal.y_m,
             precision_m: scenario.goal.precision_radius_m,
@@ -285,6 +289,7 @@ impl GoalQueue {
         let entry = GoalEntry {
             id: g.id,
             source: g.source,
+            mode: g.mode,
             x_m: g.x_m,
             y_m: g.y_m,
             precision_m,
@@ -380,10 +385,11 @@ impl GoalQueue {
             source: entry.source,
             state: state as u32,
             refusal: refusal as u32,
-            _pad: 0,
+            mode: entry.mode,
             x_m: entry.x_m,
             y_m: entry.y_m,
             estimated_error_m,
+            precision_m: entry.precision_m,
         });
     }
 }
