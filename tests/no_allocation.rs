@@ -10,7 +10,10 @@
 use mission::MissionOptions;
 use runtime::{run_side_stage, run_stage, Bus, MonotonicClock, Termination, WaitStrategy};
 use scenario::Scenario;
-use shared_types::{PoseEstimate, ScanSample, SetpointSample, Telemetry};
+use shared_types::{
+    GoalMode, GoalSample, GoalSource, GoalState, PoseEstimate, ScanSample, SetpointSample,
+    Telemetry,
+};
 use stages::OdometryStage;
 use stages::PlannerStage;
 use stages::SimMicrocontroller;
@@ -113,6 +116,76 @@ fn the_route_steps_allocate_nothing() {
         assert!(planner.route_waypoints().len() >= 2, "a route was planned");
     });
     assert_eq!(allocated, 0);
+}
+
+/// The goal queue on the planner's path: the tour's waypoints reached one after another, and
+/// run-time requests (accepted, preempting, refused) taken between cycles, their statuses
+/// handed on: nothing allocates.
+#[test]
+fn waypoints_and_goal_requests_allocate_nothing() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/waypoints.toml");
+    let (scenario, _) = Scenario::load(&path).expect("waypoints.toml");
+    let opts = MissionOptions::EXPERIMENT_2;
+    let mut mcu = SimMicrocontroller::new(opts.sim_config(&scenario));
+    let mut odometry = OdometryStage::new(opts.odometry_config(&scenario));
+    let mut planner = PlannerStage::new(opts.planner_config(&scenario), &scenario);
+    let mut statuses = 0u64;
+    let mut reached = 0u64;
+    let mut cycle = |planner: &mut PlannerStage, count: bool, requests: &[GoalSample]| {
+        counting(count);
+        for g in requests {
+            planner.request_goal(g);
+        }
+        let t = mcu.run_cycle();
+        let p = odometry.step(&t).expect("finite telemetry");
+        let s = planner.step(&p).expect("finite pose");
+        planner.take_goal_changes(|c| {
+            statuses += 1;
+            reached += u64::from(c.state == GoalState::Reached as u32);
+        });
+        mcu.receive(&s).expect("finite setpoint");
+        counting(false);
+    };
+    for _ in 0..5 {
+        cycle(&mut planner, false, &[]);
+    }
+    let before = allocations();
+    // The tour's first three waypoints (reached by cycle 90 in process).
+    for _ in 0..90 {
+        cycle(&mut planner, true, &[]);
+    }
+    let request = |id: u64, mode: GoalMode, x_m: f64| GoalSample {
+        id,
+        source: GoalSource::CommandLine as u32,
+        mode: mode as u32,
+        x_m,
+        y_m: 1.0,
+        ..GoalSample::default()
+    };
+    let mut id = 100;
+    for i in 0..40u64 {
+        // Now and then a burst: goals queued behind the active one, all preempted by the
+        // last, every change waiting to be handed on; and a refused one.
+        let mut burst = [GoalSample::default(); 9];
+        for (k, g) in burst.iter_mut().enumerate() {
+            id += 1;
+            let mode = if k == 8 {
+                GoalMode::Replace
+            } else {
+                GoalMode::Append
+            };
+            *g = request(id, mode, 0.5 + 0.01 * k as f64);
+        }
+        let requests: &[GoalSample] = match i % 10 {
+            0 => &burst,
+            5 => &[request(7, GoalMode::Replace, f64::NAN)],
+            _ => &[],
+        };
+        cycle(&mut planner, true, requests);
+    }
+    assert_eq!(allocations() - before, 0);
+    assert!(reached >= 3, "the waypoints were reached: {reached}");
+    assert!(statuses >= 3 + 4 * 2 + 4, "statuses: {statuses}");
 }
 
 /// Publishes per cycle through the real services: telemetry, pose, setpoint.
