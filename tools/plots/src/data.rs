@@ -92,6 +92,22 @@ impl ScanRow {
     }
 }
 
+/// A goal status (`goal_status.jsonl`, the planner's): what became of a goal, and where it is.
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+pub struct GoalStatusRow {
+    pub header: HeaderRow,
+    pub id: u64,
+    pub source: u32,
+    pub state: u32,
+    /// NaN goals are logged as null.
+    #[serde(default)]
+    pub x_m: Option<f64>,
+    #[serde(default)]
+    pub y_m: Option<f64>,
+    #[serde(default)]
+    pub precision_m: Option<f64>,
+}
+
 #[derive(Deserialize)]
 struct Line<T> {
     #[allow(dead_code)]
@@ -108,6 +124,8 @@ pub struct RunLog {
     pub cycle_report: Vec<CycleReportRow>,
     /// Empty for a run without a range sensor.
     pub scan: Vec<ScanRow>,
+    /// Empty for a run logged before goals had statuses.
+    pub goal_status: Vec<GoalStatusRow>,
 }
 
 /// Reads one JSON Lines file. A missing file is an empty log (a run without that stage); a
@@ -142,7 +160,7 @@ pub fn read_jsonl<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>, PlotError>
 }
 
 impl RunLog {
-    /// Reads `run_dir/log/{telemetry,pose,setpoint,cycle_report,scan}.jsonl`.
+    /// Reads `run_dir/log/{telemetry,pose,setpoint,cycle_report,scan,goal_status}.jsonl`.
     pub fn read(run_dir: &Path) -> Result<Self, PlotError> {
         let log = run_dir.join("log");
         if !log.is_dir() {
@@ -157,6 +175,7 @@ impl RunLog {
             setpoint: read_jsonl(&log.join("setpoint.jsonl"))?,
             cycle_report: read_jsonl(&log.join("cycle_report.jsonl"))?,
             scan: read_jsonl(&log.join("scan.jsonl"))?,
+            goal_status: read_jsonl(&log.join("goal_status.jsonl"))?,
         })
     }
 

@@ -4,6 +4,7 @@
 //! obstacle density ([`success_rate_svg`], from plain rows).
 
 mod data;
+mod goals;
 mod latency;
 mod sweep;
 mod thin;
@@ -11,6 +12,7 @@ mod trajectory;
 mod wheels;
 
 pub use data::RunLog;
+pub use goals::{goal_marks, GoalMark};
 pub use latency::{latency_svg, SPANS};
 pub use sweep::{success_rate_svg, SuccessPoint};
 pub use trajectory::{trajectory_png, trajectory_svg};

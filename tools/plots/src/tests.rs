@@ -498,3 +498,71 @@ fn the_pictures_of_a_long_run_are_bounded_and_keep_their_peaks() {
         wheels::Measured::Points(p) => panic!("{} measured points drawn one by one", p.len()),
     }
 }
+
+/// Every goal of the log is marked at its place with its number and last outcome: a reached
+/// one, a preempted one, a refused one (inside the picture), and neither a NaN goal nor one
+/// refused for lying far outside the world widens or breaks the picture.
+#[test]
+fn the_trajectory_marks_every_goal_with_its_outcome() {
+    use shared_types::{GoalSource, GoalState, GoalStatusSample};
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let run = tmp.path().join("run");
+    synthetic_run(&run);
+    let status = |cycle: u64, id: u64, source: GoalSource, state: GoalState, x_m: f64| {
+        let mut s = GoalStatusSample {
+            id,
+            source: source as u32,
+            state: state as u32,
+            x_m,
+            y_m: 1.0,
+            precision_m: 0.1,
+            ..GoalStatusSample::default()
+        };
+        s.header.cycle = cycle;
+        s
+    };
+    use GoalSource::{CommandLine, Scenario as FromScenario};
+    use GoalState::*;
+    write_jsonl(
+        &run.join("log/goal_status.jsonl"),
+        &[
+            status(0, 1, FromScenario, Active, 1.0),
+            status(5, 1, FromScenario, Reached, 1.0),
+            status(5, 2, FromScenario, Active, 2.0),
+            status(9, 7, CommandLine, Refused, f64::NAN),
+            status(9, 8, CommandLine, Refused, 1.0e5),
+            status(10, 9, CommandLine, Refused, 0.5),
+            status(12, 2, FromScenario, Preempted, 2.0),
+            status(12, 10, CommandLine, Active, 2.2),
+        ],
+    );
+    let log = RunLog::read(&run).expect("read");
+    let marks = goal_marks(&log);
+    let labels: Vec<String> = marks.iter().map(GoalMark::label).collect();
+    assert_eq!(
+        labels,
+        [
+            "1 reached",
+            "2 preempted",
+            "4 refused",
+            "5 refused",
+            "6 active"
+        ]
+    );
+    let out = tmp.path().join("t.svg");
+    trajectory_svg(&[("run", &run)], &Scenario::paper(), &out).expect("plot");
+    let svg = read(&out);
+    assert_svg(&svg);
+    for text in [
+        "1 reached",
+        "2 preempted",
+        "5 refused",
+        "6 active",
+        "goal reached",
+    ] {
+        assert!(svg.contains(text), "{text}");
+    }
+    // The goal refused 100 km away is not drawn, nor does it move the axes.
+    assert!(!svg.contains("4 refused"));
+    assert!(!svg.contains("100000"), "the axes stay on the run");
+}

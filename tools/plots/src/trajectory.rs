@@ -5,12 +5,13 @@
 //! the run's length.
 
 use crate::data::RunLog;
+use crate::goals::{goal_marks, GoalMark};
 use crate::thin::{one_per_cell, thin_path};
 use crate::{draw, ensure_font, PlotError};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use scenario::Scenario;
-use shared_types::STATUS_SIMULATED;
+use shared_types::{GoalState, STATUS_SIMULATED};
 use std::path::Path;
 
 const SIZE: (u32, u32) = (900, 900);
@@ -58,6 +59,8 @@ struct RunPaths {
     vortex: Vec<(f64, f64)>,
     /// The returns of a few scans (first, two between, last), in the world.
     scans: Vec<(f64, f64)>,
+    /// Every goal of the run with its outcome (none in logs without goal statuses).
+    goals: Vec<GoalMark>,
 }
 
 impl RunPaths {
@@ -71,6 +74,7 @@ impl RunPaths {
             odometry: thin_path(&self.odometry, m_per_px / 2.0),
             vortex: one_per_cell(&self.vortex, 2.0 * VORTEX_MARKER_PX as f64 * m_per_px),
             scans: self.scans.clone(),
+            goals: self.goals.clone(),
         }
     }
 }
@@ -143,7 +147,73 @@ fn paths(label: &str, log: &RunLog) -> RunPaths {
             .flat_map(|i| log.scan[i].world_points().collect::<Vec<_>>())
             .filter(finite)
             .collect(),
+        goals: goal_marks(log),
     }
+}
+
+/// How a goal's outcome is drawn: its colour, and whether it is a failure (drawn as a cross).
+fn goal_style(state: GoalState) -> (RGBColor, &'static str) {
+    match state {
+        GoalState::Reached => (RGBColor(0, 128, 0), "reached"),
+        GoalState::Preempted | GoalState::Cancelled => {
+            (RGBColor(120, 120, 120), "preempted or cancelled")
+        }
+        GoalState::Refused => (RGBColor(200, 0, 0), "refused"),
+        GoalState::Stalled | GoalState::Timeout | GoalState::Unreachable => {
+            (RGBColor(230, 120, 0), "stalled, timeout or unreachable")
+        }
+        GoalState::Queued | GoalState::Active => {
+            (RGBColor(31, 119, 180), "not finished when the run ended")
+        }
+    }
+}
+
+/// The goals' marks: each precision circle and a marker in its outcome's colour, its number and
+/// outcome beside it; one legend entry per kind of outcome. Marks outside the picture (a goal
+/// refused for lying far outside the world) are left out.
+fn draw_goal_marks<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    goals: &[GoalMark],
+    (xr, yr): (&std::ops::Range<f64>, &std::ops::Range<f64>),
+    path: &Path,
+) -> Result<(), PlotError> {
+    let mut legend: Vec<&'static str> = Vec::new();
+    for g in goals {
+        if !(xr.contains(&g.x_m) && yr.contains(&g.y_m)) {
+            continue;
+        }
+        let (colour, kind) = goal_style(g.state);
+        if g.precision_m > 0.0 && g.state != GoalState::Refused {
+            draw!(
+                path,
+                chart.draw_series(LineSeries::new(
+                    circle_points(g.x_m, g.y_m, g.precision_m, 48),
+                    colour.stroke_width(1),
+                ))
+            )?;
+        }
+        let series = draw!(
+            path,
+            chart.draw_series([EmptyElement::at((g.x_m, g.y_m))
+                + Circle::new((0, 0), 5, colour.filled())
+                + Text::new(
+                    g.label(),
+                    (7, -14),
+                    ("sans-serif", 13).into_font().color(&colour)
+                )])
+        )?;
+        if !legend.contains(&kind) {
+            legend.push(kind);
+            series
+                .label(format!("goal {kind}"))
+                .legend(move |(x, y)| Circle::new((x + 10, y), 5, colour.filled()));
+        }
+    }
+    Ok(())
 }
 
 /// The largest coordinate a picture shows, m: far beyond any room or field the robot drives in,
@@ -231,6 +301,15 @@ fn draw_on<DB: DrawingBackend>(
                 .flat_map(|g| g.points.iter().map(|p| (p.x_m, p.y_m))),
         )
         .chain([(s.start.x_m, s.start.y_m)])
+        .chain(runs.iter().flat_map(|r| {
+            r.goals
+                .iter()
+                .filter(|g| g.state != GoalState::Refused)
+                .flat_map(|g| {
+                    let p = g.precision_m;
+                    [(g.x_m - p, g.y_m - p), (g.x_m + p, g.y_m + p)]
+                })
+        }))
         .chain([
             (
                 s.goal.x_m - s.goal.precision_radius_m,
@@ -248,6 +327,7 @@ fn draw_on<DB: DrawingBackend>(
         )
         .collect::<Vec<_>>();
     let (xr, yr) = equal_ranges(all.into_iter(), px);
+    let ranges = (xr.clone(), yr.clone());
     let m_per_px = (xr.end - xr.start) / px.0.max(1) as f64;
     let runs: Vec<RunPaths> = runs.iter().map(|r| r.thinned(m_per_px)).collect();
 
@@ -355,6 +435,9 @@ fn draw_on<DB: DrawingBackend>(
     .legend(|(x, y)| TriangleMarker::new((x + 10, y), 6, GREEN.filled()));
 
     // The runs.
+    for r in &runs {
+        draw_goal_marks(&mut chart, &r.goals, (&ranges.0, &ranges.1), path)?;
+    }
     for (i, r) in runs.iter().enumerate() {
         let c = PALETTE[i % PALETTE.len()];
         if !r.truth.is_empty() {
