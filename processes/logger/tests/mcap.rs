@@ -140,7 +140,9 @@ fn expected_messages(cycles: u64) -> u64 {
     // the end.
     let mut trail = logger::foxglove::Trail::new();
     let trail_writes = (0..poses).filter(|_| trail.push(0.0, 0.0)).count() as u64 + 1;
-    8 * cycles + cycles + 1 + 1 + poses + poses + trail_writes
+    // Each cycle's goal status makes its goal active: the current goal shown on /scene.
+    let current_goal = cycles;
+    8 * cycles + cycles + 1 + 1 + poses + poses + trail_writes + current_goal
 }
 
 impl Publishers {
@@ -417,11 +419,16 @@ fn every_sample_lands_in_run_mcap_with_its_schema_and_times() {
     let count = |topic: &str| topics.get(topic).map_or(0, Vec::len) as u64;
     assert_eq!(count(ODOMETRY_POSE_TOPIC), CYCLES);
     assert_eq!(count(TRUE_POSE_TOPIC), CYCLES / 2);
-    // The world once, then the trail as it grows and at the end.
+    // The world once, then the trail as it grows and at the end, and each goal made active.
     let poses = CYCLES + CYCLES / 2;
     let mut trail = logger::foxglove::Trail::new();
     let trail_writes = (0..poses).filter(|_| trail.push(0.0, 0.0)).count() as u64 + 1;
-    assert_eq!(count(SCENE_TOPIC), 1 + trail_writes);
+    assert_eq!(count(SCENE_TOPIC), 1 + trail_writes + CYCLES);
+    let current_goals = topics[SCENE_TOPIC]
+        .iter()
+        .filter(|v| v["entities"][0]["id"] == "current_goal")
+        .count() as u64;
+    assert_eq!(current_goals, CYCLES);
     assert_eq!(
         schema_of(TF_TOPIC).0,
         logger::foxglove::FRAME_TRANSFORM_SCHEMA_NAME

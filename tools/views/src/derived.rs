@@ -5,12 +5,14 @@
 //! `base_link_estimate` frame on `/tf`; a telemetry sample of a simulated link gives the true
 //! pose on `/true/pose` and the `base_link` frame on `/tf`. The trail (the true path where there
 //! is one, else odometry's) is rewritten on `/scene` at the pace [`Trail::push`] sets. A scan
-//! gives a `foxglove.LaserScan` on `/scan`.
+//! gives a `foxglove.LaserScan` on `/scan`. A goal status that makes a goal active shows it on
+//! `/scene` (entity `current_goal`); its end, with no other goal active, removes it.
 
 use crate::foxglove::{self, Trail};
 use serde_json::Value;
 use shared_types::{
-    PoseEstimate, PoseSample, Sample, ScanSample, Stamp, Telemetry, STATUS_SIMULATED,
+    GoalState, GoalStatusSample, PoseEstimate, PoseSample, Sample, ScanSample, Stamp, Telemetry,
+    STATUS_SIMULATED,
 };
 use std::any::Any;
 
@@ -95,12 +97,15 @@ pub fn data_time_ns(sample: &dyn Any, received_ns: u64) -> u64 {
 #[derive(Debug, Clone, Default)]
 pub struct Derived {
     trail: Trail,
+    /// The goal `/scene` shows as the current one: (source, id).
+    current_goal: Option<(u32, u64)>,
 }
 
 impl Derived {
     pub fn new() -> Self {
         Self {
             trail: Trail::new(),
+            current_goal: None,
         }
     }
 
@@ -124,6 +129,20 @@ impl Derived {
             }
         } else if let Some(scan) = sample.downcast_ref::<ScanSample>() {
             emit(View::Scan, &foxglove::laser_scan(unix_ns, scan))?;
+        } else if let Some(g) = sample.downcast_ref::<GoalStatusSample>() {
+            let key = (g.source, g.id);
+            if g.state == GoalState::Active as u32 {
+                self.current_goal = Some(key);
+                emit(
+                    View::Scene,
+                    &foxglove::current_goal_update(unix_ns, Some(g)),
+                )?;
+            } else if self.current_goal == Some(key)
+                && GoalState::from_u32(g.state).is_some_and(GoalState::is_final)
+            {
+                self.current_goal = None;
+                emit(View::Scene, &foxglove::current_goal_update(unix_ns, None))?;
+            }
         }
         Ok(())
     }
@@ -164,6 +183,37 @@ fn pose<E>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `/scene` follows the goal being driven to: shown when it becomes active, replaced by the
+    /// next, removed when the last one ends; a refused request changes nothing.
+    #[test]
+    fn the_scene_shows_the_current_goal() {
+        let mut d = Derived::new();
+        let status = |id: u64, state: GoalState| GoalStatusSample {
+            id,
+            state: state as u32,
+            x_m: 1.0,
+            y_m: 2.0,
+            precision_m: 0.1,
+            ..GoalStatusSample::default()
+        };
+        let out = collect(&mut d, &status(1, GoalState::Active));
+        assert_eq!(out.len(), 1);
+        assert_eq!(out[0].0, View::Scene);
+        let entity = &out[0].1["entities"][0];
+        assert_eq!(entity["id"], foxglove::CURRENT_GOAL_ID);
+        assert_eq!(entity["spheres"][0]["pose"]["position"]["x"], 1.0);
+        let text = entity["texts"][0]["text"].as_str().unwrap_or("");
+        assert!(text.contains("current goal 1 (scenario)"), "{text}");
+        assert!(collect(&mut d, &status(9, GoalState::Refused)).is_empty());
+        assert!(collect(&mut d, &status(9, GoalState::Queued)).is_empty());
+        let reached = collect(&mut d, &status(1, GoalState::Reached));
+        assert_eq!(
+            reached[0].1["deletions"][0]["id"],
+            foxglove::CURRENT_GOAL_ID
+        );
+        assert!(collect(&mut d, &status(1, GoalState::Reached)).is_empty());
+    }
 
     fn collect(d: &mut Derived, sample: &dyn Any) -> Vec<(View, Value)> {
         let mut out = Vec::new();

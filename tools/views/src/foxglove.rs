@@ -274,6 +274,41 @@ fn cylinder(x: f64, y: f64, diameter: f64, height: f64, color: Value) -> Value {
     })
 }
 
+/// The id of the `/scene` entity that shows the goal being driven to.
+pub const CURRENT_GOAL_ID: &str = "current_goal";
+
+/// The `/scene` update that shows the goal being driven to (a status of state `active`): a
+/// sphere over its precision disc, labelled with its number and source; `None` deletes it
+/// (the goal ended and no other is active).
+pub fn current_goal_update(ns: u64, goal: Option<&shared_types::GoalStatusSample>) -> Value {
+    let Some(g) = goal else {
+        return json!({
+            "deletions": [{ "timestamp": time(ns), "type": 0, "id": CURRENT_GOAL_ID }],
+            "entities": [],
+        });
+    };
+    let source = shared_types::GoalSource::from_u32(g.source)
+        .map_or("unknown", shared_types::GoalSource::name);
+    let colour = || color(0.1, 0.5, 1.0, 1.0);
+    let sphere = json!({
+        "pose": planar_pose(g.x_m, g.y_m, GOAL_SPHERE_M, 0.0),
+        "size": { "x": GOAL_SPHERE_M, "y": GOAL_SPHERE_M, "z": GOAL_SPHERE_M },
+        "color": colour(),
+    });
+    let disc = cylinder(
+        g.x_m,
+        g.y_m,
+        2.0 * g.precision_m.max(MIN_DRAWN_RADIUS_M),
+        DISC_HEIGHT_M,
+        color(0.1, 0.5, 1.0, 0.3),
+    );
+    let text = label(g.x_m, g.y_m, &format!("current goal {} ({source})", g.id));
+    json!({
+        "deletions": [],
+        "entities": [entity(ns, CURRENT_GOAL_ID, vec![], vec![sphere], vec![disc], vec![], vec![text])],
+    })
+}
+
 /// The `foxglove.SceneUpdate` message of a scenario: per obstacle a cylinder for its body and
 /// a translucent disc of diameter 2·(radius + rho0) for its influence radius; the goal as a sphere with
 /// its precision circle as a flat disc; walls as grey boxes, circles as grey cylinders,
