@@ -265,8 +265,10 @@ impl GoalSample {
             return GoalRefusal::Malformed;
         }
         let heading_finite = self.has_heading == 0 || self.heading_rad.is_finite();
-        if !(self.x_m.is_finite() && self.y_m.is_finite() && heading_finite)
-            || !self.precision_m.is_finite()
+        if !(self.x_m.is_finite()
+            && self.y_m.is_finite()
+            && heading_finite
+            && self.precision_m.is_finite())
         {
             return GoalRefusal::NotFinite;
         }
