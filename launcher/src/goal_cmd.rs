@@ -19,10 +19,11 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 /// What `apf-nav goal` was asked.
 #[derive(Debug, Clone, clap::Args)]
 pub struct GoalArgs {
-    /// The goal in the world frame, m.
-    #[arg(allow_negative_numbers = true)]
+    /// The goal's x in the world frame, m.
+    #[arg(allow_negative_numbers = true, value_name = "X")]
     pub x_m: f64,
-    #[arg(allow_negative_numbers = true)]
+    /// The goal's y in the world frame, m.
+    #[arg(allow_negative_numbers = true, value_name = "Y")]
     pub y_m: f64,
     /// Reached this close, m (default: the scenario's precision radius).
     #[arg(long, value_name = "R")]
