@@ -669,3 +669,39 @@ fn goals_sent_to_a_held_run_are_reached_preempted_or_refused_with_their_reasons(
     let events = s["events"].to_string();
     assert!(events.contains("refused because"), "{events}");
 }
+
+/// A held run whose goal was reached stays up, the robot stopped, until its wall-clock limit,
+/// and then exits with the goal's outcome (0), not as a timeout.
+#[test]
+fn a_held_run_outlives_its_goal_until_max_duration_and_exits_with_its_outcome() {
+    let out = common::temp_dir("goal-hold-limit");
+    let o = Command::new(EXE)
+        .arg("--config")
+        .arg(common::repo().join("launch.toml"))
+        .arg("--out")
+        .arg(&out)
+        .args([
+            "--quiet",
+            "--max-duration",
+            "20s",
+            "--set",
+            "sim.time_scale=20",
+        ])
+        .args(["--set", "mission.hold=true"])
+        .output()
+        .expect("launcher runs");
+    let s = common::read_json(&out.join("summary.json")).expect("summary.json");
+    assert_eq!(o.status.code(), Some(0), "{s}");
+    assert_eq!(s["end_reason"], "goal_reached", "{s}");
+    assert!(s["events"].to_string().contains("max duration"), "{s}");
+    // The link went on cycling long after the goal, the robot stopped.
+    let link_cycles = s["processes"]["link"]["facts"]["counters"]["cycles"]
+        .as_u64()
+        .expect("link cycles");
+    let mission_cycles = s["cycles"].as_u64().expect("cycles");
+    assert!(
+        link_cycles > mission_cycles + 10,
+        "{link_cycles} vs {mission_cycles}"
+    );
+    assert_eq!(s["robot_stopped"], true);
+}
