@@ -639,7 +639,7 @@ fn goals_sent_to_a_held_run_are_reached_preempted_or_refused_with_their_reasons(
     let true_error_m = third["true_error_m"].as_f64().expect("simulated");
     println!("third goal: true error {true_error_m:.3} m at its outcome");
     // The verdict is the robot's own (its estimate inside the 0.1 m circle); the true pose is
-    // off by odometry's drift over the four legs driven so far (0.25-0.26 m measured).
+    // off by odometry's drift over the four legs driven so far (0.23-0.26 m in three runs).
     assert!(
         third["estimated_error_m"]
             .as_f64()
