@@ -150,6 +150,8 @@ fn a_websocket_client_sees_tf_and_poses_every_cycle_of_a_live_run() {
         "apfnav/cycle_report",
         "apfnav/command",
         "apfnav/scan",
+        "apfnav/goal",
+        "apfnav/goal_status",
     ];
     assert_eq!(topics, expected.into_iter().collect(), "advertised topics");
     for (topic, (_, c)) in &channels {
@@ -342,6 +344,15 @@ fn pose_stamped(frame: &str, x: f64, y: f64, yaw: f64) -> String {
 }
 
 /// Reads until `done` says the `/goal_status` messages and server statuses so far suffice.
+/// The run's own planner answers goals too (the scenario's goal is preempted by the client's):
+/// this test reads only the stand-in mission's answers (marked by their estimated error) and the
+/// bridge's own refusals (id 0).
+fn from_the_stand_in(status: &Value) -> bool {
+    status["id"] == 0 || status["estimated_error_m"] == STAND_IN_ERROR_M
+}
+
+const STAND_IN_ERROR_M: f64 = 1.25;
+
 fn read_statuses(
     ws: &mut Ws,
     goal_status_sub: u32,
@@ -357,7 +368,7 @@ fn read_statuses(
         match ws.read().expect("the bridge is up") {
             Message::Binary(b) => {
                 if let Some((id, v)) = message_data(&b) {
-                    if id == goal_status_sub {
+                    if id == goal_status_sub && from_the_stand_in(&v) {
                         goal_status.push(v);
                     }
                 }
@@ -459,7 +470,7 @@ fn a_clients_goal_pose_reaches_the_bus_and_the_runs_goal_states_reach_the_client
         refusal: refusal as u32,
         x_m: g.x_m,
         y_m: g.y_m,
-        estimated_error_m: 1.25,
+        estimated_error_m: STAND_IN_ERROR_M,
         ..GoalStatusSample::default()
     };
     status_out
@@ -668,7 +679,6 @@ fn interrupt(mut child: Child, out: &Path) -> (std::process::ExitStatus, Value) 
 }
 
 #[test]
-#[ignore = "needs the mission to take goals"]
 fn a_pose_published_from_foxglove_is_reached_and_a_second_one_preempts_the_first() {
     let out = temp_dir("foxglove-held");
     let child = held_goal_run(&out, "scenarios/paper.toml");
@@ -691,18 +701,17 @@ fn a_pose_published_from_foxglove_is_reached_and_a_second_one_preempts_the_first
 }
 
 #[test]
-#[ignore = "needs the mission to take goals"]
 fn goals_in_a_wall_or_far_outside_are_refused_on_goal_status_and_the_robot_stays() {
     let out = temp_dir("foxglove-refused");
     let child = held_goal_run(&out, "scenarios/room_door.toml");
     // First the robot is brought to rest at the scenario's goal; then the wall dividing the
-    // rooms (x = 1.5) and a point far outside the world.
+    // rooms (x = 1.5) and a point beyond the world's bound (±10 km, as for a scenario's goal).
     let result = python_goal_client(
         &out,
         &[
             "reach:2.5,1.1",
             "refuse:1.5,0.3:inside_obstacle",
-            "refuse:50.0,50.0:out_of_bounds",
+            "refuse:20000.0,50.0:out_of_bounds",
         ],
     );
     let goals = result["goals"].as_array().expect("goals");

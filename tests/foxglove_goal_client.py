@@ -102,6 +102,18 @@ class Session:
         return math.hypot(self.true_pose[0] - x, self.true_pose[1] - y)
 
 
+def at_rest(session):
+    """Waits until the true pose stops changing (the robot coasts a cycle or two after a goal
+    ends), so that what a refused goal is checked against is a robot at rest."""
+    for _ in range(60):
+        before = session.true_pose
+        until = time.monotonic() + 0.5
+        session.pump(lambda: time.monotonic() > until, "half a second")
+        if math.hypot(session.true_pose[0] - before[0], session.true_pose[1] - before[1]) < 1e-4:
+            return
+    fail("the robot never came to rest")
+
+
 def reached(session, x, y, results):
     s = session.wait_final(x, y)
     if s["state"] != "reached":
@@ -166,6 +178,7 @@ def main():
                 reached(session, x2, y2, results)
             elif kind == "refuse":
                 (x, y), refusal = point(args[0]), args[1]
+                at_rest(session)
                 before = session.true_pose
                 session.publish(x, y)
                 s = session.wait_final(x, y)

@@ -649,9 +649,9 @@ fn goal_bytes(id: u64, source: u32, x_m: f64, y_m: f64) -> Vec<u8> {
     b
 }
 
-/// A goal state as docs/zenoh.md lays it out (128 bytes): (id @80, state @92, refusal @96).
+/// A goal state as docs/zenoh.md lays it out (136 bytes): (id @80, state @92, refusal @96).
 fn goal_status_fields(b: &[u8]) -> (u64, u32, u32) {
-    assert_eq!(b.len(), 128, "a GoalStatusSample");
+    assert_eq!(b.len(), 136, "a GoalStatusSample");
     let u32_at = |i: usize| u32::from_le_bytes(b[i..i + 4].try_into().expect("4 bytes"));
     (
         u64::from_le_bytes(b[80..88].try_into().expect("8 bytes")),
@@ -729,22 +729,35 @@ fn put(session: &zenoh::Session, key: &str, encoding: &str, bytes: Vec<u8>) {
         .expect("put");
 }
 
-/// Waits until `heard` holds `n` goal states; returns (id, state, refusal) of each.
+/// The stand-in mission's mark on its states: the run's own planner answers the same goals,
+/// and these tests read only the stand-in's states and the refusals.
+const STAND_IN_ERROR_M: f64 = 1.25;
+
+/// Waits until `heard` holds `n` goal states that are refusals or the stand-in's; returns
+/// (id, state, refusal) of each.
 fn goal_states(heard: &Received, n: usize) -> Vec<(u64, u32, u32)> {
+    use shared_types::GoalState;
     let deadline = Instant::now() + Duration::from_secs(60);
     loop {
-        let got = heard.lock().expect("lock").clone();
+        let got: Vec<(u64, u32, u32)> = heard
+            .lock()
+            .expect("lock")
+            .iter()
+            .map(|(_, encoding, b)| {
+                assert_eq!(
+                    encoding,
+                    "application/octet-stream;apfnav.GoalStatusSample.v2"
+                );
+                let error = f64::from_le_bytes(b[120..128].try_into().expect("8 bytes"));
+                (goal_status_fields(b), error)
+            })
+            .filter(|((_, state, _), error)| {
+                *state == GoalState::Refused as u32 || *error == STAND_IN_ERROR_M
+            })
+            .map(|(fields, _)| fields)
+            .collect();
         if got.len() >= n {
-            return got
-                .iter()
-                .map(|(_, encoding, b)| {
-                    assert_eq!(
-                        encoding,
-                        "application/octet-stream;apfnav.GoalStatusSample.v1"
-                    );
-                    goal_status_fields(b)
-                })
-                .collect();
+            return got;
         }
         assert!(
             Instant::now() < deadline,
@@ -850,6 +863,7 @@ fn goals_from_a_zenoh_peer_reach_the_bus_checked_and_the_runs_goal_states_reach_
                 state: state as u32,
                 x_m: g.x_m,
                 y_m: g.y_m,
+                estimated_error_m: STAND_IN_ERROR_M,
                 ..GoalStatusSample::default()
             })
             .expect("status");
@@ -867,16 +881,16 @@ fn goals_from_a_zenoh_peer_reach_the_bus_checked_and_the_runs_goal_states_reach_
     let status = child.wait().expect("launcher exits");
     let s = summary(&out);
     assert!(status.success(), "{status}: {s}");
-    assert_eq!(
-        s["end_reason"], "goal_reached",
-        "no mission takes goals yet"
-    );
+    // The run's planner took goal 16 (0.5, 0.25), the last request, and reached it.
+    assert_eq!(s["end_reason"], "goal_reached", "{s}");
     let c = &counters(&s, "zenoh")["goals"];
     assert_eq!(n(&c["received"]), 2, "{c}");
     assert_eq!(n(&c["refused_format"]), 2, "{c}");
     assert_eq!(n(&c["refused_invalid"]), 2, "{c}");
     assert_eq!(n(&c["refused_not_accepted"]), 0, "{c}");
-    assert_eq!(n(&c["statuses_published"]), 6, "{c}");
+    // The 4 refusals and the stand-in's 2 states, and the run's own planner's states of the
+    // same goals (it answers them too).
+    assert!(n(&c["statuses_published"]) >= 6, "{c}");
 }
 
 #[test]
@@ -919,7 +933,6 @@ fn without_accept_goals_a_zenoh_goal_is_refused_counted_and_never_enters_the_run
 }
 
 #[test]
-#[ignore = "needs the mission to take goals"]
 fn goals_from_a_python_zenoh_peer_are_reached_preempted_and_refused_in_a_held_run() {
     let (port, keys) = (free_port(), prefixes());
     let out = temp_dir("zenoh-held");
@@ -954,7 +967,7 @@ fn goals_from_a_python_zenoh_peer_are_reached_preempted_and_refused_in_a_held_ru
             "preempt:3.5,0.5:3.5,3.0",
             "refuse:nan,1.0:1",
             "refuse:1.48,1.44:3",
-            "refuse:50.0,50.0:2",
+            "refuse:20000.0,50.0:2",
         ])
         .output()
         .expect("python3 runs");

@@ -30,7 +30,7 @@ import time
 import zenoh
 
 GOAL_ENCODING = "application/octet-stream;apfnav.GoalSample.v1"
-STATUS_SCHEMA = "apfnav.GoalStatusSample.v1"
+STATUS_SCHEMA = "apfnav.GoalStatusSample.v2"
 TELEMETRY_SCHEMA = "apfnav.Telemetry.v3"
 FINAL = {2, 3, 4, 5, 6, 7}
 REACHED_WITHIN_M = 0.25
@@ -87,11 +87,13 @@ class Peer:
     def on_status(self, sample):
         data = sample.payload.to_bytes()
         with self.lock:
-            if STATUS_SCHEMA not in str(sample.encoding) or len(data) != 128:
+            if STATUS_SCHEMA not in str(sample.encoding) or len(data) != 136:
                 self.problems.append(f"goal_status: {sample.encoding}, {len(data)} bytes")
                 return
-            goal_id, _source, state, refusal = struct.unpack_from("<QIII", data, 80)
-            self.states.setdefault(goal_id, []).append((state, refusal))
+            goal_id, source, state, refusal = struct.unpack_from("<QIII", data, 80)
+            # A goal is (source, id): the scenario's own goals (source 0) count their ids too.
+            if source == 3 or goal_id == 0:
+                self.states.setdefault(goal_id, []).append((state, refusal))
 
     def on_telemetry(self, sample):
         data = sample.payload.to_bytes()
@@ -165,6 +167,16 @@ def main():
             reached(peer, second, x2, y2, results)
         elif kind == "refuse":
             (x, y), code = point(args[0]), int(args[1])
+            # The robot coasts a cycle or two after a goal ends: check against one at rest.
+            for _ in range(60):
+                with peer.lock:
+                    before = peer.true_pose
+                time.sleep(0.5)
+                with peer.lock:
+                    if math.hypot(peer.true_pose[0] - before[0], peer.true_pose[1] - before[1]) < 1e-4:
+                        break
+            else:
+                fail("the robot never came to rest")
             with peer.lock:
                 before = peer.true_pose
             goal_id = peer.send(x, y)

@@ -141,6 +141,10 @@ enum Cmd {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Send a goal to a launch running on this machine and print its outcome: exit 0
+    /// reached, 1 refused (or no such launch), 2 stalled, timeout, unreachable, preempted or
+    /// cancelled, 3 the launch ended first.
+    Goal(crate::goal_cmd::GoalArgs),
     /// Show a running (or finished) launch: processes, restarts, the live line.
     Status {
         /// Its run directory (default: the newest under runs/).
@@ -193,6 +197,10 @@ struct RunArgs {
     /// No live status line.
     #[arg(long)]
     quiet: bool,
+    /// Keep the run alive after its last goal, the robot stopped, until a new goal, SIGINT or
+    /// the wall-clock limit (the same as --set mission.hold=true).
+    #[arg(long)]
+    hold: bool,
     /// iceoryx2 namespace of the run (default: a fresh one); a second launch on it is refused.
     /// 1 to 48 characters of A-Z, a-z, 0-9, '_' and '-'.
     #[arg(long, value_parser = parse_namespace)]
@@ -214,7 +222,9 @@ impl RunArgs {
             .iter()
             .filter(|_| self.goals)
             .map(|s| s.to_string());
-        goals.chain(self.sets.iter().cloned()).collect()
+        let hold = self.hold.then(|| "mission.hold=true".to_string());
+        // The explicit --set last: it wins over the flags.
+        goals.chain(hold).chain(self.sets.iter().cloned()).collect()
     }
 }
 
@@ -328,6 +338,7 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
             bare_samples: bare_samples.unwrap_or((cycles / 4).clamp(1, 2500)),
         }),
         Some(Cmd::Status { run }) => status_command(run),
+        Some(Cmd::Goal(a)) => crate::goal_cmd::goal_command(&a),
         Some(Cmd::Sweep(a)) => sweep_cmd::sweep_command(&a),
         Some(Cmd::Clean) => crate::clean::clean_command(),
         Some(Cmd::Repair { run }) => match export::repair::repair_run(&run) {
@@ -631,8 +642,33 @@ fn simulate_command(
             );
         }
         outln!("{line}");
+        if o.goals.len() > 1 {
+            for g in &o.goals {
+                outln!("  {}", describe_goal(g));
+            }
+        }
     }
     0
+}
+
+/// One goal's outcome on one line: `goal 2 (scenario) at (2.800, 1.400): reached after 57
+/// cycles (27.4 s); estimate 0.183 m, truth 0.150 m from it`.
+pub fn describe_goal(g: &mission::GoalRecord) -> String {
+    let mut s = format!(
+        "goal {} ({}) at ({:.3}, {:.3}): {}",
+        g.id, g.source, g.x_m, g.y_m, g.outcome
+    );
+    if let Some(why) = g.refusal {
+        s += &format!(" ({why})");
+    }
+    s += &format!(" after {} cycles ({:.1} s)", g.cycles, g.time_s);
+    if let Some(e) = g.estimated_error_m {
+        s += &format!("; estimate {e:.3} m");
+    }
+    if let Some(t) = g.true_error_m {
+        s += &format!(", truth {t:.3} m");
+    }
+    s + " from it"
 }
 
 fn plot_command(runs: &[PathBuf], scenario: Option<&Path>, out: Option<&Path>) -> i32 {

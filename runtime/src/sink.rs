@@ -6,7 +6,8 @@
 
 use crate::{Bus, Clock, FdWaiter, Input, RuntimeError, Termination, Unnotified};
 use shared_types::{
-    Command, CycleReport, PoseEstimate, Sample, ScanSample, SetpointSample, Telemetry,
+    Command, CycleReport, GoalSample, GoalStatusSample, PoseEstimate, Sample, ScanSample,
+    SetpointSample, Telemetry,
 };
 use std::error::Error;
 use std::time::Duration;
@@ -31,6 +32,10 @@ pub struct AllInputs {
     report: Input<CycleReport>,
     command: Input<Command>,
     scan: Input<ScanSample>,
+    /// Goal requests and statuses: read when something else woke the sink (nobody waits on
+    /// them).
+    goal: Unnotified<GoalSample>,
+    goal_status: Unnotified<GoalStatusSample>,
 }
 
 impl AllInputs {
@@ -40,6 +45,10 @@ impl AllInputs {
     pub fn open(bus: &Bus, buffer: usize) -> Result<Self, RuntimeError> {
         let (pose, setpoint) = (bus.input(buffer)?, bus.input(buffer)?);
         let (report, command, scan) = (bus.input(buffer)?, bus.input(buffer)?, bus.input(buffer)?);
+        let (goal, goal_status) = (
+            Unnotified::open(bus, buffer)?,
+            Unnotified::open(bus, buffer)?,
+        );
         Ok(Self {
             telemetry: bus.input(buffer)?,
             pose,
@@ -47,6 +56,8 @@ impl AllInputs {
             report,
             command,
             scan,
+            goal,
+            goal_status,
         })
     }
 }
@@ -81,6 +92,8 @@ pub struct AfterCycleInputs {
     pose: Unnotified<PoseEstimate>,
     setpoint: Unnotified<SetpointSample>,
     scan: Unnotified<ScanSample>,
+    goal: Unnotified<GoalSample>,
+    goal_status: Unnotified<GoalStatusSample>,
     report: Input<CycleReport>,
     command: Input<Command>,
 }
@@ -96,12 +109,18 @@ impl AfterCycleInputs {
             Unnotified::open(bus, buffer)?,
         );
         let scan = Unnotified::open(bus, buffer)?;
+        let (goal, goal_status) = (
+            Unnotified::open(bus, buffer)?,
+            Unnotified::open(bus, buffer)?,
+        );
         let (report, command) = (bus.input(buffer)?, bus.input(buffer)?);
         Ok(Self {
             telemetry: Unnotified::open(bus, buffer)?,
             pose,
             setpoint,
             scan,
+            goal,
+            goal_status,
             report,
             command,
         })
@@ -131,6 +150,8 @@ pub fn run_sink_after_cycle(
         drain(&inputs.report, sink, clock)?;
         drain(&inputs.command, sink, clock)?;
         drain_with(|| inputs.scan.try_take(), sink, clock)?;
+        drain_with(|| inputs.goal.try_take(), sink, clock)?;
+        drain_with(|| inputs.goal_status.try_take(), sink, clock)?;
         sink.after_wake(clock.now_ns())?;
         if termination.requested() {
             return Ok(());
@@ -165,6 +186,8 @@ pub fn run_sink(
         drain(&inputs.report, sink, clock)?;
         drain(&inputs.command, sink, clock)?;
         drain(&inputs.scan, sink, clock)?;
+        drain_with(|| inputs.goal.try_take(), sink, clock)?;
+        drain_with(|| inputs.goal_status.try_take(), sink, clock)?;
         sink.after_wake(clock.now_ns())?;
         if termination.requested() {
             return Ok(());

@@ -109,6 +109,9 @@ pub enum GoalState {
     Unreachable = 5,
     Stalled = 6,
     Timeout = 7,
+    /// Accepted but never driven to: a goal before it was not reached (stalled, timeout,
+    /// unreachable), so the ones queued behind it were dropped.
+    Cancelled = 8,
 }
 
 impl GoalState {
@@ -122,6 +125,7 @@ impl GoalState {
             5 => Self::Unreachable,
             6 => Self::Stalled,
             7 => Self::Timeout,
+            8 => Self::Cancelled,
             _ => return None,
         })
     }
@@ -136,6 +140,7 @@ impl GoalState {
             Self::Unreachable => "unreachable",
             Self::Stalled => "stalled",
             Self::Timeout => "timeout",
+            Self::Cancelled => "cancelled",
         }
     }
 
@@ -201,13 +206,14 @@ impl GoalRefusal {
 }
 
 /// One change in a goal's life: service `goal_status`. Published when a request is queued,
-/// refused, becomes active and ends; the last one for a goal has a final `state`.
+/// refused, becomes active and ends; the last one for a goal has a final `state`. v2: the
+/// `cancelled` state, and the request's mode and precision echoed (size 136).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 #[cfg_attr(
     feature = "iceoryx2",
     derive(ZeroCopySend),
-    type_name("apfnav.GoalStatusSample.v1")
+    type_name("apfnav.GoalStatusSample.v2")
 )]
 pub struct GoalStatusSample {
     /// `header.cycle` is the cycle at which the state changed.
@@ -219,11 +225,31 @@ pub struct GoalStatusSample {
     pub state: u32,
     /// [`GoalRefusal`] as u32; 0 unless refused.
     pub refusal: u32,
-    pub _pad: u32,
+    /// [`GoalMode`] as u32 (the request's, echoed; the scenario's goals: `Append`).
+    pub mode: u32,
     pub x_m: f64,
     pub y_m: f64,
     /// The robot's estimated distance to the goal when the state changed (negative: unknown).
     pub estimated_error_m: f64,
+    /// The precision radius the goal is driven with (a request's 0 resolved to the scenario's).
+    pub precision_m: f64,
+}
+
+impl GoalStatusSample {
+    /// The request this status answers, as far as it says (the heading is not echoed): what
+    /// a second follower of the same goals (the robot host's verdict) takes it as.
+    pub fn request(&self) -> GoalSample {
+        GoalSample {
+            header: self.header,
+            id: self.id,
+            source: self.source,
+            mode: self.mode,
+            x_m: self.x_m,
+            y_m: self.y_m,
+            precision_m: self.precision_m,
+            ..GoalSample::default()
+        }
+    }
 }
 
 impl GoalSample {
@@ -311,12 +337,12 @@ mod tests {
 
     #[test]
     fn every_code_reads_back() {
-        for v in 0..8 {
+        for v in 0..9 {
             let s = GoalState::from_u32(v).expect("state");
             assert_eq!(s as u32, v);
             assert_eq!(s.is_final(), v >= 2, "{}", s.name());
         }
-        assert!(GoalState::from_u32(8).is_none());
+        assert!(GoalState::from_u32(9).is_none());
         for v in 0..9 {
             assert_eq!(GoalRefusal::from_u32(v).expect("refusal") as u32, v);
         }

@@ -9,8 +9,8 @@ use logger::foxglove::{
 use logger::node::{run_with, Args, MCAP_FILE, WORLD_TOPIC};
 use runtime::{Bus, Termination};
 use shared_types::{
-    services, Command, CycleReport, PoseEstimate, PoseSample, Sample, ScanSample, SetpointSample,
-    Stamp, Telemetry, STATUS_SIMULATED,
+    services, Command, CycleReport, GoalSample, GoalStatusSample, PoseEstimate, PoseSample, Sample,
+    ScanSample, SetpointSample, Stamp, Telemetry, STATUS_SIMULATED,
 };
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -85,6 +85,8 @@ fn wait_for_logger(bus: &Bus, logger: &Logger) {
             bus.subscriber_count::<CycleReport>(),
             bus.subscriber_count::<Command>(),
             bus.subscriber_count::<ScanSample>(),
+            bus.subscriber_count::<GoalSample>(),
+            bus.subscriber_count::<GoalStatusSample>(),
         ]
         .iter()
         .all(|c| matches!(c, Ok(n) if *n >= 1));
@@ -104,6 +106,8 @@ struct Publishers {
     report: runtime::Output<CycleReport>,
     command: runtime::Output<Command>,
     scan: runtime::Output<ScanSample>,
+    goal: runtime::Output<GoalSample>,
+    goal_status: runtime::Output<GoalStatusSample>,
 }
 
 fn stamped<T: Sample>(cycle: u64) -> T {
@@ -126,7 +130,7 @@ fn pose_of(c: u64, offset: f64) -> PoseSample {
     }
 }
 
-/// Messages per run of `cycles` cycles: 6 services, `/world`, `/scene`, `/odometry/pose` and
+/// Messages per run of `cycles` cycles: 8 services, `/world`, `/scene`, `/odometry/pose` and
 /// `/scan` per cycle, `/true/pose` per simulated (even) cycle.
 fn expected_messages(cycles: u64) -> u64 {
     // One /odometry/pose per pose, one /true/pose per simulated telemetry (every other cycle).
@@ -136,7 +140,9 @@ fn expected_messages(cycles: u64) -> u64 {
     // the end.
     let mut trail = logger::foxglove::Trail::new();
     let trail_writes = (0..poses).filter(|_| trail.push(0.0, 0.0)).count() as u64 + 1;
-    6 * cycles + cycles + 1 + 1 + poses + poses + trail_writes
+    // Each cycle's goal status makes its goal active: the current goal shown on /scene.
+    let current_goal = cycles;
+    8 * cycles + cycles + 1 + 1 + poses + poses + trail_writes + current_goal
 }
 
 impl Publishers {
@@ -148,6 +154,8 @@ impl Publishers {
             report: bus.output().expect("output"),
             command: bus.output().expect("output"),
             scan: bus.output().expect("output"),
+            goal: bus.output().expect("output"),
+            goal_status: bus.output().expect("output"),
         }
     }
 
@@ -186,6 +194,20 @@ impl Publishers {
             };
             scan.ranges_m[..3].copy_from_slice(&[1.0, 2.0, shared_types::SCAN_NO_RETURN]);
             self.scan.publish(scan).expect("publish");
+            self.goal
+                .publish(GoalSample {
+                    id: c + 1,
+                    x_m: 1.0,
+                    ..stamped(c)
+                })
+                .expect("publish");
+            self.goal_status
+                .publish(GoalStatusSample {
+                    id: c + 1,
+                    state: 1,
+                    ..stamped(c)
+                })
+                .expect("publish");
         }
     }
 }
@@ -397,11 +419,16 @@ fn every_sample_lands_in_run_mcap_with_its_schema_and_times() {
     let count = |topic: &str| topics.get(topic).map_or(0, Vec::len) as u64;
     assert_eq!(count(ODOMETRY_POSE_TOPIC), CYCLES);
     assert_eq!(count(TRUE_POSE_TOPIC), CYCLES / 2);
-    // The world once, then the trail as it grows and at the end.
+    // The world once, then the trail as it grows and at the end, and each goal made active.
     let poses = CYCLES + CYCLES / 2;
     let mut trail = logger::foxglove::Trail::new();
     let trail_writes = (0..poses).filter(|_| trail.push(0.0, 0.0)).count() as u64 + 1;
-    assert_eq!(count(SCENE_TOPIC), 1 + trail_writes);
+    assert_eq!(count(SCENE_TOPIC), 1 + trail_writes + CYCLES);
+    let current_goals = topics[SCENE_TOPIC]
+        .iter()
+        .filter(|v| v["entities"][0]["id"] == "current_goal")
+        .count() as u64;
+    assert_eq!(current_goals, CYCLES);
     assert_eq!(
         schema_of(TF_TOPIC).0,
         logger::foxglove::FRAME_TRANSFORM_SCHEMA_NAME

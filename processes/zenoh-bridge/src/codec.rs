@@ -494,14 +494,16 @@ mod tests {
         assert_eq!(offset_of!(GoalSample, heading_rad), 112);
         assert_eq!(offset_of!(GoalSample, has_heading), 120);
         assert_eq!(offset_of!(GoalSample, precision_m), 128);
-        assert_eq!(size_of::<GoalStatusSample>(), 128);
+        assert_eq!(size_of::<GoalStatusSample>(), 136);
         assert_eq!(offset_of!(GoalStatusSample, id), 80);
         assert_eq!(offset_of!(GoalStatusSample, source), 88);
         assert_eq!(offset_of!(GoalStatusSample, state), 92);
         assert_eq!(offset_of!(GoalStatusSample, refusal), 96);
         assert_eq!(offset_of!(GoalStatusSample, x_m), 104);
         assert_eq!(offset_of!(GoalStatusSample, y_m), 112);
+        assert_eq!(offset_of!(GoalStatusSample, mode), 100);
         assert_eq!(offset_of!(GoalStatusSample, estimated_error_m), 120);
+        assert_eq!(offset_of!(GoalStatusSample, precision_m), 128);
         roundtrip(
             &GoalSample {
                 header: header(8),
@@ -524,12 +526,13 @@ mod tests {
                 source: 3,
                 state: 4,
                 refusal: 2,
-                _pad: 0,
+                mode: 1,
                 x_m: 1.5,
                 y_m: -2.5,
                 estimated_error_m: 0.125,
+                precision_m: 0.2,
             },
-            128,
+            136,
         );
     }
 

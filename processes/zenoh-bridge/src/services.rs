@@ -102,7 +102,7 @@ impl Service {
 /// The schema (type name) of a goal request on `<key_prefix>/goal`.
 pub const GOAL_SCHEMA: &str = "apfnav.GoalSample.v1";
 /// The schema (type name) of a goal state on `<key_prefix>/goal_status`.
-pub const GOAL_STATUS_SCHEMA: &str = "apfnav.GoalStatusSample.v1";
+pub const GOAL_STATUS_SCHEMA: &str = "apfnav.GoalStatusSample.v2";
 
 /// Where a peer sends goal requests to this host's run.
 pub fn goal_key(prefix: &str) -> String {

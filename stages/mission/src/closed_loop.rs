@@ -1,7 +1,9 @@
 use crate::{EndReason, MissionOptions, Outcome, OutcomeTracker};
 use kinematics::Pose2;
 use scenario::{Perception, Scenario};
-use shared_types::{PoseEstimate, ScanSample, SetpointSample, Telemetry};
+use shared_types::{
+    GoalSample, GoalStatusSample, PoseEstimate, ScanSample, SetpointSample, Telemetry,
+};
 use stages::OdometryStage;
 use stages::PlannerStage;
 use stages::SensorStage;
@@ -33,6 +35,8 @@ pub struct Simulation {
     /// The simulated range sensor, with `perception = "sensed"`.
     sensor: Option<SensorStage>,
     tracker: OutcomeTracker,
+    /// The planner's goal statuses not yet taken ([`Self::take_goal_status`]).
+    goal_status: Vec<GoalStatusSample>,
 }
 
 /// What a stage step hands on, exactly as the runtime's runner does across processes: the
@@ -53,7 +57,18 @@ impl Simulation {
             sensor: (scenario.perception == Perception::Sensed)
                 .then(|| SensorStage::new(scenario.sensor, scenario.world())),
             tracker: OutcomeTracker::new(scenario, options.cycle_s),
+            goal_status: Vec::new(),
         }
+    }
+
+    /// The planner's new goal statuses go to the host's verdict, as the launcher takes them
+    /// from `goal_status`, and are kept for [`Self::take_goal_status`].
+    fn pass_goal_status(&mut self) {
+        let (tracker, kept) = (&mut self.tracker, &mut self.goal_status);
+        self.planner.take_goal_changes(|c| {
+            tracker.on_planner_status(c);
+            kept.push(*c);
+        });
     }
 
     /// One cycle: the robot drives, odometry integrates, the planner answers.
@@ -83,6 +98,7 @@ impl Simulation {
             Some(scan) => handed_on(self.planner.step_sensed_outcome(&p, scan)),
             None => handed_on(Stage::step(&mut self.planner, &p)),
         });
+        self.pass_goal_status();
         if let Some(s) = &setpoint {
             self.tracker.on_setpoint(s);
             if self.mcu.receive(s).is_err() {
@@ -109,6 +125,24 @@ impl Simulation {
     pub fn tracker(&self) -> &OutcomeTracker {
         &self.tracker
     }
+
+    /// A goal asked for at run time, taken before the next cycle by the planner and by the
+    /// host's verdict, as the pipeline's planner and launcher take one from service `goal`.
+    pub fn request_goal(&mut self, goal: &GoalSample) {
+        self.planner.request_goal(goal);
+        self.pass_goal_status();
+    }
+
+    /// The planner's goal status changes since the last call (what it publishes on
+    /// `goal_status`).
+    pub fn take_goal_status(&mut self, mut f: impl FnMut(&GoalStatusSample)) {
+        self.goal_status.drain(..).for_each(|c| f(&c));
+    }
+}
+
+/// The most cycles a mission of `scenario` can run: each goal's timeout, and a margin.
+pub fn cycle_limit(scenario: &Scenario, cycle_s: f64) -> usize {
+    (scenario.limits.timeout_s / cycle_s).ceil() as usize * scenario.goals().len() + 10
 }
 
 /// Runs a mission until the planner reaches a final state (goal, stall, timeout, fault) or the
@@ -117,7 +151,7 @@ impl Simulation {
 pub fn simulate(scenario: &Scenario, options: &MissionOptions) -> (Outcome, Vec<CycleRecord>) {
     let mut sim = Simulation::new(scenario, options);
     let mut records = Vec::new();
-    let limit = (scenario.limits.timeout_s / options.cycle_s).ceil() as usize + 10;
+    let limit = cycle_limit(scenario, options.cycle_s);
     while records.len() < limit && !sim.tracker.ended() {
         records.push(sim.step());
     }

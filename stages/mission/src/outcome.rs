@@ -1,11 +1,13 @@
+use crate::goal_log::{GoalLog, GoalRecord};
 use crate::verdict::{Disagreement, HostVerdict};
 use kinematics::Pose2;
 use scenario::Scenario;
 use serde::Serialize;
 use shared_types::{
-    MissionState, PoseEstimate, SetpointSample, Telemetry, WheelPair, NO_CLEARANCE_M,
-    STATUS_COLLISION, STATUS_SIMULATED,
+    GoalRefusal, GoalSample, GoalSource, GoalState, GoalStatusSample, MissionState, PoseEstimate,
+    SetpointSample, Telemetry, WheelPair, NO_CLEARANCE_M, STATUS_COLLISION, STATUS_SIMULATED,
 };
+use stages::GoalEntry;
 
 /// Why a run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -115,17 +117,37 @@ pub struct EndPose {
     pub pose: PoseJson,
     /// Distance from `pose` to the goal.
     pub goal_error_m: f64,
-    /// `goal_error_m` is within the scenario's `goal.precision_radius_m`.
+    /// `goal_error_m` is within the goal's precision radius.
     pub inside_precision_circle: bool,
 }
 
 impl EndPose {
-    pub fn new(pose: Pose2, scenario: &Scenario) -> Self {
-        let goal_error_m = pose.distance_to_m(scenario.goal.x_m, scenario.goal.y_m);
+    /// `pose` against `goal` (the run's last goal: [`Outcome::goal`]).
+    pub fn new(pose: Pose2, goal: &GoalJson) -> Self {
+        let goal_error_m = pose.distance_to_m(goal.x_m, goal.y_m);
         Self {
             pose: pose.into(),
             goal_error_m,
-            inside_precision_circle: goal_error_m <= scenario.goal.precision_radius_m,
+            inside_precision_circle: goal_error_m <= goal.precision_radius_m,
+        }
+    }
+}
+
+/// The goal a run's end is measured against: the last one driven to (the scenario's `[goal]`
+/// unless a run-time goal took its place): `goal` in the outcome's JSON.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct GoalJson {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub precision_radius_m: f64,
+}
+
+impl From<&GoalEntry> for GoalJson {
+    fn from(g: &GoalEntry) -> Self {
+        Self {
+            x_m: g.x_m,
+            y_m: g.y_m,
+            precision_radius_m: g.precision_m,
         }
     }
 }
@@ -166,6 +188,11 @@ pub struct Outcome {
     /// Where the robot collided; only present when `end_reason` is `collision`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub collision: Option<CollisionJson>,
+    /// The goal `reached`, `estimate`, `truth` and `goal_error_m` are about: the last one.
+    pub goal: GoalJson,
+    /// Every goal of the run (the scenario's waypoints and goal, and those asked for at run
+    /// time), in the order they were first seen, each with its outcome.
+    pub goals: Vec<GoalRecord>,
 }
 
 impl Outcome {
@@ -209,6 +236,49 @@ impl Outcome {
     }
 }
 
+/// A line for the run's events about a goal change, for a refusal and for any change of a goal
+/// asked for at run time (the scenario's own goals are in `goals` alone).
+fn goal_event(c: &GoalStatusSample) -> Option<String> {
+    let state = GoalState::from_u32(c.state)?;
+    let source = GoalSource::from_u32(c.source)?;
+    if state != GoalState::Refused && source == GoalSource::Scenario {
+        return None;
+    }
+    let mut line = format!(
+        "cycle {}: goal {} ({}) at ({:.3}, {:.3}) {}",
+        c.header.cycle,
+        c.id,
+        source.name(),
+        c.x_m,
+        c.y_m,
+        state.name()
+    );
+    if state == GoalState::Refused {
+        let why = GoalRefusal::from_u32(c.refusal).unwrap_or(GoalRefusal::Malformed);
+        line += &format!(" because {}", refusal_reason(why));
+    }
+    Some(line)
+}
+
+/// Why a goal was refused, in words.
+pub fn refusal_reason(why: GoalRefusal) -> &'static str {
+    match why {
+        GoalRefusal::None => "not refused",
+        GoalRefusal::NotFinite => {
+            "a coordinate, the heading or the precision is not a finite number"
+        }
+        GoalRefusal::OutOfBounds => "outside the world's bound (±10000 m)",
+        GoalRefusal::InsideObstacle => {
+            "inside a known obstacle, or closer to one than the robot's body radius"
+        }
+        GoalRefusal::BadPrecision => "the precision radius is negative or beyond the world",
+        GoalRefusal::NotAccepted => "run-time goals are off where it came in",
+        GoalRefusal::QueueFull => "the goal queue is full",
+        GoalRefusal::RunEnding => "the run is ending (a fault stopped the robot)",
+        GoalRefusal::Malformed => "an unknown source or mode, a bad heading flag, or id 0",
+    }
+}
+
 /// Follows a run from its samples, in-process or across processes alike.
 #[derive(Debug, Clone)]
 pub struct OutcomeTracker {
@@ -222,12 +292,20 @@ pub struct OutcomeTracker {
     state: MissionState,
     /// Cycles up to the one where the planner reached its final state.
     mission_cycles: Option<u64>,
+    /// The host queue's generation when the mission concluded: a goal activated since (a
+    /// held run's new goal) reopens it, unless it ended in a fault.
+    concluded_generation: u64,
     /// The first collision the telemetry reported.
     collision: Option<CollisionJson>,
     /// Whether any telemetry showed the wheels commanded or turning.
     driven: bool,
     /// The verdict of this host's own mission monitor, which the planner's state only claims.
     verdict: HostVerdict,
+    goal_log: GoalLog,
+    /// Lines for the run's events not yet taken: refusals, and what became of run-time goals.
+    goal_events: Vec<String>,
+    /// The run-time requests (source, id) the planner answered so far.
+    requests_seen: Vec<(u32, u64)>,
 }
 
 impl OutcomeTracker {
@@ -243,10 +321,62 @@ impl OutcomeTracker {
             vortex_cycles: 0,
             state: MissionState::Driving,
             mission_cycles: None,
+            concluded_generation: 0,
             collision: None,
             driven: false,
             verdict: HostVerdict::new(scenario, cycle_s),
+            goal_log: GoalLog::default(),
+            goal_events: Vec::new(),
+            requests_seen: Vec::new(),
         }
+        .with_first_changes()
+    }
+
+    /// The host queue's changes at construction (the first goal active, the rest queued).
+    fn with_first_changes(mut self) -> Self {
+        self.log_goal_changes();
+        self
+    }
+
+    /// Takes the host's goal status changes into the goal log.
+    fn log_goal_changes(&mut self) {
+        let (log, events) = (&mut self.goal_log, &mut self.goal_events);
+        let (estimate, cycle_s) = (self.odometry_pose, self.cycle_s);
+        self.verdict.take_changes(|c| {
+            log.on_change(c, estimate, cycle_s);
+            if let Some(line) = goal_event(c) {
+                events.push(line);
+            }
+        });
+    }
+
+    /// The goal events since the last call (refusals, and run-time goals' changes).
+    pub fn take_goal_events(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.goal_events)
+    }
+
+    /// A goal asked for at run time: the host's own queue takes it as the planner does (its
+    /// own checks), and logs what became of it.
+    pub fn on_goal_request(&mut self, g: &GoalSample) {
+        self.verdict.on_request(g);
+        self.log_goal_changes();
+    }
+
+    /// A goal status the planner published (service `goal_status`). The first one of each
+    /// run-time request is where the host learns of it: its own queue takes the request the
+    /// status echoes, when the planner took it. (Read from the requester's sample instead, a
+    /// request could be lost: a requester that exits once answered takes its publisher, and
+    /// with it the unread sample, away.) The scenario's goals the host has itself.
+    pub fn on_planner_status(&mut self, c: &GoalStatusSample) {
+        if c.source == GoalSource::Scenario as u32 {
+            return;
+        }
+        let key = (c.source, c.id);
+        if self.requests_seen.contains(&key) {
+            return;
+        }
+        self.requests_seen.push(key);
+        self.on_goal_request(&c.request());
     }
 
     pub fn on_telemetry(&mut self, t: &Telemetry) {
@@ -260,6 +390,7 @@ impl OutcomeTracker {
         {
             let p: Pose2 = t.true_pose.into();
             self.observe_position(p);
+            self.goal_log.on_true_pose(t.header.cycle, p);
             // The path between the cycles' end points, as the simulated robot measured it.
             if t.true_min_clearance_m < NO_CLEARANCE_M {
                 self.min_clearance_m = self.min_clearance_m.min(t.true_min_clearance_m);
@@ -294,8 +425,11 @@ impl OutcomeTracker {
             self.odometry_pose
         };
         let state = self.verdict.on_pose(acted, e.header.cycle, self.cycles);
+        self.log_goal_changes();
         if state.is_final() {
             self.conclude(state, e.header.cycle);
+        } else {
+            self.reopen();
         }
         true
     }
@@ -319,8 +453,20 @@ impl OutcomeTracker {
     fn conclude(&mut self, state: MissionState, cycle: u64) {
         if !self.state.is_final() {
             self.state = state;
+            self.concluded_generation = self.verdict.generation();
             // A sample's cycle comes from outside: never count past what the link ran.
             self.mission_cycles = Some((cycle + 1).min(self.cycles.max(1)));
+        }
+    }
+
+    /// A concluded mission (not a fault) goes on when a new goal became active since.
+    fn reopen(&mut self) {
+        if self.state.is_final()
+            && self.state != MissionState::Fault
+            && self.verdict.generation() != self.concluded_generation
+        {
+            self.state = MissionState::Driving;
+            self.mission_cycles = None;
         }
     }
 
@@ -391,9 +537,15 @@ impl OutcomeTracker {
         }
     }
 
+    /// Distance from [`Self::pose`] to the goal being driven to (or the last one).
     pub fn distance_to_goal_m(&self) -> f64 {
-        let p = self.pose();
-        p.distance_to_m(self.scenario.goal.x_m, self.scenario.goal.y_m)
+        let g = self.verdict.goal();
+        self.pose().distance_to_m(g.x_m, g.y_m)
+    }
+
+    /// The goal being driven to, or the last one that was.
+    pub fn goal(&self) -> &GoalEntry {
+        self.verdict.goal()
     }
 
     /// The outcome; `fallback` stands in when the planner never reached a final state. A
@@ -408,11 +560,13 @@ impl OutcomeTracker {
             ),
         };
         let final_pose = self.pose();
+        let goal = GoalJson::from(self.verdict.goal());
+        let cycles = mission_cycles.unwrap_or(self.cycles);
         Outcome {
             reached: end_reason == EndReason::GoalReached,
             end_reason,
-            estimate: EndPose::new(self.odometry_pose, &self.scenario),
-            truth: self.true_pose.map(|p| EndPose::new(p, &self.scenario)),
+            estimate: EndPose::new(self.odometry_pose, &goal),
+            truth: self.true_pose.map(|p| EndPose::new(p, &goal)),
             final_pose: final_pose.into(),
             odometry_pose: self.odometry_pose.into(),
             goal_error_m: self.distance_to_goal_m(),
@@ -422,6 +576,14 @@ impl OutcomeTracker {
             cycles: mission_cycles.unwrap_or(self.cycles),
             vortex_cycles: self.vortex_cycles,
             collision: self.collision,
+            goal,
+            goals: self.goal_log.finished(
+                end_reason.name(),
+                cycles,
+                self.cycle_s,
+                self.odometry_pose,
+                self.true_pose,
+            ),
         }
     }
 }
