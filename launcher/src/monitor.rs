@@ -93,7 +93,9 @@ impl Monitor {
         scenario: &Scenario,
         cycle_s: f64,
         budget_ns: u64,
+        route_progress: bool,
     ) -> Result<Self, RuntimeError> {
+        let tracker = OutcomeTracker::new(scenario, cycle_s);
         Ok(Self {
             telemetry: bus.input(256)?,
             pose: bus.input(256)?,
@@ -102,7 +104,11 @@ impl Monitor {
             scan: bus.input(16)?,
             command: bus.output()?,
             link_waker: bus.waker()?,
-            tracker: OutcomeTracker::new(scenario, cycle_s),
+            tracker: if route_progress {
+                tracker.with_route_progress()
+            } else {
+                tracker
+            },
             latency: LatencyBook::new(budget_ns),
             last_telemetry_cycle: None,
             pose_alive: Liveness::new(),

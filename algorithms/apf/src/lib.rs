@@ -78,21 +78,13 @@ pub struct PlannerSettings {
 
 impl PlannerSettings {
     /// Refuses settings the planner cannot run with for this scenario: the route variant's
-    /// values out of bounds, or the route variant on a sensed world (it plans on the known
-    /// obstacles).
-    pub fn check(&self, perception: scenario::Perception) -> Result<(), String> {
+    /// values out of bounds (on a known world it plans on the scenario's shapes, on a sensed
+    /// one on the map it builds from the scans).
+    pub fn check(&self, _perception: scenario::Perception) -> Result<(), String> {
         if self.variant != PlannerVariant::Route {
             return Ok(());
         }
-        self.route.check()?;
-        if perception == scenario::Perception::Sensed {
-            return Err(
-                "planner.variant = \"route\" plans on the scenario's known obstacles; \
-                 with perception = \"sensed\" the planner is told none (no map from scans yet)"
-                    .to_string(),
-            );
-        }
-        Ok(())
+        self.route.check()
     }
 
     pub const DEFAULT: Self = Self {
@@ -120,6 +112,13 @@ pub struct RouteParams {
     /// the safety layer for drift and swing, and Table 1's 1 m summed over a cluttered field
     /// would push the robot off the route it was given.
     pub repulsion_range_m: f64,
+    /// How far the robot may stray from its route before the route is planned again from
+    /// where it is.
+    pub off_route_m: f64,
+    /// In a sensed world: how far beyond the box of the start and the goal the map built from
+    /// the scans reaches (the planner is told nothing of the world's extent; a route must find
+    /// its way round within it).
+    pub map_border_m: f64,
 }
 
 impl RouteParams {
@@ -128,6 +127,8 @@ impl RouteParams {
         lookahead_m: 0.40,
         resolution_m: 0.02,
         repulsion_range_m: 0.25,
+        off_route_m: 0.3,
+        map_border_m: 2.0,
     };
 
     /// Refuses values the route cannot work with, naming the key and its bounds.
@@ -144,7 +145,9 @@ impl RouteParams {
         within("margin_m", self.margin_m, 0.0, 1.0)?;
         within("lookahead_m", self.lookahead_m, 0.05, 5.0)?;
         within("resolution_m", self.resolution_m, 0.005, 0.5)?;
-        within("repulsion_range_m", self.repulsion_range_m, 0.02, 5.0)
+        within("repulsion_range_m", self.repulsion_range_m, 0.02, 5.0)?;
+        within("off_route_m", self.off_route_m, 0.05, 5.0)?;
+        within("map_border_m", self.map_border_m, 0.0, 20.0)
     }
 }
 

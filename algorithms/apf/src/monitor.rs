@@ -70,6 +70,20 @@ impl MissionMonitor {
         }
     }
 
+    /// [`Self::update`] without the stall: only the precision circle and the timeout (a host
+    /// that cannot measure a route planner's progress along its route).
+    pub fn update_without_stall(&mut self, x_m: f64, y_m: f64, time_s: f64) -> MissionVerdict {
+        self.best_time_s = time_s;
+        self.update_with_progress(x_m, y_m, f64::INFINITY, time_s)
+    }
+
+    /// Forget the progress made so far: the next update's progress is the new reference, and
+    /// the stall window starts again (a new route changes what progress along it means; the
+    /// mission's timeout still bounds a robot that keeps replanning).
+    pub fn restart_progress(&mut self) {
+        self.best_distance_m = f64::INFINITY;
+    }
+
     pub fn state(&self) -> MissionState {
         self.state
     }

@@ -15,7 +15,7 @@ use crate::search::RouteSettings;
 pub(crate) const COST_PER_M: f64 = 1000.0;
 
 /// The search's buffers, one slot per cell, reused from one replan to the next.
-#[derive(Debug, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct GridSearch {
     cost: Vec<u32>,
     parent: Vec<u32>,
@@ -267,7 +267,7 @@ pub(crate) fn neighbours(
 /// A priority queue of cells keyed by integer costs that, popped, never decrease (Dial's
 /// buckets in a ring): O(1) per push and pop where a binary heap pays a logarithm and its cache
 /// misses. Keys in the queue span at most twice the dearest step, so the ring needs no more.
-#[derive(Debug, Default)]
+#[derive(Debug, Clone, Default)]
 struct BucketQueue {
     buckets: Vec<Vec<u32>>,
     cursor: u32,

@@ -72,6 +72,43 @@ impl RouteFollower {
         Some(position.distance_m(self.point_on(segment, t)))
     }
 
+    /// The least cell-centre clearance on `grid` along the route ahead of `position`, leaving
+    /// out the first `skip_m` of it (the cells around the robot itself, which drift or a fresh
+    /// scan may put inside an obstacle's band: leaving them is the field's work, not a reason to
+    /// replan); `None` without a route or with nothing left past `skip_m`. Allocates nothing.
+    pub fn clearance_ahead_m(
+        &self,
+        grid: &crate::ClearanceGrid,
+        position: Point2,
+        skip_m: f64,
+    ) -> Option<f64> {
+        let (segment, t) = self.project(position)?;
+        let spec = grid.spec();
+        let mut from = self.point_on(segment, t);
+        let mut skip_m = skip_m.max(0.0);
+        let mut least: Option<f64> = None;
+        for &to in self.waypoints.iter().skip(segment + 1) {
+            let d = from.distance_m(to);
+            if d <= skip_m {
+                skip_m -= d;
+                from = to;
+                continue;
+            }
+            let k = skip_m / d;
+            let a = Point2::new(
+                from.x_m + (to.x_m - from.x_m) * k,
+                from.y_m + (to.y_m - from.y_m) * k,
+            );
+            skip_m = 0.0;
+            for c in crate::smooth::cells_on_segment(spec, a, to) {
+                let m = grid.clearance_m(c);
+                least = Some(least.map_or(m, |l: f64| l.min(m)));
+            }
+            from = to;
+        }
+        least
+    }
+
     /// The nearest point of the segments from the current one on: (segment, fraction).
     fn project(&self, p: Point2) -> Option<(usize, f64)> {
         match self.waypoints.len() {

@@ -189,6 +189,13 @@ impl ClearanceGrid {
         *slot = slot.min(clearance_m as f32);
     }
 
+    /// Set a cell's clearance (capped at the interest distance): a map built from scans
+    /// recomputes what a freed cell no longer lowers.
+    pub(crate) fn set_clearance(&mut self, c: Cell, clearance_m: f64) {
+        let i = self.spec.index(c);
+        self.clearance_m[i] = (clearance_m as f32).min(self.interest_m);
+    }
+
     /// The cell of `p`, or the nearest cell on the grid's edge when `p` is outside; `None` only
     /// when `p` is not finite.
     fn clamped_cell(&self, p: Point2) -> Option<Cell> {

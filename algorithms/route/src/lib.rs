@@ -10,6 +10,10 @@
 //! - [`plan_route`]: A* over the cells that the body clears, with a
 //!   cost that prefers the cells which also keep the margin, then the path smoothed by shortcuts
 //!   that never lose clearance ([`smooth`]);
+//! - [`ScanMap`]: a log-odds occupancy grid built from range scans (unknown cells free), with
+//!   the clearance grid derived from it kept up to date as cells turn occupied or free;
+//! - [`Replanner`]: [`plan_route`] with every buffer kept, so a replan inside the cycle
+//!   allocates nothing;
 //! - [`RouteFollower`]: the carrot point a lookahead distance along the route, which the
 //!   planner attracts towards instead of the goal (no allocation per call).
 //!
@@ -22,14 +26,18 @@
 mod astar;
 mod follow;
 mod grid;
+mod occupancy;
 mod search;
 mod smooth;
 
 pub use astar::GridSearch;
 pub use follow::RouteFollower;
 pub use grid::{Cell, ClearanceGrid, GridError, GridSpec, MAX_CELLS};
-pub use search::{plan_route, plan_route_with, Route, RouteError, RouteSettings};
-pub use smooth::smooth;
+pub use occupancy::{Beam, MapUpdate, OccupancyModel, ScanMap};
+pub use search::{
+    plan_route, plan_route_with, Replanner, Route, RouteError, RouteFacts, RouteSettings,
+};
+pub use smooth::{smooth, smooth_into};
 
 #[cfg(test)]
 mod tests;

@@ -2,7 +2,7 @@
 
 use crate::astar::GridSearch;
 use crate::grid::{Cell, ClearanceGrid, GridSpec};
-use crate::smooth::smooth;
+use crate::smooth::smooth_into;
 use world::Point2;
 
 /// How the route treats the body and what it prefers.
@@ -102,16 +102,157 @@ pub fn plan_route_with(
     goal: Point2,
     settings: &RouteSettings,
 ) -> Result<Route, RouteError> {
-    let (points, expanded_cells) = grid_path(search, grid, start, goal, settings)?;
+    let mut points = Vec::new();
+    let mut waypoints = Vec::new();
+    let facts = plan_into(
+        search,
+        grid,
+        start,
+        goal,
+        settings,
+        &mut points,
+        &mut waypoints,
+    )?;
+    Ok(Route {
+        waypoints,
+        length_m: facts.length_m,
+        min_clearance_m: facts.min_clearance_m,
+        expanded_cells: facts.expanded_cells,
+    })
+}
+
+/// What a plan found, beside its waypoints.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RouteFacts {
+    pub length_m: f64,
+    /// As [`Route::min_clearance_m`].
+    pub min_clearance_m: f64,
+    pub expanded_cells: usize,
+}
+
+/// A planner that keeps every buffer between replans: once they have grown to the grid and the
+/// longest route, a replan allocates nothing (the route stage replans inside the cycle).
+#[derive(Debug, Clone, Default)]
+pub struct Replanner {
+    search: GridSearch,
+    path: Vec<Point2>,
+    waypoints: Vec<Point2>,
+}
+
+impl Replanner {
+    /// Buffers for a grid of `cells` cells and routes of up to `points` grid steps.
+    pub fn with_capacity(cells: usize, points: usize) -> Self {
+        Self {
+            search: GridSearch::with_cells(cells),
+            path: Vec::with_capacity(points),
+            waypoints: Vec::with_capacity(points),
+        }
+    }
+
+    /// Plan as [`plan_route`] does. When that finds no path from a start inside the blocked
+    /// band around an obstacle (odometry drift, or an obstacle just seen beside the robot), the
+    /// start is left by a straight step to the nearest passable cell within `body_radius_m +
+    /// margin_m`, so that standing a cell too close is not taken for "no way to the goal".
+    pub fn plan(
+        &mut self,
+        grid: &ClearanceGrid,
+        start: Point2,
+        goal: Point2,
+        settings: &RouteSettings,
+    ) -> Result<RouteFacts, RouteError> {
+        let direct = plan_into(
+            &mut self.search,
+            grid,
+            start,
+            goal,
+            settings,
+            &mut self.path,
+            &mut self.waypoints,
+        );
+        let start_blocked = grid
+            .spec()
+            .cell_of(start)
+            .is_some_and(|c| !crate::astar::passable(grid, c, settings));
+        let exit = match &direct {
+            Err(RouteError::NoPath { .. }) if start_blocked => {
+                nearest_passable(grid, start, settings.comfortable_m(), settings)
+            }
+            _ => None,
+        };
+        let Some(exit) = exit else {
+            return direct;
+        };
+        let facts = plan_into(
+            &mut self.search,
+            grid,
+            exit,
+            goal,
+            settings,
+            &mut self.path,
+            &mut self.waypoints,
+        )?;
+        self.waypoints.insert(0, start);
+        Ok(RouteFacts {
+            length_m: facts.length_m + start.distance_m(exit),
+            ..facts
+        })
+    }
+
+    /// The last route planned (start first, goal last); empty before any.
+    pub fn waypoints(&self) -> &[Point2] {
+        &self.waypoints
+    }
+}
+
+/// The centre of the passable cell nearest to `p` within `radius_m`, if any.
+fn nearest_passable(
+    grid: &ClearanceGrid,
+    p: Point2,
+    radius_m: f64,
+    settings: &RouteSettings,
+) -> Option<Point2> {
     let spec = grid.spec();
-    let waypoints = smooth(grid, &points, settings);
+    let c = spec.cell_of(p)?;
+    let reach = (radius_m / spec.resolution_m).ceil() as i32;
+    let mut best: Option<(f64, Point2)> = None;
+    for dy in -reach..=reach {
+        for dx in -reach..=reach {
+            let Some(n) = spec.neighbour(c, dx, dy) else {
+                continue;
+            };
+            let q = spec.centre_of(n);
+            let d = q.distance_m(p);
+            if d <= radius_m
+                && crate::astar::passable(grid, n, settings)
+                && best.is_none_or(|(bd, _)| d < bd)
+            {
+                best = Some((d, q));
+            }
+        }
+    }
+    best.map(|(_, q)| q)
+}
+
+/// A* and smoothing into the caller's buffers: `points` (scratch) and `waypoints` (the
+/// route), cleared first; neither allocates once it holds the longest path.
+fn plan_into(
+    search: &mut GridSearch,
+    grid: &ClearanceGrid,
+    start: Point2,
+    goal: Point2,
+    settings: &RouteSettings,
+    points: &mut Vec<Point2>,
+    waypoints: &mut Vec<Point2>,
+) -> Result<RouteFacts, RouteError> {
+    let expanded_cells = grid_path_into(search, grid, start, goal, settings, points)?;
+    let spec = grid.spec();
+    smooth_into(grid, points, settings, waypoints);
     let length_m = waypoints.windows(2).map(|w| w[0].distance_m(w[1])).sum();
-    let min_clearance_m = segment_cells(spec, &waypoints)
+    let min_clearance_m = segment_cells(spec, waypoints)
         .skip(1)
         .map(|c| grid.clearance_m(c))
         .fold(grid.interest_m(), f64::min);
-    Ok(Route {
-        waypoints,
+    Ok(RouteFacts {
         length_m,
         min_clearance_m,
         expanded_cells,
@@ -120,6 +261,7 @@ pub fn plan_route_with(
 
 /// A*'s path as cell centres (the start and goal themselves at its ends), and the number of
 /// cells it expanded.
+#[cfg(test)]
 pub(crate) fn grid_path(
     search: &mut GridSearch,
     grid: &ClearanceGrid,
@@ -127,6 +269,20 @@ pub(crate) fn grid_path(
     goal: Point2,
     settings: &RouteSettings,
 ) -> Result<(Vec<Point2>, usize), RouteError> {
+    let mut points = Vec::new();
+    let expanded = grid_path_into(search, grid, start, goal, settings, &mut points)?;
+    Ok((points, expanded))
+}
+
+/// [`grid_path`] into `points`.
+fn grid_path_into(
+    search: &mut GridSearch,
+    grid: &ClearanceGrid,
+    start: Point2,
+    goal: Point2,
+    settings: &RouteSettings,
+    points: &mut Vec<Point2>,
+) -> Result<usize, RouteError> {
     let spec = *grid.spec();
     let outside = |what, p: Point2| RouteError::OutsideGrid {
         what,
@@ -152,17 +308,19 @@ pub(crate) fn grid_path(
                 body_radius_m: settings.body_radius_m,
                 expanded_cells,
             })?;
-    let mut points: Vec<Point2> = cells
-        .iter()
-        .map(|&i| spec.centre_of(spec.cell_at(i as usize)))
-        .collect();
+    points.clear();
+    points.extend(
+        cells
+            .iter()
+            .map(|&i| spec.centre_of(spec.cell_at(i as usize))),
+    );
     if let Some(first) = points.first_mut() {
         *first = start;
     }
     if let Some(last) = points.last_mut() {
         *last = goal;
     }
-    Ok((points, expanded_cells))
+    Ok(expanded_cells)
 }
 
 /// Every cell the polyline's segments pass through, in order (a cell shared by two segments

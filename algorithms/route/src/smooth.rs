@@ -12,6 +12,19 @@ use world::Point2;
 /// The smoothed polyline: the first and last points of `path` kept, inner points dropped where
 /// a straight segment keeps the clearance.
 pub fn smooth(grid: &ClearanceGrid, path: &[Point2], settings: &RouteSettings) -> Vec<Point2> {
+    let mut out = Vec::new();
+    smooth_into(grid, path, settings, &mut out);
+    out
+}
+
+/// [`smooth`] into `out` (cleared first; no allocation once it holds `path.len()` points).
+pub fn smooth_into(
+    grid: &ClearanceGrid,
+    path: &[Point2],
+    settings: &RouteSettings,
+    out: &mut Vec<Point2>,
+) {
+    out.clear();
     let spec = grid.spec();
     let cap_m = settings.comfortable_m();
     let kept_m = |p: Point2| {
@@ -20,9 +33,9 @@ pub fn smooth(grid: &ClearanceGrid, path: &[Point2], settings: &RouteSettings) -
             .min(cap_m)
     };
     let Some(&first) = path.first() else {
-        return Vec::new();
+        return;
     };
-    let mut out = vec![first];
+    out.push(first);
     let mut anchor = 0usize;
     while anchor + 1 < path.len() {
         // The farthest point reachable from the anchor by one segment that keeps, in every cell
@@ -41,7 +54,6 @@ pub fn smooth(grid: &ClearanceGrid, path: &[Point2], settings: &RouteSettings) -
         out.push(path[best]);
         anchor = best;
     }
-    out
 }
 
 /// Every cell the segment `a`-`b` passes through (Amanatides and Woo's traversal), `a`'s first;

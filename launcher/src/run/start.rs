@@ -119,7 +119,9 @@ pub fn start(
         _ => 1.0,
     };
     let budget_ns = (cycle_s / time_scale * 1e9) as u64;
-    let mut monitor = Monitor::open(&bus, scenario, cycle_s, budget_ns)?;
+    // A route planner's progress is along its route, which the host cannot measure.
+    let route_progress = c.planner.settings.variant == apf::PlannerVariant::Route;
+    let mut monitor = Monitor::open(&bus, scenario, cycle_s, budget_ns, route_progress)?;
 
     let logger_on = c.logger.implementation != Implementation::Off;
     let foxglove_on = c.foxglove.implementation != Implementation::Off;

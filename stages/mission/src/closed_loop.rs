@@ -44,6 +44,17 @@ fn handed_on<O>(outcome: StepOutcome<O>) -> Option<O> {
     }
 }
 
+/// The host's outcome tracker for `options`' planner (a route planner's progress is along its
+/// route: [`OutcomeTracker::with_route_progress`]).
+pub fn tracker_for(scenario: &Scenario, options: &MissionOptions) -> OutcomeTracker {
+    let tracker = OutcomeTracker::new(scenario, options.cycle_s);
+    if options.planner.variant == apf::PlannerVariant::Route {
+        tracker.with_route_progress()
+    } else {
+        tracker
+    }
+}
+
 impl Simulation {
     pub fn new(scenario: &Scenario, options: &MissionOptions) -> Self {
         Self {
@@ -52,7 +63,7 @@ impl Simulation {
             planner: PlannerStage::new(options.planner_config(scenario), scenario),
             sensor: (scenario.perception == Perception::Sensed)
                 .then(|| SensorStage::new(scenario.sensor, scenario.world())),
-            tracker: OutcomeTracker::new(scenario, options.cycle_s),
+            tracker: tracker_for(scenario, options),
         }
     }
 

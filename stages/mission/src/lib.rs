@@ -7,7 +7,7 @@ mod options;
 mod outcome;
 mod verdict;
 
-pub use closed_loop::{simulate, CycleRecord, Simulation};
+pub use closed_loop::{simulate, tracker_for, CycleRecord, Simulation};
 pub use options::MissionOptions;
 pub use outcome::{
     CollisionJson, EndPose, EndReason, Outcome, OutcomeTracker, PoseJson, PoseSource,

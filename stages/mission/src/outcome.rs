@@ -249,6 +249,13 @@ impl OutcomeTracker {
         }
     }
 
+    /// For a planner that follows a route: the host judges no stall itself and takes the
+    /// planner's (`HostVerdict::with_route_progress`).
+    pub fn with_route_progress(mut self) -> Self {
+        self.verdict = self.verdict.with_route_progress();
+        self
+    }
+
     pub fn on_telemetry(&mut self, t: &Telemetry) {
         self.cycles = self.cycles.max(t.header.cycle + 1);
         let n = (t.n_periods as usize).min(t.measured.len());
@@ -309,7 +316,7 @@ impl OutcomeTracker {
         }
         if let Some(state) = s.mission_state() {
             self.verdict.on_claim(state, s.header.cycle, self.cycles);
-            if matches!(state, MissionState::Fault | MissionState::Unreachable) {
+            if self.verdict.takes_as_is(state) {
                 self.conclude(state, s.header.cycle);
             }
         }

@@ -54,6 +54,9 @@ pub struct HostVerdict {
     /// The planner's first final state, and its cycle, not yet judged.
     claim: Option<(MissionState, u64)>,
     disagreement: Option<Disagreement>,
+    /// The planner follows a route: progress is along it, which the host cannot measure, so
+    /// the host judges no stall of its own and takes the planner's `stalled` as it is.
+    route_progress: bool,
 }
 
 impl HostVerdict {
@@ -66,7 +69,17 @@ impl HostVerdict {
             pose_cycle: None,
             claim: None,
             disagreement: None,
+            route_progress: false,
         }
+    }
+
+    /// For a planner that follows a route (see [`HostVerdict::route_progress`]): the straight
+    /// distance to the goal grows on the way round an obstacle for longer than the stall window,
+    /// so the host's own stall judgement would end a run that is making progress along its
+    /// route. Success is still confirmed by the host's estimate, and the timeout is its own.
+    pub fn with_route_progress(mut self) -> Self {
+        self.route_progress = true;
+        self
     }
 
     /// Feeds the pose the planner acts on (`acted`) of a valid estimate of `cycle`; `link_cycles`
@@ -74,7 +87,12 @@ impl HostVerdict {
     /// is never taken past the link's). Returns the host's verdict.
     pub fn on_pose(&mut self, acted: Pose2, cycle: u64, link_cycles: u64) -> MissionState {
         let time_s = cycle.min(link_cycles) as f64 * self.cycle_s;
-        let v = self.monitor.update(acted.x_m, acted.y_m, time_s);
+        let v = if self.route_progress {
+            self.monitor
+                .update_without_stall(acted.x_m, acted.y_m, time_s)
+        } else {
+            self.monitor.update(acted.x_m, acted.y_m, time_s)
+        };
         self.distance_to_goal_m = v.distance_to_goal_m;
         self.pose_cycle = self.pose_cycle.max(Some(cycle));
         self.judge(link_cycles);
@@ -102,8 +120,7 @@ impl HostVerdict {
             return;
         }
         let host = self.monitor.state();
-        let taken_as_is = matches!(claimed, MissionState::Fault | MissionState::Unreachable);
-        if claimed != host && !taken_as_is {
+        if claimed != host && !self.takes_as_is(claimed) {
             self.disagreement = Some(Disagreement {
                 claimed,
                 claimed_cycle: cycle,
@@ -114,6 +131,12 @@ impl HostVerdict {
             });
         }
         self.claim = None;
+    }
+
+    /// Whether the planner's `state` ends the run as it is (see the module's documentation).
+    pub fn takes_as_is(&self, state: MissionState) -> bool {
+        matches!(state, MissionState::Fault | MissionState::Unreachable)
+            || (self.route_progress && state == MissionState::Stalled)
     }
 
     /// The first claim the host did not confirm, if any.

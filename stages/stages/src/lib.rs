@@ -12,15 +12,15 @@ mod mcu;
 mod odometry;
 mod planner;
 mod resume;
+mod route;
 mod sensor;
 mod stage;
 
 pub use mcu::SimMicrocontroller;
 pub use odometry::{OdometryConfig, OdometryStage};
-pub use planner::{
-    plan_known_route, PlannerConfig, PlannerStage, RouteFailure, DEFAULT_MAX_SCAN_AGE_CYCLES,
-};
+pub use planner::{PlannerConfig, PlannerStage, DEFAULT_MAX_SCAN_AGE_CYCLES};
 pub use resume::ResumePoint;
+pub use route::{plan_known_route, Replan, ReplanReason, RouteFailure, RouteMemory};
 pub use sensor::SensorStage;
 pub use stage::{SideStage, Stage, StepOutcome};
 

@@ -1,3 +1,4 @@
+use crate::route::{RouteFailure, RouteMemory};
 use crate::{SideStage, Stage, StepOutcome};
 use apf::controller::wheel_speeds_from_force;
 use apf::escape::{
@@ -168,109 +169,6 @@ impl EscapeMemory {
     }
 }
 
-/// The shortest lookahead, however tight the place.
-const ROUTE_MIN_LOOKAHEAD_M: f64 = 0.1;
-
-/// Why the route variant refuses a sensed world (its map is the scenario's known shapes).
-pub const ROUTE_NEEDS_KNOWN_WORLD: &str = "the route variant plans on the scenario's known \
-    obstacles; with perception = \"sensed\" the planner is told none and there is no map yet";
-
-/// Why the route variant has no route.
-#[derive(Debug, Clone, PartialEq)]
-pub enum RouteFailure {
-    /// No path clears the body: the mission ends `unreachable`.
-    Unreachable(String),
-    /// The grid could not be made (the world too large for the resolution): a fault.
-    Grid(String),
-}
-
-impl std::fmt::Display for RouteFailure {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            RouteFailure::Unreachable(why) | RouteFailure::Grid(why) => f.write_str(why),
-        }
-    }
-}
-
-/// The route the route variant follows on `scenario`'s known world, from its start to its goal
-/// (also what a sweep calls a field's solvability: whether any path clears the body).
-pub fn plan_known_route(
-    config: &PlannerConfig,
-    scenario: &Scenario,
-) -> Result<route::Route, RouteFailure> {
-    if config.sensed.is_some() {
-        // The planner is told nothing of a sensed world: planning on it would be cheating.
-        return Err(RouteFailure::Grid(ROUTE_NEEDS_KNOWN_WORLD.to_string()));
-    }
-    let world = scenario.world();
-    let start = scenario.start_pose();
-    let (start, goal) = (
-        Point2::new(start.x_m, start.y_m),
-        Point2::new(config.goal.x, config.goal.y),
-    );
-    let settings = route::RouteSettings {
-        body_radius_m: config.body_radius_m,
-        margin_m: config.route.margin_m,
-        ..route::RouteSettings::default()
-    };
-    // Room around the outermost shapes for a route round them, and clearances kept up to
-    // a cell beyond body + margin (more changes nothing the search decides).
-    let border_m = settings.comfortable_m() + 0.3;
-    let interest_m = settings.comfortable_m() + config.route.resolution_m;
-    let spec =
-        route::GridSpec::covering(&world, &[start, goal], border_m, config.route.resolution_m)
-            .map_err(|e| RouteFailure::Grid(e.to_string()))?;
-    let grid = route::ClearanceGrid::from_world(spec, &world, interest_m);
-    route::plan_route(&grid, start, goal, &settings)
-        .map_err(|e| RouteFailure::Unreachable(e.to_string()))
-}
-
-/// The route variant's memory: the route, planned once on the known world when the planner
-/// is built, and the follower's progress along it (following allocates nothing).
-#[derive(Debug, Clone)]
-struct RouteMemory {
-    follower: route::RouteFollower,
-    failure: Option<RouteFailure>,
-}
-
-impl RouteMemory {
-    fn plan(config: &PlannerConfig, scenario: &Scenario) -> Self {
-        let mut follower = route::RouteFollower::with_capacity(0);
-        let failure = Self::route(config, scenario)
-            .map(|r| follower.set_route(&r.waypoints))
-            .err();
-        Self { follower, failure }
-    }
-
-    fn route(config: &PlannerConfig, scenario: &Scenario) -> Result<route::Route, RouteFailure> {
-        plan_known_route(config, scenario)
-    }
-
-    /// The point the attraction pulls towards and the length of route left. The attraction
-    /// points at the carrot with the magnitude the paper's would have over the route left
-    /// (Eq. 3 with the goal that far ahead along the carrot's bearing), so the robot keeps the
-    /// paper's speed profile: saturated (Eq. 13) far out, the paper's own final approach near
-    /// the goal, where the carrot is the goal. Without a route: the goal itself.
-    fn target(&mut self, config: &PlannerConfig, position: Vec2, free_m: f64) -> (Vec2, f64) {
-        let p = Point2::new(position.x, position.y);
-        // Pursuit cuts the route's corners by up to the lookahead: in tight places the carrot
-        // runs closer, at most twice the room between the body and the nearest obstacle.
-        let lookahead_m = config
-            .route
-            .lookahead_m
-            .min((2.0 * free_m).max(ROUTE_MIN_LOOKAHEAD_M));
-        let Some((carrot, remaining_m)) = self.follower.carrot_and_remaining(p, lookahead_m) else {
-            return (config.goal, (config.goal - position).norm());
-        };
-        let to_carrot = Vec2::new(carrot.x_m, carrot.y_m) - position;
-        let n = to_carrot.norm();
-        if n < 1e-9 {
-            return (Vec2::new(carrot.x_m, carrot.y_m), remaining_m);
-        }
-        (position + to_carrot * (remaining_m.max(n) / n), remaining_m)
-    }
-}
-
 /// The planner's state: its configuration and the mission monitor.
 #[derive(Debug, Clone)]
 pub struct PlannerStage {
@@ -339,13 +237,17 @@ impl SensedMemory {
 
 impl PlannerStage {
     pub fn new(config: PlannerConfig, scenario: &Scenario) -> Self {
-        let mut cycle_obstacles =
-            Vec::with_capacity(config.obstacles.len() + config.walls.len() + config.polygons.len());
+        let mut cycle_obstacles = Vec::with_capacity(
+            config.obstacles.len()
+                + config.walls.len()
+                + config.polygons.len()
+                + SENSED_MAX_OBSTACLES,
+        );
         cycle_obstacles.extend_from_slice(&config.obstacles);
         let route =
             (config.variant == PlannerVariant::Route).then(|| RouteMemory::plan(&config, scenario));
         let mut monitor = MissionMonitor::new(scenario.goal, scenario.limits);
-        match route.as_ref().map(|r| &r.failure) {
+        match route.as_ref().map(RouteMemory::failure) {
             Some(Some(RouteFailure::Unreachable(_))) => monitor.unreachable(),
             Some(Some(RouteFailure::Grid(_))) => monitor.fault(),
             _ => {}
@@ -364,12 +266,17 @@ impl PlannerStage {
     /// The route the route variant follows (empty for the other variants and when there is
     /// none).
     pub fn route_waypoints(&self) -> &[Point2] {
-        self.route.as_ref().map_or(&[], |r| r.follower.waypoints())
+        self.route.as_ref().map_or(&[], RouteMemory::waypoints)
+    }
+
+    /// The route variant's memory (its map, route and replans); `None` for the other variants.
+    pub fn route(&self) -> Option<&RouteMemory> {
+        self.route.as_ref()
     }
 
     /// Why the route variant has no route (no path, or a grid it could not make), if so.
     pub fn route_failure(&self) -> Option<&RouteFailure> {
-        self.route.as_ref().and_then(|r| r.failure.as_ref())
+        self.route.as_ref().and_then(RouteMemory::failure)
     }
 
     /// Whether this planner senses its obstacles (and so wants a scan each cycle).
@@ -460,21 +367,8 @@ impl PlannerStage {
         };
         let time_s = input.header.cycle as f64 * self.config.cycle_s;
         let position = Vec2::new(pose.x_m, pose.y_m);
-        if let Some(route) = self.route.as_mut() {
-            let (x_m, y_m) = (pose.x_m, pose.y_m);
-            refresh_cycle_obstacles(&self.config, &mut self.cycle_obstacles, position);
-            let body_m = self.config.body_radius_m;
-            for o in &mut self.cycle_obstacles {
-                o.radius_m += body_m;
-            }
-            let nearest = nearest_surface(&self.cycle_obstacles, position);
-            let free_m = nearest.map_or(f64::INFINITY, |(d, _)| d);
-            let (virtual_goal, remaining_m) = route.target(&self.config, position, free_m);
-            let verdict = self
-                .monitor
-                .update_with_progress(x_m, y_m, remaining_m, time_s);
-            let resultant = self.route_force(position, pose.theta_rad, virtual_goal, nearest);
-            return self.finish(input, pose, verdict, resultant);
+        if self.route.is_some() {
+            return self.plan_route_cycle(input, scan, pose, time_s);
         }
         let verdict = self.monitor.update(pose.x_m, pose.y_m, time_s);
         let (apf, vortex, goal) = (self.config.apf, self.config.vortex, self.config.goal);
@@ -505,6 +399,64 @@ impl PlannerStage {
         } else {
             self.known_force(position, verdict.distance_to_goal_m, time_s)
         };
+        self.finish(input, pose, verdict, resultant)
+    }
+
+    /// One cycle of the route variant: the scan into the map (sensed worlds), a replan when
+    /// one is due ([`RouteMemory::update`]), then the field towards the route's carrot.
+    fn plan_route_cycle(
+        &mut self,
+        input: &PoseEstimate,
+        scan: Option<&ScanSample>,
+        pose: Pose2,
+        time_s: f64,
+    ) -> Result<SetpointSample, SampleError> {
+        let Some(route) = self.route.as_mut() else {
+            return Err(SampleError {
+                sample: "pose",
+                field: "route (the route variant has no route memory)",
+                value: 0.0,
+            });
+        };
+        let position = Vec2::new(pose.x_m, pose.y_m);
+        let body_m = self.config.body_radius_m;
+        if let Some(sensed) = self.sensed.as_mut() {
+            if let Some(scan) = scan {
+                sensed.take_scan(scan, input.pose.into());
+                route.take_scan(scan, input.pose.into());
+            }
+            // The obstacles the scan shows within the repulsion range of the body's surface.
+            let range_m = self
+                .config
+                .apf
+                .rho0_m
+                .min(self.config.route.repulsion_range_m)
+                + body_m;
+            let found = sensed.grid.query(position, range_m, &mut sensed.buffer);
+            self.cycle_obstacles.clear();
+            self.cycle_obstacles
+                .extend_from_slice(&sensed.buffer[..found.len]);
+        } else {
+            refresh_cycle_obstacles(&self.config, &mut self.cycle_obstacles, position);
+        }
+        for o in &mut self.cycle_obstacles {
+            o.radius_m += body_m;
+        }
+        if route.update(input.header.cycle, position).is_some() {
+            if let Some(RouteFailure::Unreachable(_)) = route.failure() {
+                self.monitor.unreachable();
+            } else {
+                // Progress is measured along the route: a new one restarts the stall window.
+                self.monitor.restart_progress();
+            }
+        }
+        let nearest = nearest_surface(&self.cycle_obstacles, position);
+        let free_m = nearest.map_or(f64::INFINITY, |(d, _)| d);
+        let (virtual_goal, remaining_m) = route.target(&self.config, position, free_m);
+        let verdict = self
+            .monitor
+            .update_with_progress(pose.x_m, pose.y_m, remaining_m, time_s);
+        let resultant = self.route_force(position, pose.theta_rad, virtual_goal, nearest);
         self.finish(input, pose, verdict, resultant)
     }
 
