@@ -240,6 +240,58 @@ fn the_sensed_steps_allocate_nothing() {
     );
 }
 
+/// The route variant on a sensed world: each scan into the log-odds map, the checks of the
+/// route ahead, and the replans they call for (u_trap_sensed replans several times on the way
+/// round), over the whole mission from its first cycle, allocate nothing: the planner sized its
+/// map, search and route buffers when it was built.
+#[test]
+fn the_sensed_route_steps_and_their_replans_allocate_nothing() {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/u_trap_sensed.toml");
+    let (scenario, _) = Scenario::load(&path).expect("u_trap_sensed.toml");
+    let opts = MissionOptions {
+        planner: apf::PlannerSettings {
+            variant: apf::PlannerVariant::Route,
+            ..MissionOptions::EXPERIMENT_2.planner
+        },
+        ..MissionOptions::EXPERIMENT_2
+    };
+    let mut mcu = SimMicrocontroller::new(opts.sim_config(&scenario));
+    let mut sensor = SensorStage::new(scenario.sensor, scenario.world());
+    let mut odometry = OdometryStage::new(opts.odometry_config(&scenario));
+    let mut planner = PlannerStage::new(opts.planner_config(&scenario), &scenario);
+    let planner_replans_at_start = planner.route().map_or(0, stages::RouteMemory::replans);
+    let mut cycle = |count: bool| {
+        counting(count);
+        let t = mcu.run_cycle();
+        let scan = sensor.step(&t).expect("a simulated robot");
+        let p = odometry.step(&t).expect("finite telemetry");
+        let s = planner
+            .step_sensed(&p, &scan)
+            .expect("finite pose and scan");
+        mcu.receive(&s).expect("finite setpoint");
+        counting(false);
+        (s, planner.route().map_or(0, stages::RouteMemory::replans))
+    };
+    let replans_before = planner_replans_at_start;
+    let before = allocations();
+    let mut last = None;
+    for _ in 0..200 {
+        let (s, replans) = cycle(true);
+        last = Some((s.mission_state(), replans));
+        if s.mission_state() != Some(shared_types::MissionState::Driving) {
+            break;
+        }
+    }
+    assert_eq!(allocations() - before, 0);
+    let (state, replans) = last.expect("cycles ran");
+    assert_eq!(state, Some(shared_types::MissionState::GoalReached));
+    assert!(
+        replans > replans_before,
+        "replans while counted: {replans_before} then {replans}"
+    );
+}
+
 /// Publishes per sensed cycle: telemetry, scan, pose, setpoint.
 const SENSED_PUBLISHES_PER_CYCLE: u64 = 4;
 

@@ -49,6 +49,7 @@ impl GridSearch {
             self.closed.resize(cells, 0);
             self.class.resize(cells, BLOCKED);
         }
+        self.open.grow(cells);
     }
 
     /// Each cell's class for this search, read once per neighbour instead of its clearance.
@@ -100,7 +101,8 @@ impl GridSearch {
             return Err(0);
         }
         self.classify(grid, settings);
-        self.open.reset(costs.max_step(), costs.octile(start, goal));
+        self.open
+            .reset(costs.max_step(), costs.octile(start, goal), spec.cells());
         let generation = self.generation;
         let (s, g) = (spec.index(start) as u32, spec.index(goal) as u32);
         self.cost[s as usize] = 0;
@@ -267,33 +269,84 @@ pub(crate) fn neighbours(
 /// A priority queue of cells keyed by integer costs that, popped, never decrease (Dial's
 /// buckets in a ring): O(1) per push and pop where a binary heap pays a logarithm and its cache
 /// misses. Keys in the queue span at most twice the dearest step, so the ring needs no more.
+/// Each bucket is a doubly linked list threaded through per-cell arrays, and a cell pushed again
+/// with a lower key moves buckets (decrease-key): a cell is queued at most once, so every
+/// buffer is sized by the grid and a search allocates nothing once they are.
 #[derive(Debug, Clone, Default)]
 struct BucketQueue {
-    buckets: Vec<Vec<u32>>,
+    /// First cell of each bucket (`NONE`: empty).
+    head: Vec<u32>,
+    next: Vec<u32>,
+    prev: Vec<u32>,
+    /// The key a queued cell is filed under.
+    key: Vec<u32>,
+    queued: Vec<bool>,
     cursor: u32,
     len: usize,
 }
 
+const NONE: u32 = u32::MAX;
+
 impl BucketQueue {
-    /// Empty the queue for keys from `first_key` on, at most `2 * max_step` apart.
-    fn reset(&mut self, max_step: u32, first_key: u32) {
+    /// Room for a grid of `cells` cells.
+    fn grow(&mut self, cells: usize) {
+        if self.next.len() < cells {
+            self.next.resize(cells, NONE);
+            self.prev.resize(cells, NONE);
+            self.key.resize(cells, 0);
+            self.queued.resize(cells, false);
+        }
+    }
+
+    /// Empty the queue for keys from `first_key` on, at most `2 * max_step` apart, over a grid
+    /// of `cells` cells.
+    fn reset(&mut self, max_step: u32, first_key: u32, cells: usize) {
+        self.grow(cells);
         let n = 2 * max_step as usize + 2;
-        self.buckets
-            .resize_with(n.max(self.buckets.len()), Vec::new);
-        self.buckets.iter_mut().for_each(Vec::clear);
-        self.buckets.truncate(n);
+        self.head.clear();
+        self.head.resize(n, NONE);
+        self.queued.iter_mut().for_each(|q| *q = false);
         self.cursor = first_key;
         self.len = 0;
     }
 
-    fn push(&mut self, key: u32, value: u32) {
+    fn unlink(&mut self, cell: u32) {
+        let c = cell as usize;
+        let (p, n) = (self.prev[c], self.next[c]);
+        if p == NONE {
+            let b = self.key[c] as usize % self.head.len();
+            self.head[b] = n;
+        } else {
+            self.next[p as usize] = n;
+        }
+        if n != NONE {
+            self.prev[n as usize] = p;
+        }
+        self.queued[c] = false;
+        self.len -= 1;
+    }
+
+    /// File `cell` under `key`, moving it if it was queued already.
+    fn push(&mut self, key: u32, cell: u32) {
         debug_assert!(
             key >= self.cursor,
             "keys never decrease: {key} < {}",
             self.cursor
         );
-        let n = self.buckets.len();
-        self.buckets[key as usize % n].push(value);
+        if self.queued[cell as usize] {
+            self.unlink(cell);
+        }
+        let c = cell as usize;
+        let b = key as usize % self.head.len();
+        let first = self.head[b];
+        self.next[c] = first;
+        self.prev[c] = NONE;
+        if first != NONE {
+            self.prev[first as usize] = cell;
+        }
+        self.head[b] = cell;
+        self.key[c] = key;
+        self.queued[c] = true;
         self.len += 1;
     }
 
@@ -301,11 +354,12 @@ impl BucketQueue {
         if self.len == 0 {
             return None;
         }
-        let n = self.buckets.len();
+        let n = self.head.len();
         loop {
-            if let Some(v) = self.buckets[self.cursor as usize % n].pop() {
-                self.len -= 1;
-                return Some(v);
+            let first = self.head[self.cursor as usize % n];
+            if first != NONE {
+                self.unlink(first);
+                return Some(first);
             }
             self.cursor = self.cursor.wrapping_add(1);
         }

@@ -1,3 +1,4 @@
+mod occupancy;
 mod oracle;
 
 use crate::*;

@@ -1,4 +1,5 @@
-//! The route variant: the paper's field following a route planned on the known world.
+//! The route variant: the paper's field following a route planned on the known world, or on
+//! the map it builds from the scans in a sensed one.
 
 mod common;
 
@@ -17,15 +18,20 @@ fn route_options() -> MissionOptions {
 }
 
 /// Where the paper's planner stalls (the U) or collides (the cluttered field), the route variant
-/// reaches the goal, untouched; so it does in every other known world.
+/// reaches the goal, untouched; so it does in every other shipped world, known or sensed (the
+/// sensed ones on the map it builds from the scans, replanning as it sees more).
 #[test]
-fn every_shipped_known_world_is_reached_along_the_route() {
+fn every_shipped_world_is_reached_along_the_route() {
     for name in [
         "paper.toml",
         "u_trap.toml",
         "cluttered.toml",
         "corridor_bend.toml",
         "room_door.toml",
+        "u_trap_sensed.toml",
+        "cluttered_sensed.toml",
+        "corridor_bend_sensed.toml",
+        "room_door_sensed.toml",
     ] {
         let (o, _) = simulate(&load(name), &route_options());
         println!(
@@ -68,13 +74,22 @@ fn a_walled_in_goal_is_unreachable_at_once_and_the_robot_never_moves() {
     assert!(moved_m < 1e-9, "moved {moved_m} m");
 }
 
-/// The route variant plans on the known obstacles; on a sensed world it is refused up front.
+/// A sensed world whose start is a closed room and whose goal is outside it: the first scan
+/// shows every wall, so the first cycle's plan on the map finds no path and the run ends
+/// `unreachable` there, the robot never moving.
 #[test]
-fn the_route_variant_refuses_a_sensed_world() {
-    let sensed = load("u_trap_sensed.toml");
-    let err = route_options()
-        .planner
-        .check(sensed.perception)
-        .unwrap_err();
-    assert!(err.contains("sensed"), "{err}");
+fn a_sensed_closed_room_is_unreachable_at_its_first_scan_and_the_robot_never_moves() {
+    let text = "perception = \"sensed\"\n[start]\nx_m = 1\ny_m = 1\n[goal]\nx_m = 3.5\ny_m = 1\n\
+        [[walls]]\nfrom = [0, 0]\nto = [2, 0]\nthickness_m = 0.05\n\
+        [[walls]]\nfrom = [2, 0]\nto = [2, 2]\nthickness_m = 0.05\n\
+        [[walls]]\nfrom = [2, 2]\nto = [0, 2]\nthickness_m = 0.05\n\
+        [[walls]]\nfrom = [0, 2]\nto = [0, 0]\nthickness_m = 0.05\n";
+    let (scenario, _) = scenario::Scenario::parse(text, "closed_room").expect("valid");
+    let (o, records) = simulate(&scenario, &route_options());
+    assert_eq!(o.end_reason, EndReason::Unreachable, "{o:?}");
+    assert!(o.cycles <= 1, "ended after {} cycles", o.cycles);
+    assert!(records[0].scan.is_some(), "a sensed run");
+    let start = scenario.start_pose();
+    let moved_m = (o.final_pose.x_m - start.x_m).hypot(o.final_pose.y_m - start.y_m);
+    assert!(moved_m < 1e-9, "moved {moved_m} m");
 }

@@ -367,3 +367,151 @@ impl RouteMemory {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{PlannerStage, SensorStage};
+    use shared_types::{Header, PoseEstimate, PoseSample};
+
+    /// A wall across the straight line from the start to the goal, seen only by the scanner.
+    fn walled(perception: &str) -> Scenario {
+        let text = format!(
+            "perception = \"{perception}\"\n[start]\nx_m = 0\ny_m = 0\n[goal]\nx_m = 2\ny_m = 0\n\
+             [[walls]]\nfrom = [1, -0.6]\nto = [1, 0.6]\nthickness_m = 0.05\n"
+        );
+        Scenario::parse(&text, "t").expect("valid").0
+    }
+
+    fn pose_at(cycle: u64, x_m: f64, y_m: f64) -> PoseEstimate {
+        let pose = PoseSample {
+            x_m,
+            y_m,
+            theta_rad: 0.0,
+        };
+        PoseEstimate {
+            header: Header {
+                cycle,
+                ..Default::default()
+            },
+            pose,
+            predicted: pose,
+            ..Default::default()
+        }
+    }
+
+    fn route_planner(s: &Scenario) -> PlannerStage {
+        let config = PlannerConfig {
+            variant: apf::PlannerVariant::Route,
+            ..PlannerConfig::from_scenario(s, true, 0.48)
+        };
+        PlannerStage::new(config, s)
+    }
+
+    /// The least true clearance of the route's waypoints and of points every centimetre along it.
+    fn route_clearance_m(world: &World, waypoints: &[Point2]) -> f64 {
+        waypoints
+            .windows(2)
+            .flat_map(|w| {
+                (0..=100).map(move |i| {
+                    let k = f64::from(i) / 100.0;
+                    Point2::new(
+                        w[0].x_m + (w[1].x_m - w[0].x_m) * k,
+                        w[0].y_m + (w[1].y_m - w[0].y_m) * k,
+                    )
+                })
+            })
+            .map(|q| world.distance_m(q))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Before any scan the sensed map is unknown, so free: the first route is the straight line
+    /// through the wall. The first scan shows the wall on it: the route is planned again in that
+    /// cycle, round the wall, clearing the body.
+    #[test]
+    fn a_scan_that_shows_an_obstacle_on_the_route_replans_round_it_in_that_cycle() {
+        let s = walled("sensed");
+        let mut planner = route_planner(&s);
+        let memory = planner.route().expect("route variant");
+        assert_eq!(memory.waypoints().len(), 2, "the straight line first");
+        assert_eq!(
+            memory.last_replan(),
+            Some(Replan {
+                cycle: 0,
+                reason: ReplanReason::Start
+            })
+        );
+        let mut sensor = SensorStage::new(s.sensor, s.world());
+        let mut scan = sensor.scan_from(Pose2::new(0.0, 0.0, 0.0));
+        scan.header.cycle = 1;
+        planner
+            .step_sensed(&pose_at(1, 0.0, 0.0), &scan)
+            .expect("planned");
+        let memory = planner.route().expect("route variant");
+        let last = memory.last_replan().expect("replanned");
+        assert_eq!(last.cycle, 1);
+        assert!(
+            matches!(
+                last.reason,
+                ReplanReason::Blocked | ReplanReason::MapChanged
+            ),
+            "{last:?}"
+        );
+        let clearance_m = route_clearance_m(&s.world(), memory.waypoints());
+        assert!(
+            clearance_m > s.robot.body_radius_m,
+            "the new route clears the body: {clearance_m} m, {:?}",
+            memory.waypoints()
+        );
+        // The same scan again changes nothing on the route: no replan.
+        scan.header.cycle = 2;
+        planner
+            .step_sensed(&pose_at(2, 0.0, 0.0), &scan)
+            .expect("planned");
+        assert_eq!(
+            planner.route().and_then(RouteMemory::last_replan),
+            Some(last)
+        );
+    }
+
+    /// A robot pushed farther than `off_route_m` from its route gets a new one from where it is.
+    #[test]
+    fn a_robot_that_left_its_route_gets_a_new_one_from_where_it_is() {
+        let s = walled("known");
+        let mut planner = route_planner(&s);
+        let before = planner.route_waypoints().to_vec();
+        assert!(before.len() > 2, "round the wall: {before:?}");
+        planner.step(&pose_at(1, 0.0, 0.0)).expect("planned");
+        assert_eq!(planner.route_waypoints(), &before[..], "on the route: kept");
+        planner.step(&pose_at(2, 0.0, -0.9)).expect("planned");
+        let memory = planner.route().expect("route variant");
+        assert_eq!(
+            memory.last_replan(),
+            Some(Replan {
+                cycle: 2,
+                reason: ReplanReason::LeftRoute
+            })
+        );
+        assert_eq!(memory.waypoints().first(), Some(&Point2::new(0.0, -0.9)));
+    }
+
+    /// A new goal is planned for from where the robot is.
+    #[test]
+    fn a_new_goal_gets_a_route_from_where_the_robot_is() {
+        let s = walled("known");
+        let config = PlannerConfig {
+            variant: apf::PlannerVariant::Route,
+            ..PlannerConfig::from_scenario(&s, true, 0.48)
+        };
+        let mut memory = RouteMemory::plan(&config, &s);
+        let (from, goal) = (Point2::new(2.0, 0.0), Point2::new(0.0, 0.1));
+        assert!(memory.replan_for_goal(7, from, goal));
+        assert_eq!(memory.waypoints().first(), Some(&from));
+        assert_eq!(memory.waypoints().last(), Some(&goal));
+        assert_eq!(
+            memory.last_replan().map(|r| r.reason),
+            Some(ReplanReason::NewGoal)
+        );
+        assert!(route_clearance_m(&s.world(), memory.waypoints()) > s.robot.body_radius_m);
+    }
+}
