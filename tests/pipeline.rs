@@ -661,22 +661,35 @@ fn the_route_variant_leaves_the_u_trap_through_the_pipeline_as_in_process() {
     assert!(planner_log.contains("waypoints planned"), "{planner_log}");
 }
 
-/// The route variant plans on known obstacles: on a sensed world it is refused before anything
-/// starts (exit 1), with the reason.
+/// The route variant on a sensed world through the launcher: the planner process maps each
+/// scan the range-sensor process sends, replans as the U appears on its way, leaves it round
+/// its outside, and the run is the in-process one to 1 mm.
 #[test]
-fn the_route_variant_on_a_sensed_world_is_refused_before_the_run() {
-    let out = temp_dir("routesensed");
-    let o = launch(
-        &out,
+fn the_route_variant_maps_a_sensed_u_trap_from_the_scans_and_leaves_it_as_in_process() {
+    let scenario_file = "scenarios/u_trap_sensed.toml";
+    let (_, s) = run(
+        "routesensed",
         &[
-            "scenario=\"scenarios/u_trap_sensed.toml\"",
+            LOCKSTEP,
+            &format!("scenario=\"{scenario_file}\""),
             "planner.variant=\"route\"",
         ],
-    )
-    .output()
-    .expect("launcher runs");
-    assert_eq!(o.status.code(), Some(1));
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert!(stderr.contains("perception = \"sensed\""), "{stderr}");
-    assert!(!out.join("summary.json").exists());
+    );
+    assert_eq!(s["end_reason"], "goal_reached", "{s}");
+    assert_clean(&s);
+    let (scenario, _) = scenario::Scenario::load(&repo().join(scenario_file)).expect("scenario");
+    let options = mission::MissionOptions {
+        planner: apf::PlannerSettings {
+            variant: apf::PlannerVariant::Route,
+            ..apf::PlannerSettings::DEFAULT
+        },
+        ..mission::MissionOptions::EXPERIMENT_2
+    };
+    let (expected, _) = mission::simulate(&scenario, &options);
+    assert_eq!(expected.end_reason, mission::EndReason::GoalReached);
+    assert_matches_in_process(&s, &expected);
+    assert!(s["collision"].is_null(), "{s}");
+    let dir = PathBuf::from(s["run_dir"].as_str().expect("run_dir"));
+    let planner_log = std::fs::read_to_string(dir.join("logs/planner.log")).expect("planner log");
+    assert!(planner_log.contains("from the scans"), "{planner_log}");
 }

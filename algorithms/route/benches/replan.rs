@@ -1,13 +1,16 @@
 //! One full replan (A* + smoothing) and one rasterisation, on a 4 m x 4 m room and on a
-//! 20 m x 20 m hall (1 M cells), both at 2 cm; prints the median and the fastest of the runs
+//! 20 m x 20 m hall (1 M cells), both at 2 cm; one 360-beam scan into the log-odds map
+//! (`ScanMap::integrate`, 4 m range), and a replan on the map the scans built; prints the median and the fastest of the runs
 //! and the median CPU time of the thread (on a shared machine the fastest is the least disturbed,
 //! and the CPU time leaves out what the scheduler gave to others). Run:
 //! `cargo bench -p route --bench replan`.
 
-use route::{plan_route, ClearanceGrid, GridSpec, RouteSettings};
+use route::{
+    plan_route, Beam, ClearanceGrid, GridSpec, OccupancyModel, Replanner, RouteSettings, ScanMap,
+};
 use std::hint::black_box;
 use std::time::Instant;
-use world::{Circle, Point2, Polygon, Wall, World};
+use world::{Circle, Point2, Polygon, Ray, Wall, World};
 
 fn p(x: f64, y: f64) -> Point2 {
     Point2::new(x, y)
@@ -113,9 +116,69 @@ fn bench(name: &str, world: &World, start: Point2, goal: Point2, runs: usize) {
     );
 }
 
+/// A noiseless 360-beam scan of `world` from `from` (4 m range), as the route stage builds it.
+fn scan(world: &World, from: Point2) -> Vec<Beam> {
+    (0..360)
+        .map(|i| {
+            let ray = Ray::new(from, f64::from(i).to_radians());
+            let hit = world.ray_cast_m(&ray, 4.0);
+            Beam {
+                from,
+                to: ray.at(hit.unwrap_or(4.0)),
+                hit: hit.is_some(),
+            }
+        })
+        .collect()
+}
+
+/// The room mapped from scans: the first scan into an unknown map (every return new), then a
+/// scan from a nearby pose into the map built so far (the cycle's usual case), then a replan on
+/// that map with buffers kept (the route stage's replan).
+fn bench_scans(world: &World, start: Point2, goal: Point2, runs: usize) {
+    let settings = RouteSettings::default();
+    let spec = GridSpec::covering(&World::default(), &[start, goal], 2.0, 0.02).expect("grid");
+    let interest_m = settings.comfortable_m() + 0.02;
+    let first = scan(world, start);
+    let next = scan(world, Point2::new(start.x_m + 0.05, start.y_m + 0.03));
+    let (first_med, first_min, first_cpu) = time_ms(runs, || {
+        let mut map = ScanMap::new(spec, interest_m, OccupancyModel::DEFAULT);
+        black_box(map.integrate(first.iter().copied()));
+    });
+    let mut map = ScanMap::new(spec, interest_m, OccupancyModel::DEFAULT);
+    map.integrate(first.iter().copied());
+    let (next_med, next_min, next_cpu) = time_ms(runs, || {
+        black_box(map.integrate(next.iter().copied()));
+    });
+    let mut replanner = Replanner::with_capacity(spec.cells(), 2 * (spec.width + spec.height));
+    let facts = replanner
+        .plan(map.clearance(), start, goal, &settings)
+        .expect("a route on the map");
+    let (plan_med, plan_min, plan_cpu) = time_ms(runs, || {
+        black_box(replanner.plan(map.clearance(), start, goal, &settings).ok());
+    });
+    println!(
+        "room mapped from 360-beam scans: {} x {} cells ({:.2} M); route {:.2} m, {} cells expanded",
+        spec.width,
+        spec.height,
+        spec.cells() as f64 / 1e6,
+        facts.length_m,
+        facts.expanded_cells
+    );
+    println!(
+        "  first scan into an unknown map (includes making the map): wall median {first_med:.2} ms, fastest {first_min:.2} ms; CPU median {first_cpu:.2} ms"
+    );
+    println!(
+        "  a scan into the map built so far: wall median {next_med:.3} ms, fastest {next_min:.3} ms; CPU median {next_cpu:.3} ms"
+    );
+    println!(
+        "  replan on that map (buffers kept): wall median {plan_med:.2} ms, fastest {plan_min:.2} ms; CPU median {plan_cpu:.2} ms"
+    );
+}
+
 fn main() {
     let (world, start, goal) = room();
     bench("room 4 m x 4 m at 2 cm", &world, start, goal, 21);
+    bench_scans(&world, start, goal, 21);
     let (world, start, goal) = hall();
     bench("hall 20 m x 20 m at 2 cm", &world, start, goal, 5);
 }

@@ -62,8 +62,13 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
         if let Some(failure) = stage.route_failure() {
             runtime::say!("planner: no route: {failure}");
         } else if !stage.route_waypoints().is_empty() {
+            let map = if stage.is_sensed() {
+                "the map from the scans (unknown cells free until seen; replanned as they are)"
+            } else {
+                "the known world"
+            };
             runtime::say!(
-                "planner: route of {} waypoints planned on the known world",
+                "planner: route of {} waypoints planned on {map}",
                 stage.route_waypoints().len()
             );
         }
