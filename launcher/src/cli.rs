@@ -158,7 +158,7 @@ enum Cmd {
         #[arg(long, default_value = "clusters", value_parser = parse_aggregation)]
         aggregation: apf::AggregationChoice,
         /// The planner: paper (the paper's method), escape, or route (following a global route
-        /// planned on the known obstacles).
+        /// planned on the known obstacles, or on a map built from the scans in a sensed world).
         #[arg(long, default_value = "paper", value_parser = apf::PlannerVariant::parse)]
         variant: apf::PlannerVariant,
     },
