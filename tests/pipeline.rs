@@ -692,4 +692,24 @@ fn the_route_variant_maps_a_sensed_u_trap_from_the_scans_and_leaves_it_as_in_pro
     let dir = PathBuf::from(s["run_dir"].as_str().expect("run_dir"));
     let planner_log = std::fs::read_to_string(dir.join("logs/planner.log")).expect("planner log");
     assert!(planner_log.contains("from the scans"), "{planner_log}");
+    // Every route the planner followed is on the bus and in the log, once, when it changed:
+    // the first at cycle 0, then the replans, each ending at the goal.
+    let routes: Vec<Value> = std::fs::read_to_string(dir.join("log/route.jsonl"))
+        .expect("route.jsonl")
+        .lines()
+        .map(|l| serde_json::from_str::<Value>(l).expect("JSON"))
+        .map(|m| m["sample"].clone())
+        .collect();
+    assert!(routes.len() >= 2, "the start and a replan: {routes:?}");
+    assert_eq!(routes[0]["header"]["cycle"], 0);
+    let replans: Vec<u64> = routes.iter().filter_map(|r| r["replans"].as_u64()).collect();
+    assert!(replans.windows(2).all(|w| w[0] < w[1]), "{replans:?}");
+    for r in &routes {
+        let points = r["points"].as_array().expect("points");
+        let goal = points.last().expect("a goal");
+        assert!((f(&goal["x_m"]) - scenario.goal.x_m).abs() < 1e-9, "{r}");
+        assert!((f(&goal["y_m"]) - scenario.goal.y_m).abs() < 1e-9, "{r}");
+    }
+    let topics = mcap_topics(&dir);
+    assert_eq!(topics["apfnav/route"].1, routes.len() as u64, "{topics:?}");
 }

@@ -55,8 +55,13 @@ pub use facts::{
 pub use fdwait::{run_fd_device, FdDevice, FdSlot, FdWaiter, MAX_WAIT_FDS};
 pub use link::{run_fd_link, FdLink, LinkHandler, LinkSide};
 pub use port::{Input, Output, Unnotified, Waker};
-pub use process::{entry, serve_side_stage, serve_stage};
-pub use runner::{run_side_stage, run_stage, SideCounters, StageCountersView, StageExit};
+pub use process::{
+    entry, serve_side_stage, serve_side_stage_with_extra, serve_stage, serve_stage_with_extra,
+};
+pub use runner::{
+    run_side_stage, run_side_stage_then, run_stage, run_stage_then, SideCounters,
+    StageCountersView, StageExit,
+};
 pub use sched::{apply_scheduling, set_idle_policy, SchedulingReport};
 pub use settings::{
     apply_set, launch_path, load_section, section_from_str, Implementation, NoSettings,

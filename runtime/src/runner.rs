@@ -86,7 +86,34 @@ pub fn run_stage<S: Stage>(
     clock: &impl Clock,
     termination: &Termination,
     max_cycles: Option<u64>,
+    on_refused: impl FnMut(&SampleError),
+) -> Result<(StageExit, StageCountersView), RuntimeError> {
+    run_stage_then(
+        stage,
+        input,
+        output,
+        strategy,
+        clock,
+        termination,
+        max_cycles,
+        on_refused,
+        |_| Ok(()),
+    )
+}
+
+/// [`run_stage`], and `after` called with the stage once each output is published (the planner
+/// publishes its route there when it changed, off the setpoint's path).
+#[allow(clippy::too_many_arguments)]
+pub fn run_stage_then<S: Stage>(
+    stage: &mut S,
+    input: &Input<S::Input>,
+    output: &mut Output<S::Output>,
+    strategy: WaitStrategy,
+    clock: &impl Clock,
+    termination: &Termination,
+    max_cycles: Option<u64>,
     mut on_refused: impl FnMut(&SampleError),
+    mut after: impl FnMut(&mut S) -> Result<(), RuntimeError>,
 ) -> Result<(StageExit, StageCountersView), RuntimeError> {
     let mut books = Books::default();
     // Wake up now and then even without data, to notice a termination request.
@@ -110,6 +137,7 @@ pub fn run_stage<S: Stage>(
                 break;
             };
             books.conclude::<S>(header, outcome, received_ns, output, clock, &mut on_refused)?;
+            after(stage)?;
         }
     }
 }
@@ -155,7 +183,37 @@ pub fn run_side_stage<S: SideStage>(
     termination: &Termination,
     side_timeout: Duration,
     max_cycles: Option<u64>,
+    on_refused: impl FnMut(&SampleError),
+) -> Result<(StageExit, StageCountersView, SideCounters), RuntimeError> {
+    run_side_stage_then(
+        stage,
+        input,
+        side,
+        output,
+        strategy,
+        clock,
+        termination,
+        side_timeout,
+        max_cycles,
+        on_refused,
+        |_| Ok(()),
+    )
+}
+
+/// [`run_side_stage`], and `after` called with the stage once each output is published.
+#[allow(clippy::too_many_arguments)]
+pub fn run_side_stage_then<S: SideStage>(
+    stage: &mut S,
+    input: &Input<S::Input>,
+    side: &Input<S::Side>,
+    output: &mut Output<S::Output>,
+    strategy: WaitStrategy,
+    clock: &impl Clock,
+    termination: &Termination,
+    side_timeout: Duration,
+    max_cycles: Option<u64>,
     mut on_refused: impl FnMut(&SampleError),
+    mut after: impl FnMut(&mut S) -> Result<(), RuntimeError>,
 ) -> Result<(StageExit, StageCountersView, SideCounters), RuntimeError> {
     let mut books = Books::default();
     let mut pairing = SideCounters::default();
@@ -216,6 +274,7 @@ pub fn run_side_stage<S: SideStage>(
                 }
             };
             books.conclude::<S>(header, outcome, received_ns, output, clock, &mut on_refused)?;
+            after(stage)?;
         }
     }
 }

@@ -6,7 +6,7 @@
 
 use crate::{Bus, Clock, FdWaiter, Input, RuntimeError, Termination, Unnotified};
 use shared_types::{
-    Command, CycleReport, PoseEstimate, Sample, ScanSample, SetpointSample, Telemetry,
+    Command, CycleReport, PoseEstimate, RouteSample, Sample, ScanSample, SetpointSample, Telemetry,
 };
 use std::error::Error;
 use std::time::Duration;
@@ -31,6 +31,7 @@ pub struct AllInputs {
     report: Input<CycleReport>,
     command: Input<Command>,
     scan: Input<ScanSample>,
+    route: Input<RouteSample>,
 }
 
 impl AllInputs {
@@ -43,6 +44,7 @@ impl AllInputs {
             report: bus.input(buffer)?,
             command: bus.input(buffer)?,
             scan: bus.input(buffer)?,
+            route: bus.input(buffer)?,
         })
     }
 }
@@ -77,6 +79,7 @@ pub struct AfterCycleInputs {
     pose: Unnotified<PoseEstimate>,
     setpoint: Unnotified<SetpointSample>,
     scan: Unnotified<ScanSample>,
+    route: Unnotified<RouteSample>,
     report: Input<CycleReport>,
     command: Input<Command>,
 }
@@ -89,6 +92,7 @@ impl AfterCycleInputs {
             pose: Unnotified::open(bus, buffer)?,
             setpoint: Unnotified::open(bus, buffer)?,
             scan: Unnotified::open(bus, buffer)?,
+            route: Unnotified::open(bus, buffer)?,
             report: bus.input(buffer)?,
             command: bus.input(buffer)?,
         })
@@ -118,6 +122,7 @@ pub fn run_sink_after_cycle(
         drain(&inputs.report, sink, clock)?;
         drain(&inputs.command, sink, clock)?;
         drain_with(|| inputs.scan.try_take(), sink, clock)?;
+        drain_with(|| inputs.route.try_take(), sink, clock)?;
         sink.after_wake(clock.now_ns())?;
         if termination.requested() {
             return Ok(());
@@ -126,7 +131,8 @@ pub fn run_sink_after_cycle(
 }
 
 /// Records until `termination` is requested: waits for any service's event or `tick`, then
-/// hands every pending sample to the sink (telemetry, pose, setpoint, cycle report, command, scan)
+/// hands every pending sample to the sink (telemetry, pose, setpoint, cycle report, command, scan,
+/// route)
 /// and calls [`SampleSink::after_wake`].
 pub fn run_sink(
     inputs: &AllInputs,
@@ -145,6 +151,7 @@ pub fn run_sink(
         waiter.add_input(&inputs.report);
         waiter.add_input(&inputs.command);
         waiter.add_input(&inputs.scan);
+        waiter.add_input(&inputs.route);
         waiter.wait(tick_ns)?;
         drain(&inputs.telemetry, sink, clock)?;
         drain(&inputs.pose, sink, clock)?;
@@ -152,6 +159,7 @@ pub fn run_sink(
         drain(&inputs.report, sink, clock)?;
         drain(&inputs.command, sink, clock)?;
         drain(&inputs.scan, sink, clock)?;
+        drain(&inputs.route, sink, clock)?;
         sink.after_wake(clock.now_ns())?;
         if termination.requested() {
             return Ok(());

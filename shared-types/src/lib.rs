@@ -8,6 +8,7 @@
 mod check;
 mod goal;
 mod header;
+mod route;
 pub mod run_files;
 mod samples;
 pub mod services;
@@ -15,6 +16,10 @@ pub mod services;
 pub use check::SampleError;
 pub use goal::{GoalMode, GoalRefusal, GoalSample, GoalSource, GoalState, GoalStatusSample};
 pub use header::{Header, Stamp, Stamps, SPANS, STAGE_SPAN_COUNT, STAMP_COUNT};
+pub use route::{
+    route_reason_name, RoutePoint, RouteSample, MAX_ROUTE_POINTS, ROUTE_BLOCKED, ROUTE_LEFT_ROUTE,
+    ROUTE_MAP_CHANGED, ROUTE_NEW_GOAL, ROUTE_NONE, ROUTE_START,
+};
 pub use samples::{
     Command, CommandKind, CycleReport, PoseEstimate, PoseSample, Sample, ScanSample,
     SetpointSample, Telemetry, WheelPair, MAX_PI_PERIODS, MAX_SCAN_BEAMS, NO_CLEARANCE_M,

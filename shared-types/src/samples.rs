@@ -397,6 +397,7 @@ sample!(SetpointSample, crate::services::SETPOINT);
 sample!(CycleReport, crate::services::CYCLE_REPORT);
 sample!(Command, crate::services::COMMAND);
 sample!(ScanSample, crate::services::SCAN);
+sample!(crate::RouteSample, crate::services::ROUTE);
 sample!(crate::GoalSample, crate::services::GOAL);
 sample!(crate::GoalStatusSample, crate::services::GOAL_STATUS);
 

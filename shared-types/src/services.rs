@@ -7,10 +7,20 @@ pub const CYCLE_REPORT: &str = "apfnav/cycle_report";
 pub const COMMAND: &str = "apfnav/command";
 /// The range sensor's scans (only when the `[sensor]` slot is on).
 pub const SCAN: &str = "apfnav/scan";
+/// The route variant's route, published when it changes (`RouteSample`).
+pub const ROUTE: &str = "apfnav/route";
 /// Goal requests at run time (`GoalSample`), and what became of each (`GoalStatusSample`).
 /// Not in [`ALL`] yet: no process publishes them until the mission takes goals at run time.
 pub const GOAL: &str = "apfnav/goal";
 pub const GOAL_STATUS: &str = "apfnav/goal_status";
 
 /// Every pub-sub service, for the logger and for cleanup checks.
-pub const ALL: [&str; 6] = [TELEMETRY, POSE, SETPOINT, CYCLE_REPORT, COMMAND, SCAN];
+pub const ALL: [&str; 7] = [
+    TELEMETRY,
+    POSE,
+    SETPOINT,
+    CYCLE_REPORT,
+    COMMAND,
+    SCAN,
+    ROUTE,
+];

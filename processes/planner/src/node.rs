@@ -72,10 +72,25 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
                 stage.route_waypoints().len()
             );
         }
-        if args.with_scan && stage.is_sensed() {
-            runtime::serve_side_stage(&args.common, "planner", &mut stage, args.scan_wait)
-        } else {
-            runtime::serve_stage(&args.common, "planner", &mut stage)
+        // The route variant publishes its route (`apfnav/route`) when it changes; the others
+        // open no such port.
+        let route = stage.route().is_some();
+        let take = PlannerStage::take_route_sample;
+        match (args.with_scan && stage.is_sensed(), route) {
+            (true, true) => runtime::serve_side_stage_with_extra(
+                &args.common,
+                "planner",
+                &mut stage,
+                args.scan_wait,
+                take,
+            ),
+            (true, false) => {
+                runtime::serve_side_stage(&args.common, "planner", &mut stage, args.scan_wait)
+            }
+            (false, true) => {
+                runtime::serve_stage_with_extra(&args.common, "planner", &mut stage, take)
+            }
+            (false, false) => runtime::serve_stage(&args.common, "planner", &mut stage),
         }
     })
 }

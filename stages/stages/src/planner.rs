@@ -269,6 +269,12 @@ impl PlannerStage {
         self.route.as_ref().map_or(&[], RouteMemory::waypoints)
     }
 
+    /// The route variant's route as a sample, when it changed since the last one taken (the
+    /// planner process publishes it after the cycle's setpoint); `None` for the other variants.
+    pub fn take_route_sample(&mut self) -> Option<shared_types::RouteSample> {
+        self.route.as_mut().and_then(RouteMemory::take_sample)
+    }
+
     /// The route variant's memory (its map, route and replans); `None` for the other variants.
     pub fn route(&self) -> Option<&RouteMemory> {
         self.route.as_ref()

@@ -168,6 +168,8 @@ pub struct RouteMemory {
     failure: Option<RouteFailure>,
     last: Option<Replan>,
     replans: u32,
+    /// `replans` when the route was last handed out as a sample.
+    published: u32,
 }
 
 impl RouteMemory {
@@ -209,6 +211,7 @@ impl RouteMemory {
             failure: None,
             last: None,
             replans: 0,
+            published: 0,
         };
         match map {
             Ok(map) => {
@@ -338,6 +341,49 @@ impl RouteMemory {
 
     pub fn waypoints(&self) -> &[Point2] {
         self.follower.waypoints()
+    }
+
+    /// The route as a sample, if it changed since the last one taken: stamped with the cycle it
+    /// was planned at, its reason (`ROUTE_NONE` and no points when no path was found), and up
+    /// to [`shared_types::MAX_ROUTE_POINTS`] waypoints (a longer route keeps its goal and says
+    /// how many it left out). Allocates nothing.
+    pub fn take_sample(&mut self) -> Option<shared_types::RouteSample> {
+        let last = self.last?;
+        if self.published == self.replans {
+            return None;
+        }
+        self.published = self.replans;
+        let mut sample = shared_types::RouteSample {
+            reason: if self.failure.is_some() {
+                shared_types::ROUTE_NONE
+            } else {
+                last.reason as u32
+            },
+            replans: self.replans,
+            ..Default::default()
+        };
+        sample.header.cycle = last.cycle;
+        let wps = self.follower.waypoints();
+        let max = shared_types::MAX_ROUTE_POINTS;
+        let kept = wps.len().min(max);
+        for (slot, p) in sample.points.iter_mut().zip(wps.iter().take(kept)) {
+            *slot = shared_types::RoutePoint {
+                x_m: p.x_m,
+                y_m: p.y_m,
+            };
+        }
+        if wps.len() > max {
+            if let Some(goal) = wps.last() {
+                sample.points[max - 1] = shared_types::RoutePoint {
+                    x_m: goal.x_m,
+                    y_m: goal.y_m,
+                };
+            }
+            sample.points_left_out = (wps.len() - max) as u32;
+        }
+        sample.n_points = kept as u32;
+        sample.length_m = wps.windows(2).map(|w| w[0].distance_m(w[1])).sum();
+        Some(sample)
     }
 
     pub fn failure(&self) -> Option<&RouteFailure> {
@@ -515,3 +561,12 @@ mod tests {
         assert!(route_clearance_m(&s.world(), memory.waypoints()) > s.robot.body_radius_m);
     }
 }
+
+// The reasons' codes are the route sample's.
+const _: () = {
+    assert!(ReplanReason::Start as u32 == shared_types::ROUTE_START);
+    assert!(ReplanReason::MapChanged as u32 == shared_types::ROUTE_MAP_CHANGED);
+    assert!(ReplanReason::Blocked as u32 == shared_types::ROUTE_BLOCKED);
+    assert!(ReplanReason::LeftRoute as u32 == shared_types::ROUTE_LEFT_ROUTE);
+    assert!(ReplanReason::NewGoal as u32 == shared_types::ROUTE_NEW_GOAL);
+};

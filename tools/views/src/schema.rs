@@ -197,6 +197,32 @@ pub fn for_service(service: &str) -> Option<(&'static str, Value)> {
                 }),
             ),
         ),
+        services::ROUTE => (
+            "apfnav.RouteSample.v1",
+            object(
+                "RouteSample",
+                "the route the planner's route variant follows, published when it changes",
+                json!({
+                    "header": header(),
+                    "reason": integer("why it was planned: 1 start, 2 map_changed, 3 blocked, 4 left_route, 5 new_goal, 6 none (no path)"),
+                    "n_points": integer("waypoints in this sample (at most 256)"),
+                    "points_left_out": integer("waypoints of a longer route left out (the goal is kept)"),
+                    "replans": integer("routes planned in this run, this one included"),
+                    "length_m": number("the route's length along its segments, m"),
+                    "points": {
+                        "type": "array",
+                        "items": {
+                            "type": "object",
+                            "description": "a waypoint, world frame",
+                            "properties": { "x_m": number("x, m"), "y_m": number("y, m") },
+                            "required": ["x_m", "y_m"],
+                        },
+                        "maxItems": shared_types::MAX_ROUTE_POINTS,
+                        "description": "the robot's position when planned first, the goal last",
+                    },
+                }),
+            ),
+        ),
         _ => return None,
     })
 }
@@ -291,7 +317,10 @@ pub fn world_message(s: &scenario::Scenario) -> Value {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use shared_types::{Command, CycleReport, PoseEstimate, ScanSample, SetpointSample, Telemetry};
+    use shared_types::{
+        Command, CycleReport, PoseEstimate, RoutePoint, RouteSample, ScanSample, SetpointSample,
+        Telemetry,
+    };
 
     /// Every object's keys equal its schema's `properties` and `required`, recursively;
     /// arrays are checked item by item. Returns the first mismatch.
@@ -375,6 +404,15 @@ mod tests {
         check::<CycleReport>();
         check::<Command>();
         check::<ScanSample>();
+        check::<RouteSample>();
+        let mut route = RouteSample {
+            n_points: 2,
+            ..RouteSample::default()
+        };
+        route.points[1] = RoutePoint { x_m: 1.0, y_m: 2.0 };
+        let value = serde_json::to_value(route).expect("serialises");
+        let (_, schema) = for_service(services::ROUTE).expect("a schema");
+        conforms("route", &value, &schema).expect("a route with points conforms");
         for s in services::ALL {
             assert!(for_service(s).is_some(), "{s} has no schema");
         }
