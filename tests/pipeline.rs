@@ -702,7 +702,10 @@ fn the_route_variant_maps_a_sensed_u_trap_from_the_scans_and_leaves_it_as_in_pro
         .collect();
     assert!(routes.len() >= 2, "the start and a replan: {routes:?}");
     assert_eq!(routes[0]["header"]["cycle"], 0);
-    let replans: Vec<u64> = routes.iter().filter_map(|r| r["replans"].as_u64()).collect();
+    let replans: Vec<u64> = routes
+        .iter()
+        .filter_map(|r| r["replans"].as_u64())
+        .collect();
     assert!(replans.windows(2).all(|w| w[0] < w[1]), "{replans:?}");
     for r in &routes {
         let points = r["points"].as_array().expect("points");

@@ -103,6 +103,9 @@ pub struct LoggerCounters {
     /// The range sensor's scans (all zero when no sensor ran).
     #[serde(default)]
     pub scan: ChannelCounters,
+    /// The route variant's routes (all zero for the other planners).
+    #[serde(default)]
+    pub route: ChannelCounters,
 }
 
 impl LoggerCounters {
@@ -115,6 +118,7 @@ impl LoggerCounters {
             self.setpoint,
             self.cycle_report,
             self.scan,
+            self.route,
         ]
         .iter()
         .map(|c| c.missing)

@@ -122,6 +122,7 @@ pub fn run_with(
         cycle_report: logger.report(services::CYCLE_REPORT),
         command: logger.report(services::COMMAND),
         scan: logger.report(services::SCAN),
+        route: logger.report(services::ROUTE),
     };
     // The whole path, whatever the trail's pace left out at the end.
     logger

@@ -85,6 +85,7 @@ fn wait_for_logger(bus: &Bus, logger: &Logger) {
             bus.subscriber_count::<CycleReport>(),
             bus.subscriber_count::<Command>(),
             bus.subscriber_count::<ScanSample>(),
+            bus.subscriber_count::<shared_types::RouteSample>(),
         ]
         .iter()
         .all(|c| matches!(c, Ok(n) if *n >= 1));
@@ -104,6 +105,7 @@ struct Publishers {
     report: runtime::Output<CycleReport>,
     command: runtime::Output<Command>,
     scan: runtime::Output<ScanSample>,
+    route: runtime::Output<shared_types::RouteSample>,
 }
 
 fn stamped<T: Sample>(cycle: u64) -> T {
@@ -126,7 +128,7 @@ fn pose_of(c: u64, offset: f64) -> PoseSample {
     }
 }
 
-/// Messages per run of `cycles` cycles: 6 services, `/world`, `/scene`, `/odometry/pose` and
+/// Messages per run of `cycles` cycles: 7 services, `/world`, `/scene`, `/odometry/pose` and
 /// `/scan` per cycle, `/true/pose` per simulated (even) cycle.
 fn expected_messages(cycles: u64) -> u64 {
     // One /odometry/pose per pose, one /true/pose per simulated telemetry (every other cycle).
@@ -136,7 +138,7 @@ fn expected_messages(cycles: u64) -> u64 {
     // the end.
     let mut trail = logger::foxglove::Trail::new();
     let trail_writes = (0..poses).filter(|_| trail.push(0.0, 0.0)).count() as u64 + 1;
-    6 * cycles + cycles + 1 + 1 + poses + poses + trail_writes
+    7 * cycles + cycles + 1 + 1 + poses + poses + trail_writes
 }
 
 impl Publishers {
@@ -148,6 +150,7 @@ impl Publishers {
             report: bus.output().expect("output"),
             command: bus.output().expect("output"),
             scan: bus.output().expect("output"),
+            route: bus.output().expect("output"),
         }
     }
 
@@ -186,6 +189,13 @@ impl Publishers {
             };
             scan.ranges_m[..3].copy_from_slice(&[1.0, 2.0, shared_types::SCAN_NO_RETURN]);
             self.scan.publish(scan).expect("publish");
+            let mut route = shared_types::RouteSample {
+                reason: shared_types::ROUTE_START,
+                n_points: 2,
+                ..stamped(c)
+            };
+            route.points[1] = shared_types::RoutePoint { x_m: 1.0, y_m: 1.0 };
+            self.route.publish(route).expect("publish");
         }
     }
 }
@@ -620,6 +630,10 @@ fn the_logger_adds_no_listener_to_the_cycles_path_and_loses_nothing() {
         (services::POSE, bus.listener_count::<PoseEstimate>()),
         (services::SETPOINT, bus.listener_count::<SetpointSample>()),
         (services::SCAN, bus.listener_count::<ScanSample>()),
+        (
+            services::ROUTE,
+            bus.listener_count::<shared_types::RouteSample>(),
+        ),
         (services::CYCLE_REPORT, bus.listener_count::<CycleReport>()),
         (services::COMMAND, bus.listener_count::<Command>()),
     ]
@@ -631,6 +645,7 @@ fn the_logger_adds_no_listener_to_the_cycles_path_and_loses_nothing() {
             (services::POSE, 0),
             (services::SETPOINT, 0),
             (services::SCAN, 0),
+            (services::ROUTE, 0),
             (services::CYCLE_REPORT, 1),
             (services::COMMAND, 1),
         ]
@@ -653,6 +668,7 @@ fn the_logger_adds_no_listener_to_the_cycles_path_and_loses_nothing() {
         "pose",
         "setpoint",
         "scan",
+        "route",
         "cycle_report",
         "command",
     ] {

@@ -82,6 +82,7 @@ fn wait_for_subscribers(bus: &Bus, count: usize, mut alive: impl FnMut() -> bool
             bus.subscriber_count::<CycleReport>(),
             bus.subscriber_count::<Command>(),
             bus.subscriber_count::<shared_types::ScanSample>(),
+            bus.subscriber_count::<shared_types::RouteSample>(),
         ]
         .iter()
         .all(|c| matches!(c, Ok(n) if *n == count));
@@ -104,6 +105,7 @@ struct Publishers {
     report: runtime::Output<CycleReport>,
     command: runtime::Output<Command>,
     scan: runtime::Output<shared_types::ScanSample>,
+    route: runtime::Output<shared_types::RouteSample>,
 }
 
 fn stamped<T: Sample>(cycle: u64) -> T {
@@ -126,6 +128,7 @@ impl Publishers {
             report: bus.output().expect("output"),
             command: bus.output().expect("output"),
             scan: bus.output().expect("output"),
+            route: bus.output().expect("output"),
         }
     }
 
@@ -138,6 +141,7 @@ impl Publishers {
             self.report.publish(stamped(c)).expect("publish");
             self.command.publish(stamped(c)).expect("publish");
             self.scan.publish(stamped(c)).expect("publish");
+            self.route.publish(stamped(c)).expect("publish");
         }
     }
 }
