@@ -128,7 +128,7 @@ fn pose_of(c: u64, offset: f64) -> PoseSample {
     }
 }
 
-/// Messages per run of `cycles` cycles: 7 services, `/world`, `/scene`, `/odometry/pose` and
+/// Messages per run of `cycles` cycles: 7 services, a `/scene` route line per route sample, `/world`, `/scene`, `/odometry/pose` and
 /// `/scan` per cycle, `/true/pose` per simulated (even) cycle.
 fn expected_messages(cycles: u64) -> u64 {
     // One /odometry/pose per pose, one /true/pose per simulated telemetry (every other cycle).
@@ -138,7 +138,7 @@ fn expected_messages(cycles: u64) -> u64 {
     // the end.
     let mut trail = logger::foxglove::Trail::new();
     let trail_writes = (0..poses).filter(|_| trail.push(0.0, 0.0)).count() as u64 + 1;
-    7 * cycles + cycles + 1 + 1 + poses + poses + trail_writes
+    7 * cycles + cycles + cycles + 1 + 1 + poses + poses + trail_writes
 }
 
 impl Publishers {
@@ -407,11 +407,16 @@ fn every_sample_lands_in_run_mcap_with_its_schema_and_times() {
     let count = |topic: &str| topics.get(topic).map_or(0, Vec::len) as u64;
     assert_eq!(count(ODOMETRY_POSE_TOPIC), CYCLES);
     assert_eq!(count(TRUE_POSE_TOPIC), CYCLES / 2);
-    // The world once, then the trail as it grows and at the end.
+    // The world once, then the trail as it grows and at the end, and each route's line.
     let poses = CYCLES + CYCLES / 2;
     let mut trail = logger::foxglove::Trail::new();
     let trail_writes = (0..poses).filter(|_| trail.push(0.0, 0.0)).count() as u64 + 1;
-    assert_eq!(count(SCENE_TOPIC), 1 + trail_writes);
+    assert_eq!(count(SCENE_TOPIC), 1 + trail_writes + CYCLES);
+    let route_lines = topics[SCENE_TOPIC]
+        .iter()
+        .filter(|m| m["entities"][0]["id"] == logger::foxglove::ROUTE_ID)
+        .count() as u64;
+    assert_eq!(route_lines, CYCLES);
     assert_eq!(
         schema_of(TF_TOPIC).0,
         logger::foxglove::FRAME_TRANSFORM_SCHEMA_NAME

@@ -5,12 +5,13 @@
 //! `base_link_estimate` frame on `/tf`; a telemetry sample of a simulated link gives the true
 //! pose on `/true/pose` and the `base_link` frame on `/tf`. The trail (the true path where there
 //! is one, else odometry's) is rewritten on `/scene` at the pace [`Trail::push`] sets. A scan
-//! gives a `foxglove.LaserScan` on `/scan`.
+//! gives a `foxglove.LaserScan` on `/scan`. A route (the route variant's, when it changes)
+//! replaces the `route` entity of `/scene` with a line through its waypoints.
 
 use crate::foxglove::{self, Trail};
 use serde_json::Value;
 use shared_types::{
-    PoseEstimate, PoseSample, Sample, ScanSample, Stamp, Telemetry, STATUS_SIMULATED,
+    PoseEstimate, PoseSample, RouteSample, Sample, ScanSample, Stamp, Telemetry, STATUS_SIMULATED,
 };
 use std::any::Any;
 
@@ -124,6 +125,8 @@ impl Derived {
             }
         } else if let Some(scan) = sample.downcast_ref::<ScanSample>() {
             emit(View::Scan, &foxglove::laser_scan(unix_ns, scan))?;
+        } else if let Some(route) = sample.downcast_ref::<RouteSample>() {
+            emit(View::Scene, &foxglove::route_update(unix_ns, route))?;
         }
         Ok(())
     }
@@ -173,6 +176,28 @@ mod tests {
         })
         .expect("no error");
         out
+    }
+
+    /// A route replaces the scene's route entity with a line through its waypoints.
+    #[test]
+    fn a_route_gives_the_scenes_route_line() {
+        let mut d = Derived::new();
+        let mut r = RouteSample {
+            reason: shared_types::ROUTE_START,
+            n_points: 3,
+            ..Default::default()
+        };
+        r.points[1] = shared_types::RoutePoint { x_m: 1.0, y_m: 0.5 };
+        r.points[2] = shared_types::RoutePoint { x_m: 2.0, y_m: 0.0 };
+        let out = collect(&mut d, &r);
+        assert_eq!(out.len(), 1);
+        assert_eq!(out[0].0, View::Scene);
+        let e = &out[0].1["entities"][0];
+        assert_eq!(e["id"], foxglove::ROUTE_ID);
+        let points = e["lines"][0]["points"].as_array().expect("points");
+        assert_eq!(points.len(), 3);
+        assert_eq!(points[1]["x"], 1.0);
+        assert_eq!(points[1]["y"], 0.5);
     }
 
     #[test]

@@ -221,6 +221,42 @@ pub fn trail_update(ns: u64, trail: &Trail) -> Value {
     })
 }
 
+/// The scene entity of the planner's route (replaced by each new route).
+pub const ROUTE_ID: &str = "route";
+
+/// The `foxglove.SceneUpdate` that replaces the route entity with `route`: a line strip through
+/// its waypoints, orange, just above the ground and the trail (an empty route, no path, clears
+/// it).
+pub fn route_update(ns: u64, route: &shared_types::RouteSample) -> Value {
+    let points: Vec<Value> = route
+        .points()
+        .iter()
+        .map(|p| json!({ "x": p.x_m, "y": p.y_m, "z": 0.01 }))
+        .collect();
+    let line = json!({
+        "type": 0,
+        "pose": planar_pose(0.0, 0.0, 0.0, 0.0),
+        "thickness": 0.02,
+        "scale_invariant": false,
+        "points": points,
+        "color": color(1.0, 0.5, 0.05, 0.9),
+        "colors": [],
+        "indices": [],
+    });
+    json!({
+        "deletions": [],
+        "entities": [entity(
+            ns,
+            ROUTE_ID,
+            Vec::new(),
+            Vec::new(),
+            Vec::new(),
+            vec![line],
+            Vec::new(),
+        )],
+    })
+}
+
 #[allow(clippy::too_many_arguments)]
 fn entity(
     ns: u64,
