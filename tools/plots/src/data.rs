@@ -99,6 +99,21 @@ struct Line<T> {
     sample: T,
 }
 
+/// A waypoint of a route.
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+pub struct RoutePointRow {
+    pub x_m: f64,
+    pub y_m: f64,
+}
+
+/// A route the planner's route variant followed (`route.jsonl`, one per change).
+#[derive(Debug, Clone, Default, Deserialize)]
+pub struct RouteRow {
+    pub header: HeaderRow,
+    pub reason: u32,
+    pub points: Vec<RoutePointRow>,
+}
+
 /// The samples of one run, in file order.
 #[derive(Debug, Clone, Default)]
 pub struct RunLog {
@@ -108,6 +123,8 @@ pub struct RunLog {
     pub cycle_report: Vec<CycleReportRow>,
     /// Empty for a run without a range sensor.
     pub scan: Vec<ScanRow>,
+    /// Empty for a planner that follows no route.
+    pub route: Vec<RouteRow>,
 }
 
 /// Reads one JSON Lines file. A missing file is an empty log (a run without that stage); a
@@ -142,7 +159,7 @@ pub fn read_jsonl<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>, PlotError>
 }
 
 impl RunLog {
-    /// Reads `run_dir/log/{telemetry,pose,setpoint,cycle_report,scan}.jsonl`.
+    /// Reads `run_dir/log/{telemetry,pose,setpoint,cycle_report,scan,route}.jsonl`.
     pub fn read(run_dir: &Path) -> Result<Self, PlotError> {
         let log = run_dir.join("log");
         if !log.is_dir() {
@@ -157,6 +174,7 @@ impl RunLog {
             setpoint: read_jsonl(&log.join("setpoint.jsonl"))?,
             cycle_report: read_jsonl(&log.join("cycle_report.jsonl"))?,
             scan: read_jsonl(&log.join("scan.jsonl"))?,
+            route: read_jsonl(&log.join("route.jsonl"))?,
         })
     }
 

@@ -498,3 +498,50 @@ fn the_pictures_of_a_long_run_are_bounded_and_keep_their_peaks() {
         wheels::Measured::Points(p) => panic!("{} measured points drawn one by one", p.len()),
     }
 }
+
+/// The route variant's routes: the last one drawn in full colour, each earlier one (a replan)
+/// thinly, at most `REPLANS_SHOWN` of them however many the run planned.
+#[test]
+fn the_trajectory_draws_the_route_followed_and_its_replans_thinly() {
+    use crate::data::{HeaderRow, RoutePointRow, RouteRow};
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let route = |k: usize| RouteRow {
+        header: HeaderRow {
+            cycle: k as u64,
+            ..Default::default()
+        },
+        reason: if k == 0 { 1 } else { 2 },
+        points: vec![
+            RoutePointRow { x_m: 0.0, y_m: 0.0 },
+            RoutePointRow {
+                x_m: 1.0,
+                y_m: 0.2 + 0.001 * k as f64,
+            },
+            RoutePointRow { x_m: 2.5, y_m: 2.5 },
+        ],
+    };
+    let svg_of = |routes: usize| {
+        let mut log = RunLog::default();
+        log.route = (0..routes).map(route).collect();
+        let file = tmp.path().join(format!("trajectory{routes}.svg"));
+        trajectory::trajectory_svg_logs(&[("route", &log)], &Scenario::paper(), &file)
+            .expect("trajectory");
+        read(&file)
+    };
+    let one = svg_of(1);
+    // The last route: opacity 0.9, width 2; a replan: 0.35, width 1 (each style's legend
+    // sample is one more two-point line).
+    let lines = |svg: &str, opacity: &str| {
+        svg.lines()
+            .filter(|l| l.starts_with("<polyline"))
+            .filter(|l| l.contains("stroke=\"#9467BD\""))
+            .filter(|l| l.contains(&format!("opacity=\"{opacity}\"")))
+            .count()
+    };
+    assert_eq!((lines(&one, "0.9"), lines(&one, "0.35")), (2, 0));
+    assert!(one.contains("route followed last"));
+    let many = svg_of(100);
+    assert_eq!(lines(&many, "0.9"), 2);
+    assert_eq!(lines(&many, "0.35"), trajectory::REPLANS_SHOWN + 1);
+    assert!(many.contains("earlier routes (replans)"));
+}

@@ -36,6 +36,10 @@ const INFLUENCE: RGBColor = RGBColor(150, 150, 150);
 const SHAPE: RGBColor = RGBColor(90, 90, 90);
 /// Scan returns.
 const SCAN: RGBColor = RGBColor(214, 39, 40);
+/// The route the planner followed (the route variant).
+const ROUTE: RGBColor = RGBColor(148, 103, 189);
+/// The most earlier routes (replans) drawn; more are evenly picked among them.
+pub const REPLANS_SHOWN: usize = 32;
 
 /// A circle of `r` metres around (x, y) as a closed polyline (plotters' `Circle` is in pixels).
 /// Points of a circle, each coordinate kept within [`MAX_EXTENT_M`] (a radius of 1e308 would
@@ -58,6 +62,8 @@ struct RunPaths {
     vortex: Vec<(f64, f64)>,
     /// The returns of a few scans (first, two between, last), in the world.
     scans: Vec<(f64, f64)>,
+    /// The routes the planner followed, in order (the last one last); empty without a route.
+    routes: Vec<Vec<(f64, f64)>>,
 }
 
 impl RunPaths {
@@ -71,6 +77,11 @@ impl RunPaths {
             odometry: thin_path(&self.odometry, m_per_px / 2.0),
             vortex: one_per_cell(&self.vortex, 2.0 * VORTEX_MARKER_PX as f64 * m_per_px),
             scans: self.scans.clone(),
+            routes: self
+                .routes
+                .iter()
+                .map(|r| thin_path(r, m_per_px / 2.0))
+                .collect(),
         }
     }
 }
@@ -143,7 +154,32 @@ fn paths(label: &str, log: &RunLog) -> RunPaths {
             .flat_map(|i| log.scan[i].world_points().collect::<Vec<_>>())
             .filter(finite)
             .collect(),
+        routes: route_moments(log.route.len())
+            .into_iter()
+            .map(|i| {
+                log.route[i]
+                    .points
+                    .iter()
+                    .map(|p| (p.x_m, p.y_m))
+                    .filter(finite)
+                    .collect()
+            })
+            .collect(),
     }
+}
+
+/// Which of `n` routes the picture draws: every one up to [`REPLANS_SHOWN`] earlier ones and
+/// the last; beyond, that many evenly picked, and the last.
+fn route_moments(n: usize) -> Vec<usize> {
+    if n <= REPLANS_SHOWN + 1 {
+        return (0..n).collect();
+    }
+    let mut picked: Vec<usize> = (0..REPLANS_SHOWN)
+        .map(|k| k * (n - 1) / REPLANS_SHOWN)
+        .collect();
+    picked.push(n - 1);
+    picked.dedup();
+    picked
 }
 
 /// The largest coordinate a picture shows, m: far beyond any room or field the robot drives in,
@@ -357,6 +393,31 @@ fn draw_on<DB: DrawingBackend>(
     // The runs.
     for (i, r) in runs.iter().enumerate() {
         let c = PALETTE[i % PALETTE.len()];
+        if let Some((last, earlier)) = r.routes.split_last() {
+            if !earlier.is_empty() {
+                let thin = ROUTE.mix(0.35).stroke_width(1);
+                for (k, route) in earlier.iter().enumerate() {
+                    let series = draw!(
+                        path,
+                        chart.draw_series(LineSeries::new(route.iter().copied(), thin))
+                    )?;
+                    if k == 0 {
+                        series
+                            .label(format!("{}: earlier routes (replans)", r.label))
+                            .legend(move |(x, y)| {
+                                PathElement::new(vec![(x, y), (x + 20, y)], thin)
+                            });
+                    }
+                }
+            }
+            let style = ROUTE.mix(0.9).stroke_width(2);
+            draw!(
+                path,
+                chart.draw_series(LineSeries::new(last.iter().copied(), style))
+            )?
+            .label(format!("{}: route followed last", r.label))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+        }
         if !r.truth.is_empty() {
             draw!(
                 path,
