@@ -239,9 +239,11 @@ impl GoalSample {
             return GoalRefusal::Malformed;
         }
         let heading_finite = self.has_heading == 0 || self.heading_rad.is_finite();
-        if !(self.x_m.is_finite() && self.y_m.is_finite() && heading_finite)
-            || !self.precision_m.is_finite()
-        {
+        let finite = self.x_m.is_finite()
+            && self.y_m.is_finite()
+            && heading_finite
+            && self.precision_m.is_finite();
+        if !finite {
             return GoalRefusal::NotFinite;
         }
         if self.precision_m < 0.0 {

@@ -414,6 +414,15 @@ impl RouteMemory {
     }
 }
 
+// The reasons' codes are the route sample's.
+const _: () = {
+    assert!(ReplanReason::Start as u32 == shared_types::ROUTE_START);
+    assert!(ReplanReason::MapChanged as u32 == shared_types::ROUTE_MAP_CHANGED);
+    assert!(ReplanReason::Blocked as u32 == shared_types::ROUTE_BLOCKED);
+    assert!(ReplanReason::LeftRoute as u32 == shared_types::ROUTE_LEFT_ROUTE);
+    assert!(ReplanReason::NewGoal as u32 == shared_types::ROUTE_NEW_GOAL);
+};
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -561,12 +570,3 @@ mod tests {
         assert!(route_clearance_m(&s.world(), memory.waypoints()) > s.robot.body_radius_m);
     }
 }
-
-// The reasons' codes are the route sample's.
-const _: () = {
-    assert!(ReplanReason::Start as u32 == shared_types::ROUTE_START);
-    assert!(ReplanReason::MapChanged as u32 == shared_types::ROUTE_MAP_CHANGED);
-    assert!(ReplanReason::Blocked as u32 == shared_types::ROUTE_BLOCKED);
-    assert!(ReplanReason::LeftRoute as u32 == shared_types::ROUTE_LEFT_ROUTE);
-    assert!(ReplanReason::NewGoal as u32 == shared_types::ROUTE_NEW_GOAL);
-};

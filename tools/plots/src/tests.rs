@@ -521,8 +521,10 @@ fn the_trajectory_draws_the_route_followed_and_its_replans_thinly() {
         ],
     };
     let svg_of = |routes: usize| {
-        let mut log = RunLog::default();
-        log.route = (0..routes).map(route).collect();
+        let log = RunLog {
+            route: (0..routes).map(route).collect(),
+            ..RunLog::default()
+        };
         let file = tmp.path().join(format!("trajectory{routes}.svg"));
         trajectory::trajectory_svg_logs(&[("route", &log)], &Scenario::paper(), &file)
             .expect("trajectory");
