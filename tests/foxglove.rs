@@ -124,18 +124,6 @@ fn a_websocket_client_sees_tf_and_poses_every_cycle_of_a_live_run() {
     ] {
         assert!(!caps.contains(&json!(refused)), "{refused} in {caps:?}");
     }
-    let mut channels: BTreeMap<String, (u64, Value)> = BTreeMap::new();
-    while channels.len() < 10 {
-        let m = next_json(&mut ws);
-        if m["op"] != "advertise" {
-            continue;
-        }
-        for c in m["channels"].as_array().expect("channels") {
-            let topic = c["topic"].as_str().expect("topic").to_string();
-            channels.insert(topic, (c["id"].as_u64().expect("id"), c.clone()));
-        }
-    }
-    let topics: BTreeSet<&str> = channels.keys().map(String::as_str).collect();
     let expected = [
         "/tf",
         "/odometry/pose",
@@ -149,7 +137,20 @@ fn a_websocket_client_sees_tf_and_poses_every_cycle_of_a_live_run() {
         "apfnav/cycle_report",
         "apfnav/command",
         "apfnav/scan",
+        "apfnav/route",
     ];
+    let mut channels: BTreeMap<String, (u64, Value)> = BTreeMap::new();
+    while channels.len() < expected.len() {
+        let m = next_json(&mut ws);
+        if m["op"] != "advertise" {
+            continue;
+        }
+        for c in m["channels"].as_array().expect("channels") {
+            let topic = c["topic"].as_str().expect("topic").to_string();
+            channels.insert(topic, (c["id"].as_u64().expect("id"), c.clone()));
+        }
+    }
+    let topics: BTreeSet<&str> = channels.keys().map(String::as_str).collect();
     assert_eq!(topics, expected.into_iter().collect(), "advertised topics");
     for (topic, (_, c)) in &channels {
         assert_eq!(c["encoding"], "json", "{topic}");

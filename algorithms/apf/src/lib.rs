@@ -99,9 +99,11 @@ impl PlannerSettings {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RouteParams {
-    /// Clearance the route keeps beyond the body's radius where it can: odometry drifts about
-    /// 0.1 m over the paper's path and the field swings the robot around the carrot, so a route
-    /// that only just clears the body would graze. Narrower passages are still used, at a cost.
+    /// Clearance the route keeps beyond the body's radius where it can: odometry's estimate
+    /// drifts from the truth, and where the sweep's route runs touched an obstacle with 0.10 m
+    /// the estimate was 0.07-0.14 m off and believed 0.04-0.12 m of room was left. With 0.20
+    /// no run of the 1,000 default fields collides. Narrower passages are still used, at a
+    /// cost.
     pub margin_m: f64,
     /// How far along the route the carrot runs ahead of the robot.
     pub lookahead_m: f64,
@@ -123,7 +125,7 @@ pub struct RouteParams {
 
 impl RouteParams {
     pub const DEFAULT: Self = Self {
-        margin_m: 0.10,
+        margin_m: 0.20,
         lookahead_m: 0.40,
         resolution_m: 0.02,
         repulsion_range_m: 0.25,
