@@ -109,6 +109,9 @@ pub struct LoggerCounters {
     pub goal: ChannelCounters,
     #[serde(default)]
     pub goal_status: ChannelCounters,
+    /// The route variant's routes (all zero for the other planners).
+    #[serde(default)]
+    pub route: ChannelCounters,
 }
 
 impl LoggerCounters {
@@ -122,6 +125,7 @@ impl LoggerCounters {
             self.cycle_report,
             self.scan,
             self.goal_status,
+            self.route,
         ]
         .iter()
         .map(|c| c.missing)

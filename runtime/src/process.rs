@@ -77,6 +77,7 @@ pub fn serve_stage_with_hook<S: Stage, H: StepHook<S>>(
         &termination,
         None,
         |e| crate::say!("{process}: {e}"),
+        &mut after,
     )?;
     common.finish(
         process,
@@ -94,8 +95,8 @@ pub fn serve_stage_with_hook<S: Stage, H: StepHook<S>>(
 }
 
 /// [`serve_stage`] for a [`SideStage`]: also subscribes to the side service and pairs each
-/// input with the side sample of its cycle ([`run_side_stage`]). How many inputs went without
-/// theirs is printed at the end (a count, not a per-cycle line).
+/// input with the side sample of its cycle ([`crate::run_side_stage`]). How many inputs went
+/// without theirs is printed at the end (a count, not a per-cycle line).
 pub fn serve_side_stage<S: SideStage>(
     common: &CommonArgs,
     process: &str,
@@ -131,6 +132,7 @@ pub fn serve_side_stage_with_hook<S: SideStage, H: StepHook<S>>(
         side_timeout,
         None,
         |e| crate::say!("{process}: {e}"),
+        &mut after,
     )?;
     crate::say!(
         "{process}: {} inputs paired with their {} sample, {} without (stepped on the last one)",

@@ -6,8 +6,8 @@
 
 use crate::{Bus, Clock, FdWaiter, Input, RuntimeError, Termination, Unnotified};
 use shared_types::{
-    Command, CycleReport, GoalSample, GoalStatusSample, PoseEstimate, Sample, ScanSample,
-    SetpointSample, Telemetry,
+    Command, CycleReport, GoalSample, GoalStatusSample, PoseEstimate, RouteSample, Sample,
+    ScanSample, SetpointSample, Telemetry,
 };
 use std::error::Error;
 use std::time::Duration;
@@ -32,10 +32,11 @@ pub struct AllInputs {
     report: Input<CycleReport>,
     command: Input<Command>,
     scan: Input<ScanSample>,
-    /// Goal requests and statuses: read when something else woke the sink (nobody waits on
-    /// them).
+    /// Goal requests and statuses, and the route variant's routes: read when something else
+    /// woke the sink (nobody waits on them).
     goal: Unnotified<GoalSample>,
     goal_status: Unnotified<GoalStatusSample>,
+    route: Unnotified<RouteSample>,
 }
 
 impl AllInputs {
@@ -49,6 +50,7 @@ impl AllInputs {
             Unnotified::open(bus, buffer)?,
             Unnotified::open(bus, buffer)?,
         );
+        let route = Unnotified::open(bus, buffer)?;
         Ok(Self {
             telemetry: bus.input(buffer)?,
             pose,
@@ -58,6 +60,7 @@ impl AllInputs {
             scan,
             goal,
             goal_status,
+            route,
         })
     }
 }
@@ -94,6 +97,7 @@ pub struct AfterCycleInputs {
     scan: Unnotified<ScanSample>,
     goal: Unnotified<GoalSample>,
     goal_status: Unnotified<GoalStatusSample>,
+    route: Unnotified<RouteSample>,
     report: Input<CycleReport>,
     command: Input<Command>,
 }
@@ -113,6 +117,7 @@ impl AfterCycleInputs {
             Unnotified::open(bus, buffer)?,
             Unnotified::open(bus, buffer)?,
         );
+        let route = Unnotified::open(bus, buffer)?;
         let (report, command) = (bus.input(buffer)?, bus.input(buffer)?);
         Ok(Self {
             telemetry: Unnotified::open(bus, buffer)?,
@@ -121,6 +126,7 @@ impl AfterCycleInputs {
             scan,
             goal,
             goal_status,
+            route,
             report,
             command,
         })
@@ -152,6 +158,7 @@ pub fn run_sink_after_cycle(
         drain_with(|| inputs.scan.try_take(), sink, clock)?;
         drain_with(|| inputs.goal.try_take(), sink, clock)?;
         drain_with(|| inputs.goal_status.try_take(), sink, clock)?;
+        drain_with(|| inputs.route.try_take(), sink, clock)?;
         sink.after_wake(clock.now_ns())?;
         if termination.requested() {
             return Ok(());
@@ -160,7 +167,8 @@ pub fn run_sink_after_cycle(
 }
 
 /// Records until `termination` is requested: waits for any service's event or `tick`, then
-/// hands every pending sample to the sink (telemetry, pose, setpoint, cycle report, command, scan)
+/// hands every pending sample to the sink (telemetry, pose, setpoint, cycle report, command, scan,
+/// route)
 /// and calls [`SampleSink::after_wake`].
 pub fn run_sink(
     inputs: &AllInputs,
@@ -179,6 +187,7 @@ pub fn run_sink(
         waiter.add_input(&inputs.report);
         waiter.add_input(&inputs.command);
         waiter.add_input(&inputs.scan);
+        waiter.add_input(&inputs.route);
         waiter.wait(tick_ns)?;
         drain(&inputs.telemetry, sink, clock)?;
         drain(&inputs.pose, sink, clock)?;
@@ -188,6 +197,7 @@ pub fn run_sink(
         drain(&inputs.scan, sink, clock)?;
         drain_with(|| inputs.goal.try_take(), sink, clock)?;
         drain_with(|| inputs.goal_status.try_take(), sink, clock)?;
+        drain_with(|| inputs.route.try_take(), sink, clock)?;
         sink.after_wake(clock.now_ns())?;
         if termination.requested() {
             return Ok(());

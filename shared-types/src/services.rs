@@ -7,13 +7,15 @@ pub const CYCLE_REPORT: &str = "apfnav/cycle_report";
 pub const COMMAND: &str = "apfnav/command";
 /// The range sensor's scans (only when the `[sensor]` slot is on).
 pub const SCAN: &str = "apfnav/scan";
+/// The route variant's route, published when it changes (`RouteSample`).
+pub const ROUTE: &str = "apfnav/route";
 /// Goal requests at run time (`GoalSample`), and what became of each (`GoalStatusSample`,
 /// the planner's).
 pub const GOAL: &str = "apfnav/goal";
 pub const GOAL_STATUS: &str = "apfnav/goal_status";
 
 /// Every pub-sub service, for the logger and for cleanup checks.
-pub const ALL: [&str; 8] = [
+pub const ALL: [&str; 9] = [
     TELEMETRY,
     POSE,
     SETPOINT,
@@ -22,4 +24,5 @@ pub const ALL: [&str; 8] = [
     SCAN,
     GOAL,
     GOAL_STATUS,
+    ROUTE,
 ];

@@ -124,6 +124,7 @@ pub fn run_with(
         scan: logger.report(services::SCAN),
         goal: logger.report(services::GOAL),
         goal_status: logger.report(services::GOAL_STATUS),
+        route: logger.report(services::ROUTE),
     };
     // The whole path, whatever the trail's pace left out at the end.
     logger

@@ -87,6 +87,7 @@ fn wait_for_logger(bus: &Bus, logger: &Logger) {
             bus.subscriber_count::<ScanSample>(),
             bus.subscriber_count::<GoalSample>(),
             bus.subscriber_count::<GoalStatusSample>(),
+            bus.subscriber_count::<shared_types::RouteSample>(),
         ]
         .iter()
         .all(|c| matches!(c, Ok(n) if *n >= 1));
@@ -108,6 +109,7 @@ struct Publishers {
     scan: runtime::Output<ScanSample>,
     goal: runtime::Output<GoalSample>,
     goal_status: runtime::Output<GoalStatusSample>,
+    route: runtime::Output<shared_types::RouteSample>,
 }
 
 fn stamped<T: Sample>(cycle: u64) -> T {
@@ -130,7 +132,8 @@ fn pose_of(c: u64, offset: f64) -> PoseSample {
     }
 }
 
-/// Messages per run of `cycles` cycles: 8 services, `/world`, `/scene`, `/odometry/pose` and
+/// Messages per run of `cycles` cycles: 9 services, a `/scene` route line per route sample,
+/// `/world`, `/scene`, `/odometry/pose` and
 /// `/scan` per cycle, `/true/pose` per simulated (even) cycle.
 fn expected_messages(cycles: u64) -> u64 {
     // One /odometry/pose per pose, one /true/pose per simulated telemetry (every other cycle).
@@ -142,7 +145,8 @@ fn expected_messages(cycles: u64) -> u64 {
     let trail_writes = (0..poses).filter(|_| trail.push(0.0, 0.0)).count() as u64 + 1;
     // Each cycle's goal status makes its goal active: the current goal shown on /scene.
     let current_goal = cycles;
-    8 * cycles + cycles + 1 + 1 + poses + poses + trail_writes + current_goal
+    let route_lines = cycles;
+    9 * cycles + route_lines + cycles + 1 + 1 + poses + poses + trail_writes + current_goal
 }
 
 impl Publishers {
@@ -156,6 +160,7 @@ impl Publishers {
             scan: bus.output().expect("output"),
             goal: bus.output().expect("output"),
             goal_status: bus.output().expect("output"),
+            route: bus.output().expect("output"),
         }
     }
 
@@ -208,6 +213,13 @@ impl Publishers {
                     ..stamped(c)
                 })
                 .expect("publish");
+            let mut route = shared_types::RouteSample {
+                reason: shared_types::ROUTE_START,
+                n_points: 2,
+                ..stamped(c)
+            };
+            route.points[1] = shared_types::RoutePoint { x_m: 1.0, y_m: 1.0 };
+            self.route.publish(route).expect("publish");
         }
     }
 }
@@ -419,16 +431,21 @@ fn every_sample_lands_in_run_mcap_with_its_schema_and_times() {
     let count = |topic: &str| topics.get(topic).map_or(0, Vec::len) as u64;
     assert_eq!(count(ODOMETRY_POSE_TOPIC), CYCLES);
     assert_eq!(count(TRUE_POSE_TOPIC), CYCLES / 2);
-    // The world once, then the trail as it grows and at the end, and each goal made active.
+    // The world once, then the trail as it grows and at the end, each goal made active and each route's line.
     let poses = CYCLES + CYCLES / 2;
     let mut trail = logger::foxglove::Trail::new();
     let trail_writes = (0..poses).filter(|_| trail.push(0.0, 0.0)).count() as u64 + 1;
-    assert_eq!(count(SCENE_TOPIC), 1 + trail_writes + CYCLES);
+    assert_eq!(count(SCENE_TOPIC), 1 + trail_writes + 2 * CYCLES);
     let current_goals = topics[SCENE_TOPIC]
         .iter()
         .filter(|v| v["entities"][0]["id"] == "current_goal")
         .count() as u64;
     assert_eq!(current_goals, CYCLES);
+    let route_lines = topics[SCENE_TOPIC]
+        .iter()
+        .filter(|m| m["entities"][0]["id"] == logger::foxglove::ROUTE_ID)
+        .count() as u64;
+    assert_eq!(route_lines, CYCLES);
     assert_eq!(
         schema_of(TF_TOPIC).0,
         logger::foxglove::FRAME_TRANSFORM_SCHEMA_NAME
@@ -647,6 +664,10 @@ fn the_logger_adds_no_listener_to_the_cycles_path_and_loses_nothing() {
         (services::POSE, bus.listener_count::<PoseEstimate>()),
         (services::SETPOINT, bus.listener_count::<SetpointSample>()),
         (services::SCAN, bus.listener_count::<ScanSample>()),
+        (
+            services::ROUTE,
+            bus.listener_count::<shared_types::RouteSample>(),
+        ),
         (services::CYCLE_REPORT, bus.listener_count::<CycleReport>()),
         (services::COMMAND, bus.listener_count::<Command>()),
     ]
@@ -658,6 +679,7 @@ fn the_logger_adds_no_listener_to_the_cycles_path_and_loses_nothing() {
             (services::POSE, 0),
             (services::SETPOINT, 0),
             (services::SCAN, 0),
+            (services::ROUTE, 0),
             (services::CYCLE_REPORT, 1),
             (services::COMMAND, 1),
         ]
@@ -680,6 +702,7 @@ fn the_logger_adds_no_listener_to_the_cycles_path_and_loses_nothing() {
         "pose",
         "setpoint",
         "scan",
+        "route",
         "cycle_report",
         "command",
     ] {

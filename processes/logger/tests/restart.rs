@@ -84,6 +84,7 @@ fn wait_for_subscribers(bus: &Bus, count: usize, mut alive: impl FnMut() -> bool
             bus.subscriber_count::<shared_types::ScanSample>(),
             bus.subscriber_count::<shared_types::GoalSample>(),
             bus.subscriber_count::<shared_types::GoalStatusSample>(),
+            bus.subscriber_count::<shared_types::RouteSample>(),
         ]
         .iter()
         .all(|c| matches!(c, Ok(n) if *n == count));
@@ -108,6 +109,7 @@ struct Publishers {
     scan: runtime::Output<shared_types::ScanSample>,
     goal: runtime::Output<shared_types::GoalSample>,
     goal_status: runtime::Output<shared_types::GoalStatusSample>,
+    route: runtime::Output<shared_types::RouteSample>,
 }
 
 fn stamped<T: Sample>(cycle: u64) -> T {
@@ -132,6 +134,7 @@ impl Publishers {
             scan: bus.output().expect("output"),
             goal: bus.output().expect("output"),
             goal_status: bus.output().expect("output"),
+            route: bus.output().expect("output"),
         }
     }
 
@@ -146,6 +149,7 @@ impl Publishers {
             self.scan.publish(stamped(c)).expect("publish");
             self.goal.publish(stamped(c)).expect("publish");
             self.goal_status.publish(stamped(c)).expect("publish");
+            self.route.publish(stamped(c)).expect("publish");
         }
     }
 }

@@ -2,9 +2,11 @@
 //! without a listener, so a request never wakes the planner: it is taken with the next pose),
 //! and every status change published on `goal_status` after it. Nothing here allocates or
 //! blocks: the requests are copied out of shared memory and the statuses loaned into it.
+//! The route variant's route goes out the same way, after the step and only when it changed
+//! (`apfnav/route`), off the setpoint's path; the other variants open no route port.
 
 use runtime::{Bus, Output, RuntimeError, StepHook, Unnotified};
-use shared_types::{GoalSample, GoalState, GoalStatusSample};
+use shared_types::{GoalSample, GoalState, GoalStatusSample, RouteSample};
 use stages::PlannerStage;
 
 /// Requests waiting between two poses: older ones are overwritten (and counted as lost by the
@@ -19,19 +21,28 @@ pub struct GoalCounters {
     pub goal_statuses: u64,
     /// Status changes that found no room in the queue's buffer (none expected).
     pub goal_statuses_lost: u64,
+    /// Routes published (the route variant: the first, and one per replan).
+    pub routes_published: u64,
 }
 
 pub struct GoalPorts {
     requests: Unnotified<GoalSample>,
     status: Output<GoalStatusSample>,
+    route: Option<Output<RouteSample>>,
     counters: GoalCounters,
 }
 
 impl GoalPorts {
-    pub fn open(bus: &Bus) -> Result<Self, RuntimeError> {
+    /// `with_route`: the planner follows a route, published when it changes.
+    pub fn open(bus: &Bus, with_route: bool) -> Result<Self, RuntimeError> {
         Ok(Self {
             requests: bus.unnotified(REQUEST_BUFFER)?,
             status: bus.output()?,
+            route: if with_route {
+                Some(bus.output()?)
+            } else {
+                None
+            },
             counters: GoalCounters::default(),
         })
     }
@@ -66,7 +77,14 @@ impl StepHook<PlannerStage> for GoalPorts {
     }
 
     fn after_step(&mut self, stage: &mut PlannerStage) -> Result<(), RuntimeError> {
-        self.publish(stage)
+        self.publish(stage)?;
+        if let Some(out) = self.route.as_mut() {
+            if let Some(route) = stage.take_route_sample() {
+                out.publish(route)?;
+                self.counters.routes_published += 1;
+            }
+        }
+        Ok(())
     }
 
     fn counters(&self) -> GoalCounters {

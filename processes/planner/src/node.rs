@@ -63,21 +63,28 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
         if let Some(failure) = stage.route_failure() {
             runtime::say!("planner: no route: {failure}");
         } else if !stage.route_waypoints().is_empty() {
+            let map = if stage.is_sensed() {
+                "the map from the scans (unknown cells free until seen; replanned as they are)"
+            } else {
+                "the known world"
+            };
             runtime::say!(
-                "planner: route of {} waypoints planned on the known world",
+                "planner: route of {} waypoints planned on {map}",
                 stage.route_waypoints().len()
             );
         }
+        let with_route = stage.route().is_some();
+        let ports = |bus: &runtime::Bus| GoalPorts::open(bus, with_route);
         if args.with_scan && stage.is_sensed() {
             runtime::serve_side_stage_with_hook(
                 &args.common,
                 "planner",
                 &mut stage,
                 args.scan_wait,
-                GoalPorts::open,
+                ports,
             )
         } else {
-            runtime::serve_stage_with_hook(&args.common, "planner", &mut stage, GoalPorts::open)
+            runtime::serve_stage_with_hook(&args.common, "planner", &mut stage, ports)
         }
     })
 }

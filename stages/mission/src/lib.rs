@@ -8,7 +8,7 @@ mod options;
 mod outcome;
 mod verdict;
 
-pub use closed_loop::{cycle_limit, simulate, CycleRecord, Simulation};
+pub use closed_loop::{cycle_limit, simulate, tracker_for, CycleRecord, Simulation};
 pub use goal_log::GoalRecord;
 pub use options::MissionOptions;
 pub use outcome::{

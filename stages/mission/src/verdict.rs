@@ -57,6 +57,9 @@ pub struct HostVerdict {
     /// The planner's first final state, and its cycle, not yet judged.
     claim: Option<(MissionState, u64)>,
     disagreement: Option<Disagreement>,
+    /// The planner follows a route: progress is along it, which the host cannot measure, so
+    /// the host judges no stall of its own and takes the planner's `stalled` as it is.
+    route_progress: bool,
 }
 
 impl HostVerdict {
@@ -68,7 +71,17 @@ impl HostVerdict {
             pose_cycle: None,
             claim: None,
             disagreement: None,
+            route_progress: false,
         }
+    }
+
+    /// For a planner that follows a route (see [`HostVerdict::route_progress`]): the straight
+    /// distance to the goal grows on the way round an obstacle for longer than the stall window,
+    /// so the host's own stall judgement would end a run that is making progress along its
+    /// route. Success is still confirmed by the host's estimate, and the timeout is its own.
+    pub fn with_route_progress(mut self) -> Self {
+        self.route_progress = true;
+        self
     }
 
     /// Feeds the pose the planner acts on (`acted`) of a valid estimate of `cycle`; `link_cycles`
@@ -76,7 +89,12 @@ impl HostVerdict {
     /// is never taken past the link's). Returns the host's verdict.
     pub fn on_pose(&mut self, acted: Pose2, cycle: u64, link_cycles: u64) -> MissionState {
         let time_s = cycle.min(link_cycles) as f64 * self.cycle_s;
-        let v = self.goals.update(acted.x_m, acted.y_m, time_s, cycle);
+        let v = if self.route_progress {
+            self.goals
+                .update_without_stall(acted.x_m, acted.y_m, time_s, cycle)
+        } else {
+            self.goals.update(acted.x_m, acted.y_m, time_s, cycle)
+        };
         self.distance_to_goal_m = v.distance_to_goal_m;
         self.pose_cycle = self.pose_cycle.max(Some(cycle));
         self.judge(link_cycles);
@@ -104,8 +122,7 @@ impl HostVerdict {
             return;
         }
         let host = self.goals.state();
-        let taken_as_is = matches!(claimed, MissionState::Fault | MissionState::Unreachable);
-        if claimed != host && !taken_as_is {
+        if claimed != host && !self.takes_as_is(claimed) {
             self.disagreement = Some(Disagreement {
                 claimed,
                 claimed_cycle: cycle,
@@ -141,6 +158,12 @@ impl HostVerdict {
     /// The host's own verdict on the mission so far.
     pub fn state(&self) -> MissionState {
         self.goals.state()
+    }
+
+    /// Whether the planner's `state` ends the run as it is (see the module's documentation).
+    pub fn takes_as_is(&self, state: MissionState) -> bool {
+        matches!(state, MissionState::Fault | MissionState::Unreachable)
+            || (self.route_progress && state == MissionState::Stalled)
     }
 
     /// The first claim the host did not confirm, if any.

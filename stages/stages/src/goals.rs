@@ -209,6 +209,19 @@ impl GoalQueue {
         self.fault = true;
     }
 
+    /// Forgets the active goal's progress so far (a new route changes what progress along it
+    /// means; see `MissionMonitor::restart_progress`).
+    pub fn restart_progress(&mut self) {
+        if let Some(active) = self.active.as_mut() {
+            active.monitor.restart_progress();
+        }
+    }
+
+    /// The cycle of the last update.
+    pub fn last_cycle(&self) -> u64 {
+        self.last_cycle
+    }
+
     /// No route leads to the active goal: it ends `unreachable`, and so does the mission.
     pub fn unreachable(&mut self) {
         if !self.fault {
@@ -231,6 +244,35 @@ impl GoalQueue {
         time_s: f64,
         cycle: u64,
     ) -> MissionVerdict {
+        self.advance(x_m, y_m, time_s, cycle, |monitor, goal_time_s| {
+            monitor.update_with_progress(x_m, y_m, remaining_m, goal_time_s)
+        })
+    }
+
+    /// [`Self::update`] without the stall (`MissionMonitor::update_without_stall`): a host that
+    /// cannot measure a route planner's progress along its route.
+    pub fn update_without_stall(
+        &mut self,
+        x_m: f64,
+        y_m: f64,
+        time_s: f64,
+        cycle: u64,
+    ) -> MissionVerdict {
+        self.advance(x_m, y_m, time_s, cycle, |monitor, goal_time_s| {
+            monitor.update_without_stall(x_m, y_m, goal_time_s)
+        })
+    }
+
+    /// One update of the active goal's monitor (`measure`, given the time since the goal became
+    /// active), and what follows from its verdict.
+    fn advance(
+        &mut self,
+        x_m: f64,
+        y_m: f64,
+        time_s: f64,
+        cycle: u64,
+        measure: impl FnOnce(&mut MissionMonitor, f64) -> MissionVerdict,
+    ) -> MissionVerdict {
         self.last_position = Some((x_m, y_m));
         self.last_time_s = time_s;
         self.last_cycle = cycle;
@@ -246,9 +288,7 @@ impl GoalQueue {
                 distance_to_goal_m: self.last.distance_m(x_m, y_m),
             };
         };
-        let v = active
-            .monitor
-            .update_with_progress(x_m, y_m, remaining_m, time_s - active.start_s);
+        let v = measure(&mut active.monitor, time_s - active.start_s);
         match v.state {
             MissionState::Driving => v,
             MissionState::GoalReached => {

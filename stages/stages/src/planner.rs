@@ -1,4 +1,5 @@
 use crate::goals::{GoalEntry, GoalQueue};
+use crate::route::{RouteFailure, RouteMemory};
 use crate::{SideStage, Stage, StepOutcome};
 use apf::controller::wheel_speeds_from_force;
 use apf::escape::{
@@ -18,7 +19,7 @@ use shared_types::{
     GoalSample, GoalStatusSample, MissionState, PoseEstimate, SampleError, ScanSample,
     SetpointSample, MAX_SCAN_BEAMS,
 };
-use world::{Point2, Polygon, Shape, Wall, World};
+use world::{Point2, Polygon, Shape, Wall};
 
 /// Everything the planner needs, built once from the scenario and the launch options.
 #[derive(Debug, Clone)]
@@ -174,132 +175,6 @@ impl EscapeMemory {
     }
 }
 
-/// The shortest lookahead, however tight the place.
-const ROUTE_MIN_LOOKAHEAD_M: f64 = 0.1;
-
-/// Why the route variant refuses a sensed world (its map is the scenario's known shapes).
-pub const ROUTE_NEEDS_KNOWN_WORLD: &str = "the route variant plans on the scenario's known \
-    obstacles; with perception = \"sensed\" the planner is told none and there is no map yet";
-
-/// Why the route variant has no route.
-#[derive(Debug, Clone, PartialEq)]
-pub enum RouteFailure {
-    /// No path clears the body: the mission ends `unreachable`.
-    Unreachable(String),
-    /// The grid could not be made (the world too large for the resolution): a fault.
-    Grid(String),
-}
-
-impl std::fmt::Display for RouteFailure {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            RouteFailure::Unreachable(why) | RouteFailure::Grid(why) => f.write_str(why),
-        }
-    }
-}
-
-/// The route the route variant follows on `scenario`'s known world, from its start to its goal
-/// (also what a sweep calls a field's solvability: whether any path clears the body).
-pub fn plan_known_route(
-    config: &PlannerConfig,
-    scenario: &Scenario,
-) -> Result<route::Route, RouteFailure> {
-    if config.sensed.is_some() {
-        // The planner is told nothing of a sensed world: planning on it would be cheating.
-        return Err(RouteFailure::Grid(ROUTE_NEEDS_KNOWN_WORLD.to_string()));
-    }
-    let start = scenario.start_pose();
-    route_between(config, &scenario.world(), Point2::new(start.x_m, start.y_m))
-}
-
-/// The route from `start` to the config's goal on `world`.
-fn route_between(
-    config: &PlannerConfig,
-    world: &World,
-    start: Point2,
-) -> Result<route::Route, RouteFailure> {
-    let goal = Point2::new(config.goal.x, config.goal.y);
-    let settings = route::RouteSettings {
-        body_radius_m: config.body_radius_m,
-        margin_m: config.route.margin_m,
-        ..route::RouteSettings::default()
-    };
-    // Room around the outermost shapes for a route round them, and clearances kept up to
-    // a cell beyond body + margin (more changes nothing the search decides).
-    let border_m = settings.comfortable_m() + 0.3;
-    let interest_m = settings.comfortable_m() + config.route.resolution_m;
-    let spec =
-        route::GridSpec::covering(world, &[start, goal], border_m, config.route.resolution_m)
-            .map_err(|e| RouteFailure::Grid(e.to_string()))?;
-    let grid = route::ClearanceGrid::from_world(spec, world, interest_m);
-    route::plan_route(&grid, start, goal, &settings)
-        .map_err(|e| RouteFailure::Unreachable(e.to_string()))
-}
-
-/// The route variant's memory: the route, planned once on the known world when the planner
-/// is built, and the follower's progress along it (following allocates nothing).
-#[derive(Debug, Clone)]
-struct RouteMemory {
-    follower: route::RouteFollower,
-    failure: Option<RouteFailure>,
-    /// The known world, kept to plan again when the goal changes.
-    world: World,
-}
-
-impl RouteMemory {
-    fn plan(config: &PlannerConfig, scenario: &Scenario) -> Self {
-        let mut follower = route::RouteFollower::with_capacity(0);
-        let failure = Self::route(config, scenario)
-            .map(|r| follower.set_route(&r.waypoints))
-            .err();
-        Self {
-            follower,
-            failure,
-            world: scenario.world(),
-        }
-    }
-
-    /// A new route from `from` to the config's (new) goal. Runs once per goal change, not
-    /// per cycle: the search allocates.
-    fn replan(&mut self, config: &PlannerConfig, from: Point2) {
-        self.failure = if config.sensed.is_some() {
-            Some(RouteFailure::Grid(ROUTE_NEEDS_KNOWN_WORLD.to_string()))
-        } else {
-            route_between(config, &self.world, from)
-                .map(|r| self.follower.set_route(&r.waypoints))
-                .err()
-        };
-    }
-
-    fn route(config: &PlannerConfig, scenario: &Scenario) -> Result<route::Route, RouteFailure> {
-        plan_known_route(config, scenario)
-    }
-
-    /// The point the attraction pulls towards and the length of route left. The attraction
-    /// points at the carrot with the magnitude the paper's would have over the route left
-    /// (Eq. 3 with the goal that far ahead along the carrot's bearing), so the robot keeps the
-    /// paper's speed profile: saturated (Eq. 13) far out, the paper's own final approach near
-    /// the goal, where the carrot is the goal. Without a route: the goal itself.
-    fn target(&mut self, config: &PlannerConfig, position: Vec2, free_m: f64) -> (Vec2, f64) {
-        let p = Point2::new(position.x, position.y);
-        // Pursuit cuts the route's corners by up to the lookahead: in tight places the carrot
-        // runs closer, at most twice the room between the body and the nearest obstacle.
-        let lookahead_m = config
-            .route
-            .lookahead_m
-            .min((2.0 * free_m).max(ROUTE_MIN_LOOKAHEAD_M));
-        let Some((carrot, remaining_m)) = self.follower.carrot_and_remaining(p, lookahead_m) else {
-            return (config.goal, (config.goal - position).norm());
-        };
-        let to_carrot = Vec2::new(carrot.x_m, carrot.y_m) - position;
-        let n = to_carrot.norm();
-        if n < 1e-9 {
-            return (Vec2::new(carrot.x_m, carrot.y_m), remaining_m);
-        }
-        (position + to_carrot * (remaining_m.max(n) / n), remaining_m)
-    }
-}
-
 /// The planner's state: its configuration and its goals (each with its mission monitor).
 #[derive(Debug, Clone)]
 pub struct PlannerStage {
@@ -373,13 +248,17 @@ impl SensedMemory {
 
 impl PlannerStage {
     pub fn new(config: PlannerConfig, scenario: &Scenario) -> Self {
-        let mut cycle_obstacles =
-            Vec::with_capacity(config.obstacles.len() + config.walls.len() + config.polygons.len());
+        let mut cycle_obstacles = Vec::with_capacity(
+            config.obstacles.len()
+                + config.walls.len()
+                + config.polygons.len()
+                + SENSED_MAX_OBSTACLES,
+        );
         cycle_obstacles.extend_from_slice(&config.obstacles);
         let route =
             (config.variant == PlannerVariant::Route).then(|| RouteMemory::plan(&config, scenario));
         let mut goals = GoalQueue::from_scenario(scenario);
-        match route.as_ref().map(|r| &r.failure) {
+        match route.as_ref().map(RouteMemory::failure) {
             Some(Some(RouteFailure::Unreachable(_))) => goals.unreachable(),
             Some(Some(RouteFailure::Grid(_))) => goals.fault(),
             _ => {}
@@ -401,12 +280,23 @@ impl PlannerStage {
     /// The route the route variant follows (empty for the other variants and when there is
     /// none).
     pub fn route_waypoints(&self) -> &[Point2] {
-        self.route.as_ref().map_or(&[], |r| r.follower.waypoints())
+        self.route.as_ref().map_or(&[], RouteMemory::waypoints)
+    }
+
+    /// The route variant's route as a sample, when it changed since the last one taken (the
+    /// planner process publishes it after the cycle's setpoint); `None` for the other variants.
+    pub fn take_route_sample(&mut self) -> Option<shared_types::RouteSample> {
+        self.route.as_mut().and_then(RouteMemory::take_sample)
+    }
+
+    /// The route variant's memory (its map, route and replans); `None` for the other variants.
+    pub fn route(&self) -> Option<&RouteMemory> {
+        self.route.as_ref()
     }
 
     /// Why the route variant has no route (no path, or a grid it could not make), if so.
     pub fn route_failure(&self) -> Option<&RouteFailure> {
-        self.route.as_ref().and_then(|r| r.failure.as_ref())
+        self.route.as_ref().and_then(RouteMemory::failure)
     }
 
     /// Whether this planner senses its obstacles (and so wants a scan each cycle).
@@ -448,11 +338,12 @@ impl PlannerStage {
         self.escape = EscapeMemory::default();
         if let Some(route) = self.route.as_mut() {
             let from = Point2::new(self.last_position.x, self.last_position.y);
-            route.replan(&self.config, from);
-            match route.failure {
+            let to = Point2::new(goal.x_m, goal.y_m);
+            route.replan_for_goal(self.goals.last_cycle(), from, to);
+            match route.failure() {
                 Some(RouteFailure::Unreachable(_)) => self.goals.unreachable(),
                 Some(RouteFailure::Grid(_)) => self.goals.fault(),
-                None => {}
+                None => self.goals.restart_progress(),
             }
         }
         true
@@ -544,29 +435,7 @@ impl PlannerStage {
         let position = Vec2::new(pose.x_m, pose.y_m);
         self.last_position = position;
         if self.route.is_some() {
-            let (x_m, y_m) = (pose.x_m, pose.y_m);
-            refresh_cycle_obstacles(&self.config, &mut self.cycle_obstacles, position);
-            let body_m = self.config.body_radius_m;
-            for o in &mut self.cycle_obstacles {
-                o.radius_m += body_m;
-            }
-            let nearest = nearest_surface(&self.cycle_obstacles, position);
-            let free_m = nearest.map_or(f64::INFINITY, |(d, _)| d);
-            let target = |s: &mut Self| {
-                s.route.as_mut().map_or((s.config.goal, 0.0), |r| {
-                    r.target(&s.config, position, free_m)
-                })
-            };
-            let (mut virtual_goal, remaining_m) = target(self);
-            let mut verdict = self
-                .goals
-                .update_with_progress(x_m, y_m, remaining_m, time_s, cycle);
-            if self.aim_at_current_goal() {
-                virtual_goal = target(self).0;
-                verdict.state = self.goals.state();
-            }
-            let resultant = self.route_force(position, pose.theta_rad, virtual_goal, nearest);
-            return self.finish(input, pose, verdict, resultant);
+            return self.plan_route_cycle(input, scan, pose, time_s);
         }
         let mut verdict = self.goals.update(pose.x_m, pose.y_m, time_s, cycle);
         if self.aim_at_current_goal() {
@@ -600,6 +469,72 @@ impl PlannerStage {
         } else {
             self.known_force(position, verdict.distance_to_goal_m, time_s)
         };
+        self.finish(input, pose, verdict, resultant)
+    }
+
+    /// One cycle of the route variant: the scan into the map (sensed worlds), a replan when
+    /// one is due ([`RouteMemory::update`]), then the field towards the route's carrot.
+    fn plan_route_cycle(
+        &mut self,
+        input: &PoseEstimate,
+        scan: Option<&ScanSample>,
+        pose: Pose2,
+        time_s: f64,
+    ) -> Result<SetpointSample, SampleError> {
+        let Some(route) = self.route.as_mut() else {
+            return Err(SampleError {
+                sample: "pose",
+                field: "route (the route variant has no route memory)",
+                value: 0.0,
+            });
+        };
+        let position = Vec2::new(pose.x_m, pose.y_m);
+        let body_m = self.config.body_radius_m;
+        if let Some(sensed) = self.sensed.as_mut() {
+            if let Some(scan) = scan {
+                sensed.take_scan(scan, input.pose.into());
+                route.take_scan(scan, input.pose.into());
+            }
+            // The obstacles the scan shows within the repulsion range of the body's surface.
+            let range_m = self
+                .config
+                .apf
+                .rho0_m
+                .min(self.config.route.repulsion_range_m)
+                + body_m;
+            let found = sensed.grid.query(position, range_m, &mut sensed.buffer);
+            self.cycle_obstacles.clear();
+            self.cycle_obstacles
+                .extend_from_slice(&sensed.buffer[..found.len]);
+        } else {
+            refresh_cycle_obstacles(&self.config, &mut self.cycle_obstacles, position);
+        }
+        for o in &mut self.cycle_obstacles {
+            o.radius_m += body_m;
+        }
+        if route.update(input.header.cycle, position).is_some() {
+            if let Some(RouteFailure::Unreachable(_)) = route.failure() {
+                self.goals.unreachable();
+            } else {
+                // Progress is measured along the route: a new one restarts the stall window.
+                self.goals.restart_progress();
+            }
+        }
+        let nearest = nearest_surface(&self.cycle_obstacles, position);
+        let free_m = nearest.map_or(f64::INFINITY, |(d, _)| d);
+        let (mut virtual_goal, remaining_m) = route.target(&self.config, position, free_m);
+        let cycle = input.header.cycle;
+        let mut verdict =
+            self.goals
+                .update_with_progress(pose.x_m, pose.y_m, remaining_m, time_s, cycle);
+        // A waypoint reached makes the next goal active in the same cycle: aim at it now.
+        if self.aim_at_current_goal() {
+            if let Some(route) = self.route.as_mut() {
+                virtual_goal = route.target(&self.config, position, free_m).0;
+            }
+            verdict.state = self.goals.state();
+        }
+        let resultant = self.route_force(position, pose.theta_rad, virtual_goal, nearest);
         self.finish(input, pose, verdict, resultant)
     }
 

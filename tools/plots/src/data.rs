@@ -115,6 +115,21 @@ struct Line<T> {
     sample: T,
 }
 
+/// A waypoint of a route.
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+pub struct RoutePointRow {
+    pub x_m: f64,
+    pub y_m: f64,
+}
+
+/// A route the planner's route variant followed (`route.jsonl`, one per change).
+#[derive(Debug, Clone, Default, Deserialize)]
+pub struct RouteRow {
+    pub header: HeaderRow,
+    pub reason: u32,
+    pub points: Vec<RoutePointRow>,
+}
+
 /// The samples of one run, in file order.
 #[derive(Debug, Clone, Default)]
 pub struct RunLog {
@@ -126,6 +141,8 @@ pub struct RunLog {
     pub scan: Vec<ScanRow>,
     /// Empty for a run logged before goals had statuses.
     pub goal_status: Vec<GoalStatusRow>,
+    /// Empty for a planner that follows no route.
+    pub route: Vec<RouteRow>,
 }
 
 /// Reads one JSON Lines file. A missing file is an empty log (a run without that stage); a
@@ -160,7 +177,7 @@ pub fn read_jsonl<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>, PlotError>
 }
 
 impl RunLog {
-    /// Reads `run_dir/log/{telemetry,pose,setpoint,cycle_report,scan,goal_status}.jsonl`.
+    /// Reads `run_dir/log/{telemetry,pose,setpoint,cycle_report,scan,goal_status,route}.jsonl`.
     pub fn read(run_dir: &Path) -> Result<Self, PlotError> {
         let log = run_dir.join("log");
         if !log.is_dir() {
@@ -176,6 +193,7 @@ impl RunLog {
             cycle_report: read_jsonl(&log.join("cycle_report.jsonl"))?,
             scan: read_jsonl(&log.join("scan.jsonl"))?,
             goal_status: read_jsonl(&log.join("goal_status.jsonl"))?,
+            route: read_jsonl(&log.join("route.jsonl"))?,
         })
     }
 
