@@ -77,7 +77,6 @@ pub fn serve_stage_with_hook<S: Stage, H: StepHook<S>>(
         &termination,
         None,
         |e| crate::say!("{process}: {e}"),
-        &mut after,
     )?;
     common.finish(
         process,
@@ -132,7 +131,6 @@ pub fn serve_side_stage_with_hook<S: SideStage, H: StepHook<S>>(
         side_timeout,
         None,
         |e| crate::say!("{process}: {e}"),
-        &mut after,
     )?;
     crate::say!(
         "{process}: {} inputs paired with their {} sample, {} without (stepped on the last one)",

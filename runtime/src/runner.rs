@@ -138,7 +138,6 @@ pub fn run_stage_with_hook<S: Stage>(
     termination: &Termination,
     max_cycles: Option<u64>,
     mut on_refused: impl FnMut(&SampleError),
-    mut after: impl FnMut(&mut S) -> Result<(), RuntimeError>,
 ) -> Result<(StageExit, StageCountersView), RuntimeError> {
     let mut books = Books::default();
     // Wake up now and then even without data, to notice a termination request.
@@ -241,7 +240,6 @@ pub fn run_side_stage_with_hook<S: SideStage>(
     side_timeout: Duration,
     max_cycles: Option<u64>,
     mut on_refused: impl FnMut(&SampleError),
-    mut after: impl FnMut(&mut S) -> Result<(), RuntimeError>,
 ) -> Result<(StageExit, StageCountersView, SideCounters), RuntimeError> {
     let mut books = Books::default();
     let mut pairing = SideCounters::default();

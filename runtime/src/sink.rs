@@ -187,7 +187,6 @@ pub fn run_sink(
         waiter.add_input(&inputs.report);
         waiter.add_input(&inputs.command);
         waiter.add_input(&inputs.scan);
-        waiter.add_input(&inputs.route);
         waiter.wait(tick_ns)?;
         drain(&inputs.telemetry, sink, clock)?;
         drain(&inputs.pose, sink, clock)?;

@@ -565,6 +565,8 @@ fn the_trajectory_marks_every_goal_with_its_outcome() {
     // The goal refused 100 km away is not drawn, nor does it move the axes.
     assert!(!svg.contains("4 refused"));
     assert!(!svg.contains("100000"), "the axes stay on the run");
+}
+
 /// The route variant's routes: the last one drawn in full colour, each earlier one (a replan)
 /// thinly, at most `REPLANS_SHOWN` of them however many the run planned.
 #[test]

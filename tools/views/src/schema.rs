@@ -232,6 +232,9 @@ pub fn for_service(service: &str) -> Option<(&'static str, Value)> {
                     "y_m": number("the goal, y"),
                     "estimated_error_m": number("the robot's estimated distance to the goal then; negative = unknown"),
                     "precision_m": number("the precision radius it is driven with, m"),
+                }),
+            ),
+        ),
         services::ROUTE => (
             "apfnav.RouteSample.v1",
             object(
