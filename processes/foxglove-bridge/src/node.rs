@@ -21,6 +21,9 @@ use std::sync::Arc;
 use std::time::Duration;
 use views::derived::{Derived, View};
 
+/// How long a stopping bridge leaves its connected clients to take the messages already queued.
+const STOP_LINGER: Duration = Duration::from_millis(500);
+
 /// The file in the run directory that holds the address the server listens on
 /// (`127.0.0.1:8765` and a newline), written once the server is up: with `bind` port 0 it is
 /// the only way to know the port.
@@ -238,6 +241,17 @@ pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters
         termination,
         Duration::from_millis(100),
     );
+    // The server drops what its clients' queues still hold when it stops: the last cycles'
+    // messages, sent a moment ago, would never reach a client on a loaded machine. A client
+    // connected at the end gets a moment to take them first.
+    if live
+        .watch
+        .connected
+        .load(std::sync::atomic::Ordering::Relaxed)
+        > 0
+    {
+        std::thread::sleep(STOP_LINGER);
+    }
     live.handle.stop().wait_blocking();
     ran?;
     let counters = sink.counters(live.address.to_string());
