@@ -40,6 +40,7 @@ EXPECTED = {
     "apfnav/scan": None,
     "apfnav/goal": None,
     "apfnav/goal_status": None,
+    "apfnav/route": None,
 }
 
 
