@@ -343,7 +343,8 @@ impl PlannerStage {
             match route.failure() {
                 Some(RouteFailure::Unreachable(_)) => self.goals.unreachable(),
                 Some(RouteFailure::Grid(_)) => self.goals.fault(),
-                None => self.goals.restart_progress(),
+                // The new goal's monitor starts its progress afresh.
+                None => {}
             }
         }
         true
