@@ -749,3 +749,40 @@ fn waypoints_are_visited_in_order_through_the_pipeline_as_in_process() {
         close("true_error_m", e.true_error_m);
     }
 }
+
+/// Only the stages of the cycle listen on its services: the link on setpoints, odometry on
+/// telemetry, the planner on poses. The launcher and the logger read them after the cycle's
+/// report, so no publish on the cycle's path wakes (or costs a syscall for) anybody else.
+#[test]
+fn only_the_next_stage_listens_on_each_service_of_the_cycles_path() {
+    use shared_types::{CycleReport, PoseEstimate, SetpointSample, Telemetry};
+    let out = temp_dir("listeners");
+    let ns = format!("listeners{}", std::process::id());
+    let mut child = launch(&out, &["sim.time_scale=10"])
+        .args(["--namespace", &ns])
+        .spawn()
+        .expect("launcher runs");
+    common::wait_running(&out, 3);
+    let bus = runtime::Bus::open(&ns, "listener-counter").expect("the run's bus");
+    let counts = [
+        ("telemetry", bus.listener_count::<Telemetry>()),
+        ("pose", bus.listener_count::<PoseEstimate>()),
+        ("setpoint", bus.listener_count::<SetpointSample>()),
+    ]
+    .map(|(s, n)| (s, n.expect("listener count")));
+    // The end of the cycle is where the readers wake: the launcher's monitor and the logger.
+    let report_listeners = bus.listener_count::<CycleReport>().expect("count");
+    drop(bus);
+    let status = child.wait().expect("launcher ends");
+    assert_eq!(
+        counts,
+        [("telemetry", 1), ("pose", 1), ("setpoint", 1)],
+        "listeners on the cycle's path"
+    );
+    assert_eq!(
+        report_listeners, 2,
+        "the monitor and the logger wake on the report"
+    );
+    assert!(status.success(), "{status}");
+    assert_eq!(summary(&out)["reached"], true);
+}

@@ -13,12 +13,16 @@ use shared_types::{
 use std::time::{Duration, Instant};
 
 pub struct Monitor {
-    telemetry: Input<Telemetry>,
-    pose: Input<PoseEstimate>,
-    setpoint: Input<SetpointSample>,
+    /// The cycle's samples are read after the cycle's report, without listeners: a listener on
+    /// a service of the cycle's path is one more wake-up (a syscall) in every publish there,
+    /// paid by the link, odometry and the planner before the next stage runs.
+    telemetry: Unnotified<Telemetry>,
+    pose: Unnotified<PoseEstimate>,
+    setpoint: Unnotified<SetpointSample>,
+    /// What wakes the monitor: the link's report at the end of each cycle.
     report: Input<CycleReport>,
     /// The range sensor's scans, for its latency rows (none arrive when it is off).
-    scan: Input<ScanSample>,
+    scan: Unnotified<ScanSample>,
     /// The planner's goal statuses: the host's own goal queue takes each run-time request
     /// when the planner did (read without a listener: a status wakes nobody).
     goal_status: Unnotified<GoalStatusSample>,
@@ -124,11 +128,11 @@ impl Monitor {
     ) -> Result<Self, RuntimeError> {
         let tracker = OutcomeTracker::new(scenario, cycle_s);
         Ok(Self {
-            telemetry: bus.input(256)?,
-            pose: bus.input(256)?,
-            setpoint: bus.input(256)?,
+            telemetry: bus.unnotified(256)?,
+            pose: bus.unnotified(256)?,
+            setpoint: bus.unnotified(256)?,
             report: bus.input(256)?,
-            scan: bus.input(16)?,
+            scan: bus.unnotified(16)?,
             goal_status: bus.unnotified(256)?,
             command: bus.output()?,
             link_waker: bus.waker()?,
