@@ -38,11 +38,10 @@ fn fd_count(pid: u64) -> Option<u64> {
 
 /// The namespace's files in /dev/shm: (count, bytes).
 pub fn shm_of(namespace: &str) -> (u64, u64) {
-    let prefix = format!("apfnav_{namespace}_");
     let (mut files, mut bytes) = (0, 0);
     if let Ok(entries) = std::fs::read_dir("/dev/shm") {
         for e in entries.flatten() {
-            if e.file_name().to_string_lossy().starts_with(&prefix) {
+            if runtime::is_resource_of(&e.file_name().to_string_lossy(), namespace) {
                 files += 1;
                 bytes += e.metadata().map_or(0, |m| m.len());
             }
@@ -241,6 +240,22 @@ mod tests {
             shm_files: 40 + (t as u64 % 2),
             shm_bytes: 1000,
         }
+    }
+
+    #[test]
+    fn shm_counts_the_namespaces_files_and_not_a_longer_namespaces() {
+        let ns = format!("shmcount{}", std::process::id());
+        let ours = format!("/dev/shm/{}service_x.data", runtime::resource_prefix(&ns));
+        let other = format!(
+            "/dev/shm/{}service_x.data",
+            runtime::resource_prefix(&format!("{ns}_b"))
+        );
+        std::fs::write(&ours, [0u8; 100]).expect("write ours");
+        std::fs::write(&other, [0u8; 7]).expect("write the other's");
+        let counted = shm_of(&ns);
+        let _ = std::fs::remove_file(&ours);
+        let _ = std::fs::remove_file(&other);
+        assert_eq!(counted, (1, 100));
     }
 
     #[test]
