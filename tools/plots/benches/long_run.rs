@@ -104,6 +104,21 @@ fn synthetic(dir: &Path, cycles: u64) {
     }
 }
 
+/// Times `RunLog::read` and `plot_run` (which reads again): (read s, telemetry rows, plot s,
+/// the pictures).
+fn read_and_plot(dir: &Path) -> (f64, usize, f64, Vec<std::path::PathBuf>) {
+    let t = Instant::now();
+    let log = RunLog::read(dir);
+    let read_s = t.elapsed().as_secs_f64();
+    let rows = log.map_or(0, |l| l.telemetry.len());
+    let t = Instant::now();
+    let files = match plot_run(dir, &Scenario::paper()) {
+        Ok(f) => f,
+        Err(e) => panic!("plot_run: {e}"),
+    };
+    (read_s, rows, t.elapsed().as_secs_f64(), files)
+}
+
 fn main() {
     let cycles: u64 = std::env::args()
         .skip(1)
@@ -121,21 +136,26 @@ fn main() {
                 .sum()
         })
         .unwrap_or(0);
-    let t = Instant::now();
-    let log = RunLog::read(dir.path());
-    let read_s = t.elapsed().as_secs_f64();
-    let rows = log.map_or(0, |l| l.telemetry.len());
-    let t = Instant::now();
-    let files = match plot_run(dir.path(), &Scenario::paper()) {
-        Ok(f) => f,
-        Err(e) => panic!("plot_run: {e}"),
-    };
-    let plot_s = t.elapsed().as_secs_f64();
+    let (read_s, rows, plot_s, files) = read_and_plot(dir.path());
     println!(
         "{cycles} cycles ({rows} telemetry rows, log {:.1} MiB): RunLog::read {read_s:.3} s; \
          plot_run (read + 4 pictures) {plot_s:.3} s",
         log_bytes as f64 / 1048576.0
     );
+    // The same again with this thread (and so the threads it starts) held to one core: what
+    // reading and drawing on two threads gains, measured in this run.
+    let pinned = core_affinity::get_core_ids()
+        .and_then(|ids| ids.into_iter().next())
+        .is_some_and(core_affinity::set_for_current);
+    if pinned {
+        let (one_read_s, _, one_plot_s, _) = read_and_plot(dir.path());
+        println!(
+            "  on one core: RunLog::read {one_read_s:.3} s, plot_run {one_plot_s:.3} s \
+             (two threads take {:.2} and {:.2} of that)",
+            read_s / one_read_s,
+            plot_s / one_plot_s
+        );
+    }
     for f in files {
         let bytes = std::fs::metadata(&f).map_or(0, |m| m.len());
         let name = f.file_name().map(|n| n.to_string_lossy().into_owned());

@@ -12,8 +12,17 @@ pub struct StampsRow {
     pub ns: [u64; STAMP_COUNT],
 }
 
+/// A sample's header as the pictures read it: its cycle. The stamps are skipped unparsed (only
+/// the cycle reports' are drawn, [`StampedHeaderRow`]): skipping a number is cheaper than
+/// converting it, and three of the four big files carry ten per line.
 #[derive(Debug, Clone, Copy, Default, Deserialize)]
 pub struct HeaderRow {
+    pub cycle: u64,
+}
+
+/// A header with its stamp trail (the cycle reports, for the latency picture).
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+pub struct StampedHeaderRow {
     pub cycle: u64,
     #[serde(default)]
     pub stamps: StampsRow,
@@ -63,7 +72,7 @@ pub struct SetpointRow {
 
 #[derive(Debug, Clone, Copy, Default, Deserialize)]
 pub struct CycleReportRow {
-    pub header: HeaderRow,
+    pub header: StampedHeaderRow,
 }
 
 /// A range sensor's scan (`scan.jsonl`): the pose it was taken from and its ranges.
@@ -186,8 +195,28 @@ impl RunLog {
                 message: "not a directory (is this a run directory?)".into(),
             });
         }
+        // Telemetry is about half of a log's bytes: it is parsed on a thread of its own while
+        // this one parses the rest.
+        let (telemetry, rest) = std::thread::scope(|s| {
+            let telemetry = s.spawn(|| read_jsonl(&log.join("telemetry.jsonl")));
+            let rest = Self::read_all_but_telemetry(&log);
+            let telemetry = telemetry.join().unwrap_or_else(|_| {
+                Err(PlotError::Io {
+                    path: log.join("telemetry.jsonl").display().to_string(),
+                    message: "its reader panicked".into(),
+                })
+            });
+            (telemetry, rest)
+        });
         Ok(Self {
-            telemetry: read_jsonl(&log.join("telemetry.jsonl"))?,
+            telemetry: telemetry?,
+            ..rest?
+        })
+    }
+
+    fn read_all_but_telemetry(log: &Path) -> Result<Self, PlotError> {
+        Ok(Self {
+            telemetry: Vec::new(),
             pose: read_jsonl(&log.join("pose.jsonl"))?,
             setpoint: read_jsonl(&log.join("setpoint.jsonl"))?,
             cycle_report: read_jsonl(&log.join("cycle_report.jsonl"))?,

@@ -125,17 +125,33 @@ pub fn plot_run(run_dir: &Path, scenario: &Scenario) -> Result<Vec<PathBuf>, Plo
         out("wheel_speeds.svg"),
         out("latency.svg"),
     ];
-    whole(&files[0], |f| {
-        trajectory::trajectory_svg_logs(&runs, scenario, f)
-    })?;
-    whole(&files[1], |f| {
-        trajectory::trajectory_png_logs(&runs, scenario, f)
-    })?;
-    whole(&files[2], |f| wheels::wheel_speeds_svg_log(&log, f))?;
-    let figures = latency::summary_figures(run_dir);
-    whole(&files[3], |f| {
-        latency::latency_svg_log(&log, &figures, budget_us(run_dir, &log), f)
-    })?;
+    // The two trajectories on a thread of their own, the time series on this one: a long
+    // run's pictures take about as long each way.
+    let (paths, series) = std::thread::scope(|s| {
+        let paths = s.spawn(|| {
+            whole(&files[0], |f| {
+                trajectory::trajectory_svg_logs(&runs, scenario, f)
+            })?;
+            whole(&files[1], |f| {
+                trajectory::trajectory_png_logs(&runs, scenario, f)
+            })
+        });
+        let series = whole(&files[2], |f| wheels::wheel_speeds_svg_log(&log, f)).and_then(|_| {
+            let figures = latency::summary_figures(run_dir);
+            whole(&files[3], |f| {
+                latency::latency_svg_log(&log, &figures, budget_us(run_dir, &log), f)
+            })
+        });
+        let paths = paths.join().unwrap_or_else(|_| {
+            Err(PlotError::Draw {
+                path: files[0].display().to_string(),
+                message: "drawing it panicked".into(),
+            })
+        });
+        (paths, series)
+    });
+    paths?;
+    series?;
     Ok(files)
 }
 
