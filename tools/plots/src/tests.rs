@@ -358,10 +358,7 @@ fn long_log() -> RunLog {
             y_m: 2.5 * s,
             theta_rad: 0.0,
         };
-        let header = HeaderRow {
-            cycle: c,
-            ..Default::default()
-        };
+        let header = HeaderRow { cycle: c };
         let wave = (c as f64 * 0.01).sin();
         let mut measured = vec![
             WheelRow {
@@ -574,10 +571,7 @@ fn the_trajectory_draws_the_route_followed_and_its_replans_thinly() {
     use crate::data::{HeaderRow, RoutePointRow, RouteRow};
     let tmp = tempfile::tempdir().expect("temp dir");
     let route = |k: usize| RouteRow {
-        header: HeaderRow {
-            cycle: k as u64,
-            ..Default::default()
-        },
+        header: HeaderRow { cycle: k as u64 },
         reason: if k == 0 { 1 } else { 2 },
         points: vec![
             RoutePointRow { x_m: 0.0, y_m: 0.0 },
