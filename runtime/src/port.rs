@@ -183,21 +183,21 @@ impl<T: Sample> Input<T> {
         if elapsed >= timeout_ns {
             return Ok(self.has_samples());
         }
-        // iceoryx2 0.10 turns the timeout into a `timeval` for SO_RCVTIMEO by truncating to
-        // whole microseconds, and a zero timeval means "block forever": a remaining wait under
-        // 1 us would hang until the next notification. Round up to whole microseconds.
-        let remaining_us = (timeout_ns - elapsed).div_ceil(1000).max(1);
-        match self
-            .listener
-            .timed_wait(|_| {}, Duration::from_micros(remaining_us))
-        {
-            Ok(n) => Ok(n > 0 || self.has_samples()),
-            // A signal (SIGTERM from the launcher) ends the wait; the caller checks why.
-            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {
-                Ok(self.has_samples())
-            }
-            Err(e) => Err(RuntimeError::new(format!("waiting on {}", T::SERVICE), e)),
+        // Block in ppoll on the listener's socket, not in iceoryx2's timed wait: that one
+        // switches the socket to blocking and back on every call (two fcntl and a setsockopt
+        // before it blocks; two fcntl and a failing recvfrom after it wakes, on the hop's
+        // path). Here the socket stays non-blocking, and a wake-up returns straight to the
+        // caller. Pending wake-ups are dropped first so that ppoll blocks, then the samples
+        // are looked at again: one may have come with a wake-up just dropped. ppoll takes the
+        // timeout in nanoseconds, so a wait under a microsecond ends too.
+        self.drain_events();
+        if self.has_samples() {
+            return Ok(true);
         }
+        let mut waiter = crate::FdWaiter::new();
+        waiter.add_input(self);
+        waiter.wait(timeout_ns - elapsed)?;
+        Ok(self.has_samples())
     }
 }
 
