@@ -8,6 +8,7 @@
 mod check;
 mod goal;
 mod header;
+mod map;
 mod route;
 pub mod run_files;
 mod samples;
@@ -16,6 +17,9 @@ pub mod services;
 pub use check::SampleError;
 pub use goal::{GoalMode, GoalRefusal, GoalSample, GoalSource, GoalState, GoalStatusSample};
 pub use header::{Header, Stamp, Stamps, SPANS, STAGE_SPAN_COUNT, STAMP_COUNT};
+pub use map::{
+    MapSample, MAP_KNOWN, MAP_OCCUPIED, MAP_SENSED, MAP_UNKNOWN, MAX_MAP_CELLS, MAX_MAP_SIDE,
+};
 pub use route::{
     route_reason_name, RoutePoint, RouteSample, MAX_ROUTE_POINTS, ROUTE_BLOCKED, ROUTE_LEFT_ROUTE,
     ROUTE_MAP_CHANGED, ROUTE_NEW_GOAL, ROUTE_NONE, ROUTE_START,

@@ -9,13 +9,16 @@ pub const COMMAND: &str = "apfnav/command";
 pub const SCAN: &str = "apfnav/scan";
 /// The route variant's route, published when it changes (`RouteSample`).
 pub const ROUTE: &str = "apfnav/route";
+/// The route variant's map, decimated (`MapSample`): on the first cycle, then when it changed,
+/// at most every few cycles.
+pub const MAP: &str = "apfnav/map";
 /// Goal requests at run time (`GoalSample`), and what became of each (`GoalStatusSample`,
 /// the planner's).
 pub const GOAL: &str = "apfnav/goal";
 pub const GOAL_STATUS: &str = "apfnav/goal_status";
 
 /// Every pub-sub service, for the logger and for cleanup checks.
-pub const ALL: [&str; 9] = [
+pub const ALL: [&str; 10] = [
     TELEMETRY,
     POSE,
     SETPOINT,
@@ -25,4 +28,5 @@ pub const ALL: [&str; 9] = [
     GOAL,
     GOAL_STATUS,
     ROUTE,
+    MAP,
 ];

@@ -9,6 +9,7 @@
 //! - [`SensorStage`]: telemetry (its true pose) in, a range scan of the world out (`plant::Scanner`).
 
 mod goals;
+mod map_sample;
 mod mcu;
 mod odometry;
 mod planner;
@@ -18,6 +19,7 @@ mod sensor;
 mod stage;
 
 pub use goals::{scenario_goals, GoalEntry, GoalQueue, MAX_GOALS};
+pub use map_sample::fill_map_sample;
 pub use mcu::{Received, SimMicrocontroller};
 pub use odometry::{OdometryConfig, OdometryStage};
 pub use planner::{PlannerConfig, PlannerStage, DEFAULT_MAX_SCAN_AGE_CYCLES};

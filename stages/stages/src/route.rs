@@ -170,6 +170,8 @@ pub struct RouteMemory {
     replans: u32,
     /// `replans` when the route was last handed out as a sample.
     published: u32,
+    /// Scans that turned a cell of the map occupied or free (a known map never changes).
+    map_changes: u64,
 }
 
 impl RouteMemory {
@@ -212,6 +214,7 @@ impl RouteMemory {
             last: None,
             replans: 0,
             published: 0,
+            map_changes: 0,
         };
         match map {
             Ok(map) => {
@@ -278,7 +281,14 @@ impl RouteMemory {
                 hit,
             }
         });
-        map.integrate(beams);
+        if map.integrate(beams).changed() {
+            self.map_changes += 1;
+        }
+    }
+
+    /// How many scans changed the map so far: a map sample is due when this moved.
+    pub fn map_changes(&self) -> u64 {
+        self.map_changes
     }
 
     /// Whether the route must be planned again with the robot at `position`, and why.
