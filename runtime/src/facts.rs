@@ -109,9 +109,11 @@ pub struct LoggerCounters {
     pub goal: ChannelCounters,
     #[serde(default)]
     pub goal_status: ChannelCounters,
-    /// The route variant's routes (all zero for the other planners).
+    /// The route variant's routes and maps (all zero for the other planners).
     #[serde(default)]
     pub route: ChannelCounters,
+    #[serde(default)]
+    pub map: ChannelCounters,
 }
 
 impl LoggerCounters {
@@ -126,6 +128,7 @@ impl LoggerCounters {
             self.scan,
             self.goal_status,
             self.route,
+            self.map,
         ]
         .iter()
         .map(|c| c.missing)
@@ -142,6 +145,11 @@ pub struct ServiceCounts {
     pub setpoint: u64,
     pub cycle_report: u64,
     pub command: u64,
+    /// The route variant's routes and maps (put only, never taken from Zenoh).
+    #[serde(default)]
+    pub route: u64,
+    #[serde(default)]
+    pub map: u64,
 }
 
 /// Counters of the Zenoh bridge (`processes.zenoh.facts.counters` in summary.json). Out: what

@@ -6,7 +6,8 @@
 
 use crate::{Bus, Clock, FdWaiter, Input, RuntimeError, Termination, Unnotified};
 use shared_types::{
-    Command, CycleReport, GoalSample, GoalStatusSample, PoseEstimate, RouteSample, Sample,
+    Command, CycleReport, GoalSample, GoalStatusSample, MapSample, PoseEstimate, RouteSample,
+    Sample,
     ScanSample, SetpointSample, Telemetry,
 };
 use std::error::Error;
@@ -32,11 +33,12 @@ pub struct AllInputs {
     report: Input<CycleReport>,
     command: Input<Command>,
     scan: Input<ScanSample>,
-    /// Goal requests and statuses, and the route variant's routes: read when something else
-    /// woke the sink (nobody waits on them).
+    /// Goal requests and statuses, and the route variant's routes and maps: read when
+    /// something else woke the sink (nobody waits on them).
     goal: Unnotified<GoalSample>,
     goal_status: Unnotified<GoalStatusSample>,
     route: Unnotified<RouteSample>,
+    map: Unnotified<MapSample>,
 }
 
 impl AllInputs {
@@ -50,7 +52,10 @@ impl AllInputs {
             Unnotified::open(bus, buffer)?,
             Unnotified::open(bus, buffer)?,
         );
-        let route = Unnotified::open(bus, buffer)?;
+        let (route, map) = (
+            Unnotified::open(bus, buffer)?,
+            Unnotified::open(bus, buffer)?,
+        );
         Ok(Self {
             telemetry: bus.input(buffer)?,
             pose,
@@ -61,6 +66,7 @@ impl AllInputs {
             goal,
             goal_status,
             route,
+            map,
         })
     }
 }
@@ -98,6 +104,7 @@ pub struct AfterCycleInputs {
     goal: Unnotified<GoalSample>,
     goal_status: Unnotified<GoalStatusSample>,
     route: Unnotified<RouteSample>,
+    map: Unnotified<MapSample>,
     report: Input<CycleReport>,
     command: Input<Command>,
 }
@@ -117,7 +124,10 @@ impl AfterCycleInputs {
             Unnotified::open(bus, buffer)?,
             Unnotified::open(bus, buffer)?,
         );
-        let route = Unnotified::open(bus, buffer)?;
+        let (route, map) = (
+            Unnotified::open(bus, buffer)?,
+            Unnotified::open(bus, buffer)?,
+        );
         let (report, command) = (bus.input(buffer)?, bus.input(buffer)?);
         Ok(Self {
             telemetry: Unnotified::open(bus, buffer)?,
@@ -127,6 +137,7 @@ impl AfterCycleInputs {
             goal,
             goal_status,
             route,
+            map,
             report,
             command,
         })
@@ -159,6 +170,7 @@ pub fn run_sink_after_cycle(
         drain_with(|| inputs.goal.try_take(), sink, clock)?;
         drain_with(|| inputs.goal_status.try_take(), sink, clock)?;
         drain_with(|| inputs.route.try_take(), sink, clock)?;
+        drain_with(|| inputs.map.try_take(), sink, clock)?;
         sink.after_wake(clock.now_ns())?;
         if termination.requested() {
             return Ok(());
@@ -168,8 +180,7 @@ pub fn run_sink_after_cycle(
 
 /// Records until `termination` is requested: waits for any service's event or `tick`, then
 /// hands every pending sample to the sink (telemetry, pose, setpoint, cycle report, command, scan,
-/// route)
-/// and calls [`SampleSink::after_wake`].
+/// goals, route, map) and calls [`SampleSink::after_wake`].
 pub fn run_sink(
     inputs: &AllInputs,
     sink: &mut impl SampleSink,
@@ -197,6 +208,7 @@ pub fn run_sink(
         drain_with(|| inputs.goal.try_take(), sink, clock)?;
         drain_with(|| inputs.goal_status.try_take(), sink, clock)?;
         drain_with(|| inputs.route.try_take(), sink, clock)?;
+        drain_with(|| inputs.map.try_take(), sink, clock)?;
         sink.after_wake(clock.now_ns())?;
         if termination.requested() {
             return Ok(());

@@ -125,6 +125,7 @@ pub fn run_with(
         goal: logger.report(services::GOAL),
         goal_status: logger.report(services::GOAL_STATUS),
         route: logger.report(services::ROUTE),
+        map: logger.report(services::MAP),
     };
     // The whole path, whatever the trail's pace left out at the end.
     logger

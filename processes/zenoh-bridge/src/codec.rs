@@ -5,8 +5,13 @@
 //! fields in declaration order at their natural sizes are exactly the `repr(C)` bytes
 //! (`codec` tests compare both for every sample type).
 //!
-//! Only the types the samples are made of are supported: `u32`, `i32`, `u64`, `f64`, structs
-//! and fixed arrays. Anything else is an error, never a guess.
+//! Only the types the samples are made of are supported: `i8`, `u32`, `i32`, `u64`, `f64`,
+//! structs and fixed arrays. Anything else is an error, never a guess.
+//!
+//! The route and the map ([`encode_valid`]) are larger and mostly unused: they go as their
+//! `repr(C)` bytes up to the end of their valid entries (their serialization writes only those
+//! as a sequence, whose elements follow one another with no length: the `repr(C)` array's
+//! first entries).
 
 use serde::de::{self, DeserializeSeed, SeqAccess, Visitor};
 use serde::ser::{self, Serialize};
@@ -38,6 +43,24 @@ impl de::Error for CodecError {
     fn custom<T: std::fmt::Display>(msg: T) -> Self {
         Self::Custom(msg.to_string())
     }
+}
+
+/// The largest variable sample (`MapSample`, 25,728 bytes) fits.
+pub const MAX_VALID_WIRE_BYTES: usize = std::mem::size_of::<shared_types::MapSample>();
+
+/// Encodes a route or map sample into `buf` (no allocation) and returns its wire bytes: the
+/// `repr(C)` bytes up to the end of the last valid point or cell.
+pub fn encode_valid<'b, T: Sample + Serialize>(
+    sample: &T,
+    buf: &'b mut [u8; MAX_VALID_WIRE_BYTES],
+) -> Result<&'b [u8], CodecError> {
+    let mut w = Writer {
+        buf: &mut buf[..],
+        pos: 0,
+    };
+    sample.serialize(&mut w)?;
+    let written = w.pos;
+    Ok(&buf[..written])
 }
 
 /// Encodes `sample` into `buf` (no allocation) and returns its wire bytes: exactly
@@ -99,7 +122,7 @@ macro_rules! unsupported_ser {
 impl ser::Serializer for &mut Writer<'_> {
     type Ok = ();
     type Error = CodecError;
-    type SerializeSeq = ser::Impossible<(), CodecError>;
+    type SerializeSeq = Self;
     type SerializeTuple = Self;
     type SerializeTupleStruct = ser::Impossible<(), CodecError>;
     type SerializeTupleVariant = ser::Impossible<(), CodecError>;
@@ -119,9 +142,11 @@ impl ser::Serializer for &mut Writer<'_> {
     fn serialize_f64(self, v: f64) -> Result<(), CodecError> {
         self.put(&v.to_le_bytes())
     }
+    fn serialize_i8(self, v: i8) -> Result<(), CodecError> {
+        self.put(&v.to_le_bytes())
+    }
     unsupported_ser!(
         serialize_bool(bool),
-        serialize_i8(i8),
         serialize_i16(i16),
         serialize_i64(i64),
         serialize_u8(u8),
@@ -161,8 +186,9 @@ impl ser::Serializer for &mut Writer<'_> {
     ) -> Result<(), CodecError> {
         Err(CodecError::Unsupported("enum"))
     }
-    fn serialize_seq(self, _: Option<usize>) -> Result<Self::SerializeSeq, CodecError> {
-        Err(CodecError::Unsupported("sequence"))
+    /// The valid entries of a fixed array (route points, map cells), one after another.
+    fn serialize_seq(self, _: Option<usize>) -> Result<Self, CodecError> {
+        Ok(self)
     }
     fn serialize_tuple(self, _: usize) -> Result<Self, CodecError> {
         Ok(self)
@@ -197,6 +223,17 @@ impl ser::Serializer for &mut Writer<'_> {
         _: usize,
     ) -> Result<Self::SerializeStructVariant, CodecError> {
         Err(CodecError::Unsupported("enum"))
+    }
+}
+
+impl ser::SerializeSeq for &mut Writer<'_> {
+    type Ok = ();
+    type Error = CodecError;
+    fn serialize_element<T: ?Sized + Serialize>(&mut self, v: &T) -> Result<(), CodecError> {
+        v.serialize(&mut **self)
+    }
+    fn end(self) -> Result<(), CodecError> {
+        Ok(())
     }
 }
 
@@ -534,6 +571,50 @@ mod tests {
             },
             136,
         );
+    }
+
+    /// The route and the map: their own memory up to the end of the valid points or cells.
+    #[test]
+    fn a_route_or_map_is_its_repr_c_bytes_up_to_its_last_valid_entry() {
+        use shared_types::{MapSample, RoutePoint, RouteSample, MAP_SENSED};
+        use std::mem::offset_of;
+        let mut buf = Box::new([0xAAu8; MAX_VALID_WIRE_BYTES]);
+        let mut route = RouteSample {
+            header: header(10),
+            reason: 2,
+            n_points: 3,
+            points_left_out: 0,
+            replans: 4,
+            length_m: 2.5,
+            ..Default::default()
+        };
+        for (i, p) in route.points.iter_mut().enumerate().take(5) {
+            *p = RoutePoint {
+                x_m: i as f64 + 0.5,
+                y_m: -(i as f64) - 0.25,
+            };
+        }
+        assert_eq!(offset_of!(RouteSample, points), 104);
+        let bytes = encode_valid(&route, &mut buf).expect("encodes").to_vec();
+        assert_eq!(bytes.len(), 104 + 3 * 16, "the three valid points only");
+        assert_eq!(bytes, memory(&route, bytes.len()));
+        let mut map = Box::new(MapSample {
+            header: header(11),
+            source: MAP_SENSED,
+            width: 3,
+            height: 2,
+            decimation: 4,
+            origin_x_m: -1.5,
+            origin_y_m: 2.25,
+            cell_m: 0.08,
+            occupied_cells: 1,
+            maps: 7,
+            ..Default::default()
+        });
+        map.cells[..6].copy_from_slice(&[0, 100, -1, 37, 5, -1]);
+        let bytes = encode_valid(&*map, &mut buf).expect("encodes").to_vec();
+        assert_eq!(bytes.len(), 128 + 6);
+        assert_eq!(bytes, memory(&*map, bytes.len()));
     }
 
     #[test]

@@ -7,11 +7,14 @@
 //! caller, and every drop must be counted; only the sender thread ever waits. They are express
 //! (not batched) at `InteractiveHigh` priority, for the hop's latency.
 
-use crate::codec::{encode, MAX_WIRE_BYTES};
-use crate::services::{goal_status_key, octet_stream, RemoteSlot, Service, GOAL_STATUS_SCHEMA};
+use crate::codec::{encode, encode_valid, MAX_VALID_WIRE_BYTES, MAX_WIRE_BYTES};
+use crate::services::{
+    goal_status_key, map_key, octet_stream, route_key, RemoteSlot, Service, GOAL_STATUS_SCHEMA,
+    MAP_SCHEMA, ROUTE_SCHEMA,
+};
 use crate::BridgeError;
 use runtime::{BridgeCounters, SampleSink, ServiceCounts};
-use shared_types::{GoalStatusSample, Sample};
+use shared_types::{services, GoalStatusSample, Sample};
 use std::error::Error;
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
 use std::thread::JoinHandle;
@@ -21,16 +24,33 @@ use zenoh::Wait;
 
 /// Samples waiting for the sender thread (as many as an iceoryx2 input buffers).
 const QUEUE: usize = 256;
+/// Buffers for routes and maps (each published at most once a cycle, most cycles not at all).
+const LARGE_BUFFERS: usize = 4;
 
-/// Where an encoded sample goes: a service's key, or `<key_prefix>/goal_status`.
+/// Where an encoded sample goes: a service's key, `<key_prefix>/goal_status`, `route` or `map`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Lane {
     Sample(Service),
     GoalStatus,
+    Route,
+    Map,
 }
 
-/// One encoded sample: its lane, length and bytes.
-type Item = (Lane, usize, [u8; MAX_WIRE_BYTES]);
+type LargeBuffer = Box<[u8; MAX_VALID_WIRE_BYTES]>;
+
+/// One encoded sample: its lane, length and bytes (a route or map in a pool's buffer).
+enum Item {
+    Small(Lane, usize, [u8; MAX_WIRE_BYTES]),
+    Large(Lane, usize, LargeBuffer),
+}
+
+/// The publishers of the sender thread.
+struct Publishers {
+    samples: [Option<Publisher<'static>>; 5],
+    goal_status: Publisher<'static>,
+    route: Publisher<'static>,
+    map: Publisher<'static>,
+}
 
 /// What the sender thread counted.
 #[derive(Debug, Default, Clone, Copy)]
@@ -53,6 +73,10 @@ pub fn count(c: &mut ServiceCounts, s: Service) -> &mut u64 {
 /// The sink side: encodes and queues.
 pub struct Egress {
     tx: Option<SyncSender<Item>>,
+    /// Route and map buffers the sender thread has put and handed back.
+    free: Receiver<LargeBuffer>,
+    /// A buffer whose sample the full queue refused.
+    spare: Option<LargeBuffer>,
     sender: Option<JoinHandle<SendCounts>>,
     outbound: [bool; 5],
     last_seq: [u64; 5],
@@ -61,23 +85,34 @@ pub struct Egress {
     out_queue_full: u64,
 }
 
-fn send(
-    publishers: [Option<Publisher<'static>>; 5],
-    goal_status: Publisher<'static>,
-    rx: Receiver<Item>,
-) -> SendCounts {
+fn send(publishers: Publishers, rx: Receiver<Item>, free: SyncSender<LargeBuffer>) -> SendCounts {
     let mut c = SendCounts::default();
     // Ends when the sink side is dropped and the queue is empty.
-    while let Ok((lane, len, bytes)) = rx.recv() {
-        let p = match lane {
-            Lane::Sample(service) => publishers[service.index()].as_ref(),
-            Lane::GoalStatus => Some(&goal_status),
+    while let Ok(item) = rx.recv() {
+        let (lane, put) = {
+            let (lane, bytes) = match &item {
+                Item::Small(lane, len, bytes) => (*lane, &bytes[..*len]),
+                Item::Large(lane, len, bytes) => (*lane, &bytes[..*len]),
+            };
+            let p = match lane {
+                Lane::Sample(service) => publishers.samples[service.index()].as_ref(),
+                Lane::GoalStatus => Some(&publishers.goal_status),
+                Lane::Route => Some(&publishers.route),
+                Lane::Map => Some(&publishers.map),
+            };
+            let Some(p) = p else { continue };
+            (lane, p.put(bytes).wait())
         };
-        let Some(p) = p else { continue };
-        match (p.put(&bytes[..len]).wait(), lane) {
+        match (put, lane) {
             (Ok(()), Lane::Sample(service)) => *count(&mut c.published, service) += 1,
             (Ok(()), Lane::GoalStatus) => c.goal_statuses += 1,
+            (Ok(()), Lane::Route) => c.published.route += 1,
+            (Ok(()), Lane::Map) => c.published.map += 1,
             (Err(_), _) => c.put_errors += 1,
+        }
+        if let Item::Large(_, _, buffer) = item {
+            // The pool has room for every buffer it started with.
+            let _ = free.try_send(buffer);
         }
     }
     c
@@ -102,8 +137,9 @@ fn declare_publisher(
 }
 
 impl Egress {
-    /// Declares `<prefix>/<service>` for every service whose producer runs on this host, and
-    /// `<prefix>/goal_status`, and starts the sender thread.
+    /// Declares `<prefix>/<service>` for every service whose producer runs on this host,
+    /// `<prefix>/goal_status`, `<prefix>/route` and `<prefix>/map`, and starts the sender
+    /// thread.
     pub fn declare(
         session: &zenoh::Session,
         prefix: &str,
@@ -115,18 +151,35 @@ impl Egress {
             publishers[s.index()] = Some(declare_publisher(session, s.key(prefix), s.encoding())?);
             outbound[s.index()] = true;
         }
-        let goal_status = declare_publisher(
-            session,
-            goal_status_key(prefix),
-            octet_stream(GOAL_STATUS_SCHEMA),
-        )?;
+        let publishers = Publishers {
+            samples: publishers,
+            goal_status: declare_publisher(
+                session,
+                goal_status_key(prefix),
+                octet_stream(GOAL_STATUS_SCHEMA),
+            )?,
+            route: declare_publisher(session, route_key(prefix), octet_stream(ROUTE_SCHEMA))?,
+            map: declare_publisher(session, map_key(prefix), octet_stream(MAP_SCHEMA))?,
+        };
         let (tx, rx) = sync_channel(QUEUE);
+        let (free_tx, free) = sync_channel(LARGE_BUFFERS);
+        for _ in 0..LARGE_BUFFERS {
+            let buffer: LargeBuffer = vec![0u8; MAX_VALID_WIRE_BYTES]
+                .into_boxed_slice()
+                .try_into()
+                .map_err(|_| BridgeError::Sink("a route buffer of the wrong size".into()))?;
+            free_tx
+                .try_send(buffer)
+                .map_err(|_| BridgeError::Sink("the route buffers' pool is full".into()))?;
+        }
         let sender = std::thread::Builder::new()
             .name("zenoh-out".into())
-            .spawn(move || send(publishers, goal_status, rx))
+            .spawn(move || send(publishers, rx, free_tx))
             .map_err(|e| BridgeError::Sink(format!("cannot start the sender thread: {e}")))?;
         Ok(Self {
             tx: Some(tx),
+            free,
+            spare: None,
             sender: Some(sender),
             outbound,
             last_seq: [0; 5],
@@ -160,6 +213,11 @@ impl SampleSink for Egress {
         sample: &T,
         _now_ns: u64,
     ) -> Result<(), Box<dyn Error>> {
+        match T::SERVICE {
+            services::ROUTE => return self.put_valid(Lane::Route, sample),
+            services::MAP => return self.put_valid(Lane::Map, sample),
+            _ => {}
+        }
         let Some(service) = Service::of_iceoryx2_name(T::SERVICE) else {
             return Ok(());
         };
@@ -176,7 +234,7 @@ impl SampleSink for Egress {
         self.last_seq[i] = seq;
         let len = encode(sample, &mut self.buf)?.len();
         let Some(tx) = &self.tx else { return Ok(()) };
-        match tx.try_send((Lane::Sample(service), len, self.buf)) {
+        match tx.try_send(Item::Small(Lane::Sample(service), len, self.buf)) {
             Ok(()) => {}
             Err(TrySendError::Full(_)) => self.out_queue_full += 1,
             Err(TrySendError::Disconnected(_)) => {
@@ -197,9 +255,37 @@ impl Egress {
     pub fn put_goal_status(&mut self, status: &GoalStatusSample) -> Result<(), Box<dyn Error>> {
         let len = encode(status, &mut self.buf)?.len();
         let Some(tx) = &self.tx else { return Ok(()) };
-        match tx.try_send((Lane::GoalStatus, len, self.buf)) {
+        match tx.try_send(Item::Small(Lane::GoalStatus, len, self.buf)) {
             Ok(()) => Ok(()),
             Err(TrySendError::Full(_)) => {
+                self.out_queue_full += 1;
+                Ok(())
+            }
+            Err(TrySendError::Disconnected(_)) => Err("the Zenoh sender thread ended".into()),
+        }
+    }
+}
+
+impl Egress {
+    /// Queues a route or map in a free buffer of the pool (none free: dropped and counted in
+    /// `out_queue_full`).
+    fn put_valid<T: Sample + serde::Serialize>(
+        &mut self,
+        lane: Lane,
+        sample: &T,
+    ) -> Result<(), Box<dyn Error>> {
+        let Some(mut buffer) = self.spare.take().or_else(|| self.free.try_recv().ok()) else {
+            self.out_queue_full += 1;
+            return Ok(());
+        };
+        let len = encode_valid(sample, &mut buffer)?.len();
+        let Some(tx) = &self.tx else { return Ok(()) };
+        match tx.try_send(Item::Large(lane, len, buffer)) {
+            Ok(()) => Ok(()),
+            Err(TrySendError::Full(item)) => {
+                if let Item::Large(_, _, buffer) = item {
+                    self.spare = Some(buffer);
+                }
                 self.out_queue_full += 1;
                 Ok(())
             }

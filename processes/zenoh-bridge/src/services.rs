@@ -104,6 +104,21 @@ pub const GOAL_SCHEMA: &str = "apfnav.GoalSample.v1";
 /// The schema (type name) of a goal state on `<key_prefix>/goal_status`.
 pub const GOAL_STATUS_SCHEMA: &str = "apfnav.GoalStatusSample.v2";
 
+/// The schema (type name) of the route variant's route on `<key_prefix>/route`.
+pub const ROUTE_SCHEMA: &str = "apfnav.RouteSample.v1";
+/// The schema (type name) of the route variant's map on `<key_prefix>/map`.
+pub const MAP_SCHEMA: &str = "apfnav.MapSample.v1";
+
+/// Where this host's bridge puts the route its planner follows (put only, never taken).
+pub fn route_key(prefix: &str) -> String {
+    format!("{prefix}/route")
+}
+
+/// Where this host's bridge puts the map its planner's route is planned on.
+pub fn map_key(prefix: &str) -> String {
+    format!("{prefix}/map")
+}
+
 /// Where a peer sends goal requests to this host's run.
 pub fn goal_key(prefix: &str) -> String {
     format!("{prefix}/goal")

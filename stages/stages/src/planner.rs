@@ -289,6 +289,11 @@ impl PlannerStage {
         self.route.as_mut().and_then(RouteMemory::take_sample)
     }
 
+    /// The cycle of the last step.
+    pub fn last_cycle(&self) -> u64 {
+        self.goals.last_cycle()
+    }
+
     /// The route variant's memory (its map, route and replans); `None` for the other variants.
     pub fn route(&self) -> Option<&RouteMemory> {
         self.route.as_ref()

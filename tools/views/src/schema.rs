@@ -261,6 +261,31 @@ pub fn for_service(service: &str) -> Option<(&'static str, Value)> {
                 }),
             ),
         ),
+        services::MAP => (
+            "apfnav.MapSample.v1",
+            object(
+                "MapSample",
+                "the map the route variant plans on, decimated: on the first cycle, then when it changed (at most every few cycles)",
+                json!({
+                    "header": header(),
+                    "source": integer("1 the known world rasterised, 2 built from the scans"),
+                    "width": integer("cells per row (at most 160)"),
+                    "height": integer("rows (at most 160)"),
+                    "decimation": integer("route grid cells per map cell along each side"),
+                    "origin_x_m": number("lower-left corner of cell (0, 0), x, m"),
+                    "origin_y_m": number("lower-left corner of cell (0, 0), y, m"),
+                    "cell_m": number("side of a cell, m"),
+                    "occupied_cells": integer("cells at 100 (an obstacle to the route)"),
+                    "maps": integer("maps published in this run, this one included"),
+                    "cells": {
+                        "type": "array",
+                        "items": { "type": "integer", "minimum": -1, "maximum": 100 },
+                        "maxItems": shared_types::MAX_MAP_CELLS,
+                        "description": "row by row from the bottom: the most occupied of the grid cells each covers, percent; 100 an obstacle to the route; -1 unknown (no evidence in any)",
+                    },
+                }),
+            ),
+        ),
         _ => return None,
     })
 }
@@ -412,8 +437,10 @@ mod tests {
             Value::Number(n) => {
                 let ok = match schema["type"].as_str() {
                     Some("number") => true,
-                    Some("integer") if schema.get("minimum").is_none() => n.is_i64(),
-                    Some("integer") => n.is_u64(),
+                    Some("integer") => match schema["minimum"].as_i64() {
+                        Some(min) if min >= 0 => n.is_u64(),
+                        _ => n.is_i64(),
+                    },
                     _ => false,
                 };
                 ok.then_some(())
@@ -453,6 +480,16 @@ mod tests {
         let value = serde_json::to_value(route).expect("serialises");
         let (_, schema) = for_service(services::ROUTE).expect("a schema");
         conforms("route", &value, &schema).expect("a route with points conforms");
+        check::<shared_types::MapSample>();
+        let mut map = shared_types::MapSample {
+            width: 2,
+            height: 1,
+            ..Default::default()
+        };
+        map.cells[1] = 100;
+        let value = serde_json::to_value(map).expect("serialises");
+        let (_, schema) = for_service(services::MAP).expect("a schema");
+        conforms("map", &value, &schema).expect("a map with cells conforms");
         for s in services::ALL {
             assert!(for_service(s).is_some(), "{s} has no schema");
         }
