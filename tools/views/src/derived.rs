@@ -8,12 +8,13 @@
 //! gives a `foxglove.LaserScan` on `/scan`. A goal status that makes a goal active shows it on
 //! `/scene` (entity `current_goal`); its end, with no other goal active, removes it. A route
 //! (the route variant's, when it changes) replaces the `route` entity of `/scene` with a line
-//! through its waypoints.
+//! through its waypoints. A map (the route variant's) gives a `foxglove.Grid` on `/map`.
 
 use crate::foxglove::{self, Trail};
+use crate::grid;
 use serde_json::Value;
 use shared_types::{
-    GoalState, GoalStatusSample, PoseEstimate, PoseSample, RouteSample, Sample, ScanSample, Stamp,
+    GoalState, GoalStatusSample, MapSample, PoseEstimate, PoseSample, RouteSample, Sample, ScanSample, Stamp,
     Telemetry, STATUS_SIMULATED,
 };
 use std::any::Any;
@@ -27,16 +28,19 @@ pub enum View {
     Scene,
     /// The range sensor's scan, `foxglove.LaserScan` in the robot's frame.
     Scan,
+    /// The route variant's map, `foxglove.Grid` in the world frame.
+    Map,
 }
 
 impl View {
     /// Every view, in the order their channels are added to run.mcap.
-    pub const ALL: [View; 5] = [
+    pub const ALL: [View; 6] = [
         View::Scene,
         View::OdometryPose,
         View::TruePose,
         View::Tf,
         View::Scan,
+        View::Map,
     ];
 
     pub fn topic(self) -> &'static str {
@@ -46,6 +50,7 @@ impl View {
             View::Tf => foxglove::TF_TOPIC,
             View::Scene => foxglove::SCENE_TOPIC,
             View::Scan => foxglove::SCAN_TOPIC,
+            View::Map => grid::MAP_TOPIC,
         }
     }
 
@@ -55,6 +60,7 @@ impl View {
             View::Tf => foxglove::FRAME_TRANSFORM_SCHEMA_NAME,
             View::Scene => foxglove::SCENE_UPDATE_SCHEMA_NAME,
             View::Scan => foxglove::LASER_SCAN_SCHEMA_NAME,
+            View::Map => grid::GRID_SCHEMA_NAME,
         }
     }
 
@@ -65,6 +71,7 @@ impl View {
             View::Tf => foxglove::frame_transform_schema(),
             View::Scene => foxglove::scene_update_schema(),
             View::Scan => foxglove::laser_scan_schema(),
+            View::Map => grid::grid_schema(),
         }
     }
 }
@@ -147,6 +154,8 @@ impl Derived {
             }
         } else if let Some(route) = sample.downcast_ref::<RouteSample>() {
             emit(View::Scene, &foxglove::route_update(unix_ns, route))?;
+        } else if let Some(map) = sample.downcast_ref::<MapSample>() {
+            emit(View::Map, &grid::map_grid(unix_ns, map))?;
         }
         Ok(())
     }

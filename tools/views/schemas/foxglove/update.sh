@@ -8,6 +8,6 @@ trap 'rm -rf "$tmp"' EXIT
 node -e '
 const s = require(process.argv[1] + "/package/dist/jsonschema/index.js");
 const fs = require("fs");
-for (const n of ["FrameTransform", "PoseInFrame", "SceneUpdate", "LaserScan"])
+for (const n of ["FrameTransform", "PoseInFrame", "SceneUpdate", "LaserScan", "Grid"])
   fs.writeFileSync(process.argv[2] + "/" + n + ".json", JSON.stringify(s[n], null, 2) + "\n");
 ' "$tmp" "$here"
