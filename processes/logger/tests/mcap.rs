@@ -110,7 +110,11 @@ struct Publishers {
     goal: runtime::Output<GoalSample>,
     goal_status: runtime::Output<GoalStatusSample>,
     route: runtime::Output<shared_types::RouteSample>,
+    map: runtime::Output<shared_types::MapSample>,
 }
+
+/// The route's map on Foxglove's 3D panel.
+const MAP_TOPIC: &str = "/map";
 
 fn stamped<T: Sample>(cycle: u64) -> T {
     let mut s = T::default();
@@ -132,8 +136,8 @@ fn pose_of(c: u64, offset: f64) -> PoseSample {
     }
 }
 
-/// Messages per run of `cycles` cycles: 9 services, a `/scene` route line per route sample,
-/// `/world`, `/scene`, `/odometry/pose` and
+/// Messages per run of `cycles` cycles: 10 services, a `/scene` route line per route sample,
+/// a `/map` grid per map sample, `/world`, `/scene`, `/odometry/pose` and
 /// `/scan` per cycle, `/true/pose` per simulated (even) cycle.
 fn expected_messages(cycles: u64) -> u64 {
     // One /odometry/pose per pose, one /true/pose per simulated telemetry (every other cycle).
@@ -146,7 +150,9 @@ fn expected_messages(cycles: u64) -> u64 {
     // Each cycle's goal status makes its goal active: the current goal shown on /scene.
     let current_goal = cycles;
     let route_lines = cycles;
-    9 * cycles + route_lines + cycles + 1 + 1 + poses + poses + trail_writes + current_goal
+    let map_grids = cycles;
+    10 * cycles + route_lines + map_grids + cycles + 1 + 1 + poses + poses + trail_writes
+        + current_goal
 }
 
 impl Publishers {
@@ -161,6 +167,7 @@ impl Publishers {
             goal: bus.output().expect("output"),
             goal_status: bus.output().expect("output"),
             route: bus.output().expect("output"),
+            map: bus.output().expect("output"),
         }
     }
 
@@ -220,6 +227,16 @@ impl Publishers {
             };
             route.points[1] = shared_types::RoutePoint { x_m: 1.0, y_m: 1.0 };
             self.route.publish(route).expect("publish");
+            let mut map = shared_types::MapSample {
+                source: shared_types::MAP_SENSED,
+                width: 2,
+                height: 1,
+                decimation: 1,
+                cell_m: 0.02,
+                ..stamped(c)
+            };
+            map.cells[..2].copy_from_slice(&[0, 100]);
+            self.map.publish(map).expect("publish");
         }
     }
 }
@@ -324,6 +341,7 @@ fn every_sample_lands_in_run_mcap_with_its_schema_and_times() {
             SCENE_TOPIC,
             TF_TOPIC,
             SCAN_TOPIC,
+            MAP_TOPIC,
         ]
         .contains(&m.channel.topic.as_str())
         {
@@ -446,6 +464,11 @@ fn every_sample_lands_in_run_mcap_with_its_schema_and_times() {
         .filter(|m| m["entities"][0]["id"] == logger::foxglove::ROUTE_ID)
         .count() as u64;
     assert_eq!(route_lines, CYCLES);
+    // Each map sample as a foxglove.Grid, its cells as they were published.
+    assert_eq!(schema_of(MAP_TOPIC).0, "foxglove.Grid");
+    assert_eq!(count(MAP_TOPIC), CYCLES);
+    assert_eq!(topics[MAP_TOPIC][0]["column_count"], 2);
+    assert_eq!(topics[MAP_TOPIC][0]["data"], "AGQ=", "cells 0 and 100");
     assert_eq!(
         schema_of(TF_TOPIC).0,
         logger::foxglove::FRAME_TRANSFORM_SCHEMA_NAME
@@ -668,6 +691,10 @@ fn the_logger_adds_no_listener_to_the_cycles_path_and_loses_nothing() {
             services::ROUTE,
             bus.listener_count::<shared_types::RouteSample>(),
         ),
+        (
+            services::MAP,
+            bus.listener_count::<shared_types::MapSample>(),
+        ),
         (services::CYCLE_REPORT, bus.listener_count::<CycleReport>()),
         (services::COMMAND, bus.listener_count::<Command>()),
     ]
@@ -680,6 +707,7 @@ fn the_logger_adds_no_listener_to_the_cycles_path_and_loses_nothing() {
             (services::SETPOINT, 0),
             (services::SCAN, 0),
             (services::ROUTE, 0),
+            (services::MAP, 0),
             (services::CYCLE_REPORT, 1),
             (services::COMMAND, 1),
         ]
@@ -703,6 +731,7 @@ fn the_logger_adds_no_listener_to_the_cycles_path_and_loses_nothing() {
         "setpoint",
         "scan",
         "route",
+        "map",
         "cycle_report",
         "command",
     ] {

@@ -110,6 +110,7 @@ struct Publishers {
     goal: runtime::Output<shared_types::GoalSample>,
     goal_status: runtime::Output<shared_types::GoalStatusSample>,
     route: runtime::Output<shared_types::RouteSample>,
+    map: runtime::Output<shared_types::MapSample>,
 }
 
 fn stamped<T: Sample>(cycle: u64) -> T {
@@ -135,6 +136,7 @@ impl Publishers {
             goal: bus.output().expect("output"),
             goal_status: bus.output().expect("output"),
             route: bus.output().expect("output"),
+            map: bus.output().expect("output"),
         }
     }
 
@@ -150,6 +152,7 @@ impl Publishers {
             self.goal.publish(stamped(c)).expect("publish");
             self.goal_status.publish(stamped(c)).expect("publish");
             self.route.publish(stamped(c)).expect("publish");
+            self.map.publish(stamped(c)).expect("publish");
         }
     }
 }
