@@ -132,6 +132,7 @@ fn a_websocket_client_sees_tf_and_poses_every_cycle_of_a_live_run() {
         "/world",
         "/scan",
         "/goal_status",
+        "/map",
         "apfnav/telemetry",
         "apfnav/pose",
         "apfnav/setpoint",
@@ -141,6 +142,7 @@ fn a_websocket_client_sees_tf_and_poses_every_cycle_of_a_live_run() {
         "apfnav/goal",
         "apfnav/goal_status",
         "apfnav/route",
+        "apfnav/map",
     ];
     let mut channels: BTreeMap<String, (u64, Value)> = BTreeMap::new();
     while channels.len() < expected.len() {
@@ -254,6 +256,40 @@ fn a_websocket_client_sees_tf_and_poses_every_cycle_of_a_live_run() {
             "{topic}: {counters}"
         );
     }
+}
+
+/// The route variant in the live view, seen by the independent Python client (`websockets`):
+/// the route, and the map as a `foxglove.Grid` on `/map` whose cells are the map sample's. A
+/// known world's map never changes: one map, on the first cycle.
+#[test]
+fn the_route_variants_map_reaches_a_live_client_as_a_foxglove_grid() {
+    let out = temp_dir("foxglove-map");
+    let mut child = start_run(
+        &out,
+        &[
+            "scenario=\"scenarios/u_trap.toml\"",
+            "planner.variant=\"route\"",
+        ],
+    );
+    let o = Command::new("python3")
+        .arg(repo().join("tests/foxglove_ws_client.py"))
+        .arg(&out)
+        .arg("--route")
+        .output()
+        .expect("python3 runs");
+    let status = child.wait().expect("launcher exits");
+    assert!(
+        o.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stderr),
+        String::from_utf8_lossy(&o.stdout)
+    );
+    println!("{}", String::from_utf8_lossy(&o.stdout).trim());
+    assert!(status.success(), "{status}");
+    let summary = read_json(&out.join("summary.json")).expect("summary.json");
+    let sent = &summary["processes"]["foxglove"]["facts"]["counters"]["sent_by_topic"];
+    assert_eq!(sent["/map"], 1, "{sent}");
+    assert_eq!(sent["apfnav/map"], 1, "{sent}");
 }
 
 #[test]

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """An independent Foxglove WebSocket client (PyPI `websockets`, not the Foxglove SDK) against a
 live run of the bridge: `apf-nav --swap foxglove=builtin --set foxglove.wait_for_client=true
---out DIR ...` started in the background, then `foxglove_ws_client.py DIR`.
+--out DIR ...` started in the background, then `foxglove_ws_client.py DIR [--route]`.
 
 It waits for DIR/foxglove.addr, connects with the `foxglove.sdk.v1` subprotocol (the SDK's name
 for foxglove.websocket.v1), checks serverInfo (read-only: no publish/services/parameters) and the
@@ -10,10 +10,14 @@ at the run's end. Each /tf and pose message is put in the cycle of the sample th
 before it (apfnav/telemetry or apfnav/pose, which carry header.cycle); every cycle of the run must
 have one of each. Every message of every channel is validated against the JSON schema its
 channel advertised (for the Foxglove topics, the official schemas vendored in tools/views). Then
-it compares its counts with the bridge's own (summary.json). Exit 1 on any
-failure.
+it compares its counts with the bridge's own (summary.json). With `--route` (a run of the route
+variant) it also expects the route and the map: at least one `/map` foxglove.Grid, each in the
+world frame with `row_stride * rows` bytes of INT8 occupancy decoding to -1..100, its cells the
+ones of the apfnav/map sample sent just before it, and obstacles (100) in the last one. Exit 1 on
+any failure.
 """
 
+import base64
 import json
 import struct
 import sys
@@ -32,6 +36,7 @@ EXPECTED = {
     "/world": "apfnav.World.v1",
     "/scan": "foxglove.LaserScan",
     "/goal_status": "apfnav.GoalStatus.v1",
+    "/map": "foxglove.Grid",
     "apfnav/telemetry": None,
     "apfnav/pose": None,
     "apfnav/setpoint": None,
@@ -41,6 +46,7 @@ EXPECTED = {
     "apfnav/goal": None,
     "apfnav/goal_status": None,
     "apfnav/route": None,
+    "apfnav/map": None,
 }
 
 
@@ -57,10 +63,32 @@ def wait_for(path, what, timeout_s):
         time.sleep(0.05)
 
 
+def check_grid(grid, sample):
+    """A /map grid: in the world frame, INT8 occupancy, the cells of its map sample."""
+    if sample is None:
+        fail("a /map grid came before any apfnav/map sample")
+    if grid["frame_id"] != "world":
+        fail(f"/map in frame {grid['frame_id']!r}")
+    if grid["fields"] != [{"name": "occupancy", "offset": 0, "type": 2}]:
+        fail(f"/map fields {grid['fields']}")
+    data = base64.b64decode(grid["data"])
+    width, height = grid["column_count"], sample["height"]
+    if grid["cell_stride"] != 1 or grid["row_stride"] != width or len(data) != width * height:
+        fail(f"/map: {len(data)} bytes for {width} x {height} cells")
+    cells = [b - 256 if b > 127 else b for b in data]
+    if any(c < -1 or c > 100 for c in cells):
+        fail("/map: a cell outside -1..100")
+    if cells != sample["cells"] or width != sample["width"]:
+        fail("/map: its cells are not the ones of the map sample before it")
+    if abs(grid["cell_size"]["x"] - sample["cell_m"]) > 1e-12:
+        fail(f"/map: cell size {grid['cell_size']} for {sample['cell_m']} m")
+
+
 def main():
-    if len(sys.argv) != 2:
-        fail("usage: foxglove_ws_client.py RUN_DIR")
+    if len(sys.argv) not in (2, 3) or (len(sys.argv) == 3 and sys.argv[2] != "--route"):
+        fail("usage: foxglove_ws_client.py RUN_DIR [--route]")
     run_dir = Path(sys.argv[1])
+    route = len(sys.argv) == 3
     # Generous: the launcher may still be building or starting on a loaded machine.
     wait_for(run_dir / "foxglove.addr", "the bridge's address", 600)
     address = (run_dir / "foxglove.addr").read_text().strip()
@@ -98,6 +126,8 @@ def main():
         received = {t: 0 for t in topics}
         per_cycle = {k: set() for k in ("tf base_link", "tf base_link_estimate", "/true/pose", "/odometry/pose")}
         telemetry_cycle = pose_cycle = None
+        map_sample = None
+        grids = []
         while True:
             try:
                 frame = ws.recv(timeout=120)
@@ -116,6 +146,11 @@ def main():
                 telemetry_cycle = v["header"]["cycle"]
             elif topic == "apfnav/pose":
                 pose_cycle = v["header"]["cycle"]
+            elif topic == "apfnav/map":
+                map_sample = v
+            elif topic == "/map":
+                check_grid(v, map_sample)
+                grids.append(v)
             elif topic == "/true/pose":
                 per_cycle["/true/pose"].add(telemetry_cycle)
             elif topic == "/odometry/pose":
@@ -136,13 +171,24 @@ def main():
         if missing:
             fail(f"{name}: no message in cycles {missing}")
     counters = summary["processes"]["foxglove"]["facts"]["counters"]
+    if route:
+        if received["apfnav/route"] < 1:
+            fail("the route variant ran but no route came")
+        if not grids:
+            fail("the route variant ran but no /map grid came")
+        last = base64.b64decode(grids[-1]["data"])
+        if not any(b == 100 for b in last):
+            fail("the last /map shows no obstacle")
+        if received["/map"] != received["apfnav/map"]:
+            fail(f"{received['/map']} /map grids for {received['apfnav/map']} map samples")
     for topic in ("/tf", "/odometry/pose", "apfnav/telemetry", "apfnav/pose"):
         if counters["sent_by_topic"][topic] != received[topic]:
             fail(f"{topic}: bridge sent {counters['sent_by_topic'][topic]}, client got {received[topic]}")
     print(
         f"foxglove_ws_client: ok: {uri}, {cycles} cycles, every cycle had /tf and both poses; "
         f"received {received['/tf']} /tf, {received['/odometry/pose']} /odometry/pose, "
-        f"{received['apfnav/telemetry']} telemetry; bridge missed {counters['missed']}"
+        f"{received['apfnav/telemetry']} telemetry, {received['/map']} /map; "
+        f"bridge missed {counters['missed']}"
     )
 
 

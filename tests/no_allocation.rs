@@ -316,7 +316,8 @@ fn the_sensed_steps_allocate_nothing() {
 /// The route variant on a sensed world: each scan into the log-odds map, the checks of the
 /// route ahead, and the replans they call for (u_trap_sensed replans several times on the way
 /// round), over the whole mission from its first cycle, allocate nothing: the planner sized its
-/// map, search and route buffers when it was built.
+/// map, search and route buffers when it was built. Filling the map sample after each step
+/// (what the planner process publishes on `apfnav/map`) allocates nothing either.
 #[test]
 fn the_sensed_route_steps_and_their_replans_allocate_nothing() {
     let path =
@@ -334,6 +335,8 @@ fn the_sensed_route_steps_and_their_replans_allocate_nothing() {
     let mut odometry = OdometryStage::new(opts.odometry_config(&scenario));
     let mut planner = PlannerStage::new(opts.planner_config(&scenario), &scenario);
     let planner_replans_at_start = planner.route().map_or(0, stages::RouteMemory::replans);
+    // The map sample the planner's hook fills after each step, in place.
+    let mut map = Box::<shared_types::MapSample>::default();
     let mut cycle = |count: bool| {
         counting(count);
         let t = mcu.run_cycle();
@@ -342,6 +345,8 @@ fn the_sensed_route_steps_and_their_replans_allocate_nothing() {
         let s = planner
             .step_sensed(&p, &scan)
             .expect("finite pose and scan");
+        let memory = planner.route().expect("the route variant");
+        assert!(stages::fill_map_sample(memory, p.header.cycle, &mut map));
         mcu.receive(&s).expect("finite setpoint");
         counting(false);
         (s, planner.route().map_or(0, stages::RouteMemory::replans))

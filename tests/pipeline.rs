@@ -659,6 +659,26 @@ fn the_route_variant_leaves_the_u_trap_through_the_pipeline_as_in_process() {
     let dir = PathBuf::from(s["run_dir"].as_str().expect("run_dir"));
     let planner_log = std::fs::read_to_string(dir.join("logs/planner.log")).expect("planner log");
     assert!(planner_log.contains("waypoints planned"), "{planner_log}");
+    // The known world's map never changes: one map sample, from the first cycle, showing the
+    // U's walls; in run.mcap once, and once as a foxglove.Grid.
+    let maps = logged_maps(&dir);
+    assert_eq!(maps.len(), 1, "one map: {:?}", maps.len());
+    assert_eq!(maps[0]["source"], shared_types::MAP_KNOWN);
+    assert_eq!(maps[0]["maps"], 1);
+    assert!(maps[0]["occupied_cells"].as_u64() > Some(0), "{}", maps[0]["occupied_cells"]);
+    let topics = mcap_topics(&dir);
+    assert_eq!(topics["apfnav/map"].1, 1, "{topics:?}");
+    assert_eq!(topics["/map"].1, 1, "{topics:?}");
+}
+
+/// The map samples of a run's log (`log/map.jsonl`), in order.
+fn logged_maps(dir: &Path) -> Vec<Value> {
+    std::fs::read_to_string(dir.join("log/map.jsonl"))
+        .expect("map.jsonl")
+        .lines()
+        .map(|l| serde_json::from_str::<Value>(l).expect("JSON"))
+        .map(|m| m["sample"].clone())
+        .collect()
 }
 
 /// The route variant on a sensed world through the launcher: the planner process maps each
@@ -715,6 +735,25 @@ fn the_route_variant_maps_a_sensed_u_trap_from_the_scans_and_leaves_it_as_in_pro
     }
     let topics = mcap_topics(&dir);
     assert_eq!(topics["apfnav/route"].1, routes.len() as u64, "{topics:?}");
+    // The map from the scans: the first cycle's, then published as the scans change it, never
+    // twice within MAP_EVERY_CYCLES (5) cycles; its obstacles and its known part grow as the
+    // walls come into view, and every sample is in run.mcap and on /map.
+    let maps = logged_maps(&dir);
+    let cycles = s["cycles"].as_u64().expect("cycles");
+    assert!(maps.len() >= 3, "{} maps", maps.len());
+    assert!((maps.len() as u64) <= cycles / 5 + 1, "{} maps in {cycles} cycles", maps.len());
+    let at: Vec<u64> = maps.iter().filter_map(|m| m["header"]["cycle"].as_u64()).collect();
+    assert!(at.windows(2).all(|w| w[1] >= w[0] + 5), "map cycles {at:?}");
+    let occupied: Vec<u64> = maps.iter().filter_map(|m| m["occupied_cells"].as_u64()).collect();
+    println!("maps at cycles {at:?}, occupied cells {occupied:?}");
+    assert_eq!(maps[0]["source"], shared_types::MAP_SENSED);
+    assert!(occupied[0] < occupied[occupied.len() - 1], "{occupied:?}");
+    let seen = |m: &Value| {
+        m["cells"].as_array().expect("cells").iter().filter(|c| c.as_i64() != Some(-1)).count()
+    };
+    assert!(seen(&maps[0]) < seen(&maps[maps.len() - 1]), "the known part grows");
+    assert_eq!(topics["apfnav/map"].1, maps.len() as u64, "{topics:?}");
+    assert_eq!(topics["/map"].1, maps.len() as u64, "{topics:?}");
 }
 
 /// The shipped tour of three waypoints and the goal through the real pipeline (lockstep), as

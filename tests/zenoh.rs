@@ -993,3 +993,68 @@ fn goals_from_a_python_zenoh_peer_are_reached_preempted_and_refused_in_a_held_ru
     assert_eq!(n(&goals["received"]), 5, "{goals}");
     assert_eq!(n(&goals["refused_invalid"]), 1, "{goals}");
 }
+
+/// The route variant's route and map reach an independent peer (PyPI eclipse-zenoh, decoding
+/// the documented layout): a sensed world, so the map changes as the scans see the walls.
+#[test]
+fn the_route_and_the_map_reach_a_python_zenoh_client() {
+    let (port, keys) = (free_port(), prefixes());
+    let out = temp_dir("zenoh-route");
+    let ready = temp_dir("zenoh-route-ready").join("ready");
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    // The client listens and subscribes first; the run's bridge connects to it.
+    let client = Command::new("python3")
+        .arg(repo().join("tests/zenoh_client.py"))
+        .arg(&out)
+        .arg(&endpoint)
+        .arg(&ready)
+        .arg(&keys.0)
+        .arg("--route")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("python3 runs");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !ready.exists() {
+        assert!(Instant::now() < deadline, "the Python client never got ready");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let o = Command::new(EXE)
+        .arg("--config")
+        .arg(repo().join("launch.toml"))
+        .arg("--out")
+        .arg(&out)
+        .args(["--quiet", "--max-duration", "300s"])
+        .args(["--swap", "zenoh=builtin"])
+        .args(["--set", "sim.lockstep=true"])
+        .args(["--set", "scenario=\"scenarios/u_trap_sensed.toml\""])
+        .args(["--set", "planner.variant=\"route\""])
+        .args(["--set", &format!("zenoh.key_prefix=\"{}\"", keys.0)])
+        .args(["--set", &format!("zenoh.peer_prefix=\"{}\"", keys.1)])
+        .args(["--set", "zenoh.listen=[]"])
+        .args(["--set", &format!("zenoh.connect={}", toml_list(&endpoint))])
+        .output()
+        .expect("launcher runs");
+    let client = client.wait_with_output().expect("the client ends");
+    let said = String::from_utf8_lossy(&client.stdout).to_string();
+    let s = summary(&out);
+    assert_eq!(o.status.code(), Some(0), "{}", describe(&o));
+    assert!(
+        client.status.success(),
+        "{said}{}",
+        String::from_utf8_lossy(&client.stderr)
+    );
+    println!("{}", said.trim());
+    assert_eq!(s["end_reason"], "goal_reached");
+    let lines = |name: &str| {
+        std::fs::read_to_string(out.join("log").join(name))
+            .map(|t| t.lines().count() as u64)
+            .unwrap_or(0)
+    };
+    // Every route and map the planner published was put: as many as the logger logged.
+    let published = &counters(&s, "zenoh")["published"];
+    assert_eq!(n(&published["route"]), lines("route.jsonl"), "{published}");
+    assert_eq!(n(&published["map"]), lines("map.jsonl"), "{published}");
+    assert!(n(&published["map"]) >= 2, "{published}");
+    assert_eq!(counters(&s, "zenoh")["out_queue_full"], 0, "{s}");
+}

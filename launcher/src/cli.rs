@@ -368,6 +368,9 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
                     for f in files {
                         outln!("{}", f.display());
                     }
+                    for why in export::not_exported(&run) {
+                        runtime::say!("{why}");
+                    }
                     0
                 }
                 Err(e) => {

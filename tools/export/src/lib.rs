@@ -149,6 +149,26 @@ fn seconds_since(t0_ns: u64, t_ns: u64) -> f64 {
     (t_ns as i128 - t0_ns as i128) as f64 / 1e9
 }
 
+/// The log file of the route's maps (`apfnav/map`), which [`export_csv`] writes no CSV for.
+pub const MAP_LOG: &str = "log/map.jsonl";
+
+/// Why the run in `run_dir` has channels [`export_csv`] leaves out, one line each (empty when
+/// it has none): a map is a grid of up to 160 x 160 cells per sample, not a row of fields.
+pub fn not_exported(run_dir: &Path) -> Vec<String> {
+    let maps = run_dir.join(MAP_LOG);
+    if maps.is_file() {
+        vec![format!(
+            "{}: the route's maps are not exported as CSV (each is a grid of up to 160 x 160 \
+             cells, not a row of fields); read them from that file (`cells`, row by row from \
+             the bottom, with `width`, `origin_x_m`, `origin_y_m`, `cell_m`) or from run.mcap's \
+             apfnav/map",
+            maps.display()
+        )]
+    } else {
+        Vec::new()
+    }
+}
+
 /// Writes one CSV file per channel of the run in `run_dir` (its `log/*.jsonl`, or its MCAP
 /// files when it has no `log/`) into `out_dir` (created if needed) and returns their paths.
 /// A channel without samples gets a file with the header row only.

@@ -419,3 +419,21 @@ fn without_a_log_directory_the_mcap_files_of_every_logger_instance_are_read_in_o
     let (_, rows) = read_csv(&files[0]);
     assert!((7..=9).contains(&rows.len()), "{} rows", rows.len());
 }
+
+/// A run with maps exports its CSV files all the same and says why its maps are not among them,
+/// naming the file they are in; a run without says nothing.
+#[test]
+fn a_run_with_maps_says_why_they_are_not_exported() {
+    let run = tempfile::tempdir().expect("temp dir");
+    synthetic_run(run.path());
+    assert_eq!(export::not_exported(run.path()), Vec::<String>::new());
+    std::fs::write(run.path().join(export::MAP_LOG), "").expect("map log");
+    let why = export::not_exported(run.path());
+    assert_eq!(why.len(), 1, "{why:?}");
+    assert!(why[0].contains("log/map.jsonl") && why[0].contains("not exported"), "{why:?}");
+    let out = tempfile::tempdir().expect("temp dir");
+    assert_eq!(
+        export_csv(run.path(), out.path()).expect("export").len(),
+        CSV_FILES.len()
+    );
+}
