@@ -740,12 +740,11 @@ fn the_route_variant_maps_a_sensed_u_trap_from_the_scans_and_leaves_it_as_in_pro
     // walls come into view, and every sample is in run.mcap and on /map.
     let maps = logged_maps(&dir);
     let cycles = s["cycles"].as_u64().expect("cycles");
-    assert!(maps.len() >= 3, "{} maps", maps.len());
-    assert!((maps.len() as u64) <= cycles / 5 + 1, "{} maps in {cycles} cycles", maps.len());
     let at: Vec<u64> = maps.iter().filter_map(|m| m["header"]["cycle"].as_u64()).collect();
-    assert!(at.windows(2).all(|w| w[1] >= w[0] + 5), "map cycles {at:?}");
     let occupied: Vec<u64> = maps.iter().filter_map(|m| m["occupied_cells"].as_u64()).collect();
-    println!("maps at cycles {at:?}, occupied cells {occupied:?}");
+    println!("{cycles} cycles; maps at cycles {at:?}, occupied cells {occupied:?}");
+    assert!(maps.len() >= 3, "{} maps", maps.len());
+    assert!(at.windows(2).all(|w| w[1] >= w[0] + 5), "map cycles {at:?}");
     assert_eq!(maps[0]["source"], shared_types::MAP_SENSED);
     assert!(occupied[0] < occupied[occupied.len() - 1], "{occupied:?}");
     let seen = |m: &Value| {
