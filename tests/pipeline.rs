@@ -665,7 +665,11 @@ fn the_route_variant_leaves_the_u_trap_through_the_pipeline_as_in_process() {
     assert_eq!(maps.len(), 1, "one map: {:?}", maps.len());
     assert_eq!(maps[0]["source"], shared_types::MAP_KNOWN);
     assert_eq!(maps[0]["maps"], 1);
-    assert!(maps[0]["occupied_cells"].as_u64() > Some(0), "{}", maps[0]["occupied_cells"]);
+    assert!(
+        maps[0]["occupied_cells"].as_u64() > Some(0),
+        "{}",
+        maps[0]["occupied_cells"]
+    );
     let topics = mcap_topics(&dir);
     assert_eq!(topics["apfnav/map"].1, 1, "{topics:?}");
     assert_eq!(topics["/map"].1, 1, "{topics:?}");
@@ -740,17 +744,31 @@ fn the_route_variant_maps_a_sensed_u_trap_from_the_scans_and_leaves_it_as_in_pro
     // walls come into view, and every sample is in run.mcap and on /map.
     let maps = logged_maps(&dir);
     let cycles = s["cycles"].as_u64().expect("cycles");
-    let at: Vec<u64> = maps.iter().filter_map(|m| m["header"]["cycle"].as_u64()).collect();
-    let occupied: Vec<u64> = maps.iter().filter_map(|m| m["occupied_cells"].as_u64()).collect();
+    let at: Vec<u64> = maps
+        .iter()
+        .filter_map(|m| m["header"]["cycle"].as_u64())
+        .collect();
+    let occupied: Vec<u64> = maps
+        .iter()
+        .filter_map(|m| m["occupied_cells"].as_u64())
+        .collect();
     println!("{cycles} cycles; maps at cycles {at:?}, occupied cells {occupied:?}");
     assert!(maps.len() >= 3, "{} maps", maps.len());
     assert!(at.windows(2).all(|w| w[1] >= w[0] + 5), "map cycles {at:?}");
     assert_eq!(maps[0]["source"], shared_types::MAP_SENSED);
     assert!(occupied[0] < occupied[occupied.len() - 1], "{occupied:?}");
     let seen = |m: &Value| {
-        m["cells"].as_array().expect("cells").iter().filter(|c| c.as_i64() != Some(-1)).count()
+        m["cells"]
+            .as_array()
+            .expect("cells")
+            .iter()
+            .filter(|c| c.as_i64() != Some(-1))
+            .count()
     };
-    assert!(seen(&maps[0]) < seen(&maps[maps.len() - 1]), "the known part grows");
+    assert!(
+        seen(&maps[0]) < seen(&maps[maps.len() - 1]),
+        "the known part grows"
+    );
     assert_eq!(topics["apfnav/map"].1, maps.len() as u64, "{topics:?}");
     assert_eq!(topics["/map"].1, maps.len() as u64, "{topics:?}");
 }

@@ -1016,7 +1016,10 @@ fn the_route_and_the_map_reach_a_python_zenoh_client() {
         .expect("python3 runs");
     let deadline = Instant::now() + Duration::from_secs(60);
     while !ready.exists() {
-        assert!(Instant::now() < deadline, "the Python client never got ready");
+        assert!(
+            Instant::now() < deadline,
+            "the Python client never got ready"
+        );
         std::thread::sleep(Duration::from_millis(50));
     }
     let o = Command::new(EXE)

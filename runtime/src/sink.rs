@@ -7,8 +7,7 @@
 use crate::{Bus, Clock, FdWaiter, Input, RuntimeError, Termination, Unnotified};
 use shared_types::{
     Command, CycleReport, GoalSample, GoalStatusSample, MapSample, PoseEstimate, RouteSample,
-    Sample,
-    ScanSample, SetpointSample, Telemetry,
+    Sample, ScanSample, SetpointSample, Telemetry,
 };
 use std::error::Error;
 use std::time::Duration;

@@ -100,7 +100,10 @@ impl MapSample {
                 return refuse(field, f64::from(side));
             }
         }
-        for (field, v) in [("origin_x_m", self.origin_x_m), ("origin_y_m", self.origin_y_m)] {
+        for (field, v) in [
+            ("origin_x_m", self.origin_x_m),
+            ("origin_y_m", self.origin_y_m),
+        ] {
             if !v.is_finite() {
                 return refuse(field, v);
             }

@@ -151,7 +151,15 @@ fn expected_messages(cycles: u64) -> u64 {
     let current_goal = cycles;
     let route_lines = cycles;
     let map_grids = cycles;
-    10 * cycles + route_lines + map_grids + cycles + 1 + 1 + poses + poses + trail_writes
+    10 * cycles
+        + route_lines
+        + map_grids
+        + cycles
+        + 1
+        + 1
+        + poses
+        + poses
+        + trail_writes
         + current_goal
 }
 

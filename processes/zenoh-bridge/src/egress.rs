@@ -38,7 +38,9 @@ enum Lane {
 
 type LargeBuffer = Box<[u8; MAX_VALID_WIRE_BYTES]>;
 
-/// One encoded sample: its lane, length and bytes (a route or map in a pool's buffer).
+/// One encoded sample: its lane, length and bytes (a route or map in a pool's buffer). The
+/// samples are the common case and travel inline: boxing them would allocate per sample.
+#[allow(clippy::large_enum_variant)]
 enum Item {
     Small(Lane, usize, [u8; MAX_WIRE_BYTES]),
     Large(Lane, usize, LargeBuffer),

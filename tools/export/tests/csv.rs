@@ -430,7 +430,10 @@ fn a_run_with_maps_says_why_they_are_not_exported() {
     std::fs::write(run.path().join(export::MAP_LOG), "").expect("map log");
     let why = export::not_exported(run.path());
     assert_eq!(why.len(), 1, "{why:?}");
-    assert!(why[0].contains("log/map.jsonl") && why[0].contains("not exported"), "{why:?}");
+    assert!(
+        why[0].contains("log/map.jsonl") && why[0].contains("not exported"),
+        "{why:?}"
+    );
     let out = tempfile::tempdir().expect("temp dir");
     assert_eq!(
         export_csv(run.path(), out.path()).expect("export").len(),

@@ -14,8 +14,8 @@ use crate::foxglove::{self, Trail};
 use crate::grid;
 use serde_json::Value;
 use shared_types::{
-    GoalState, GoalStatusSample, MapSample, PoseEstimate, PoseSample, RouteSample, Sample, ScanSample, Stamp,
-    Telemetry, STATUS_SIMULATED,
+    GoalState, GoalStatusSample, MapSample, PoseEstimate, PoseSample, RouteSample, Sample,
+    ScanSample, Stamp, Telemetry, STATUS_SIMULATED,
 };
 use std::any::Any;
 
