@@ -292,6 +292,72 @@ fn the_route_variants_map_reaches_a_live_client_as_a_foxglove_grid() {
     assert_eq!(sent["apfnav/map"], 1, "{sent}");
 }
 
+/// The protocol has no latched messages and a known world's map comes once, on the first
+/// cycle: a client that subscribes to `/map` later gets the last map sent again.
+#[test]
+fn a_client_that_subscribes_after_the_map_came_gets_it() {
+    let out = temp_dir("foxglove-late-map");
+    let mut c = Command::new(EXE);
+    c.arg("--config")
+        .arg(repo().join("launch.toml"))
+        .arg("--out")
+        .arg(&out)
+        .args(["--quiet", "--max-duration", "120s"])
+        .args(["--swap", "foxglove=builtin"])
+        .args(["--set", "foxglove.bind=\"127.0.0.1:0\""])
+        .args(["--set", "mission.hold=true"])
+        .args(["--set", "scenario=\"scenarios/u_trap.toml\""])
+        .args(["--set", "planner.variant=\"route\""])
+        .stdout(std::process::Stdio::null());
+    let mut child = c.spawn().expect("launcher starts");
+    let address = wait_address(&out, &mut child);
+    // The logger has the map: the bridge sent it, to nobody.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while std::fs::metadata(out.join("log/map.jsonl")).map_or(0, |m| m.len()) == 0 {
+        assert!(Instant::now() < deadline, "no map was logged");
+        assert!(child.try_wait().expect("poll").is_none(), "the run ended");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let mut ws = connect(&address);
+    let mut map_channel = None;
+    while map_channel.is_none() {
+        let m = next_json(&mut ws);
+        if m["op"] == "advertise" {
+            map_channel = m["channels"]
+                .as_array()
+                .expect("channels")
+                .iter()
+                .find(|c| c["topic"] == "/map")
+                .and_then(|c| c["id"].as_u64());
+        }
+    }
+    ws.send(Message::text(
+        json!({ "op": "subscribe", "subscriptions": [{ "id": 0, "channelId": map_channel }] })
+            .to_string(),
+    ))
+    .expect("subscribe");
+    // The bridge wakes at least every 100 ms: the map comes within far less than this.
+    if let tungstenite::stream::MaybeTlsStream::Plain(tcp) = ws.get_mut() {
+        tcp.set_read_timeout(Some(Duration::from_secs(30)))
+            .expect("read timeout");
+    }
+    let grid = loop {
+        match ws.read().expect("the map within 30 s") {
+            Message::Binary(b) => {
+                if let Some((0, v)) = message_data(&b) {
+                    break v;
+                }
+            }
+            _ => continue,
+        }
+    };
+    // SAFETY: a plain kill(2) of our own child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    child.wait().expect("launcher exits");
+    assert_eq!(grid["frame_id"], "world", "{grid}");
+    assert!(grid["column_count"].as_u64() > Some(0), "{grid}");
+}
+
 #[test]
 fn a_remote_bind_address_is_refused_without_allow_remote() {
     let out = temp_dir("foxglove-remote");

@@ -230,6 +230,7 @@ pub fn run_with(args: &Args, termination: &Termination) -> Result<BridgeCounters
         missed: 0,
         unsubscribed: 0,
         goals,
+        last_map: None,
     };
     // Woken once per cycle (its report): the bridge adds no wake-up to the cycle's path. The
     // tick bounds how late a new client's /scene and /world come, and samples of a link

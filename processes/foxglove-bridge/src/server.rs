@@ -13,6 +13,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::Duration;
 use views::foxglove::SCENE_TOPIC;
+use views::grid::MAP_TOPIC;
 
 /// The topic of the scenario message (the logger's `/world`).
 pub const WORLD_TOPIC: &str = "/world";
@@ -28,6 +29,9 @@ pub struct Watch {
     /// A client subscribed to `/scene` or `/world`: their one-time messages are due again
     /// (the protocol has no latching; a late client would never see the obstacles).
     pub world_wanted: AtomicBool,
+    /// A client subscribed to `/map`: the last map is due again (a known world's comes once,
+    /// on the first cycle).
+    pub map_wanted: AtomicBool,
     /// Set (and signalled) at the first subscription.
     subscribed: (Mutex<bool>, Condvar),
     /// Where client messages go.
@@ -40,6 +44,7 @@ impl Watch {
             connected: AtomicU64::new(0),
             subscriptions: AtomicU64::new(0),
             world_wanted: AtomicBool::new(false),
+            map_wanted: AtomicBool::new(false),
             subscribed: (Mutex::new(false), Condvar::new()),
             intake,
         }
@@ -89,6 +94,9 @@ impl ServerListener for Watch {
         }
         if matches!(channel.topic(), SCENE_TOPIC | WORLD_TOPIC) {
             self.world_wanted.store(true, Ordering::Release);
+        }
+        if channel.topic() == MAP_TOPIC {
+            self.map_wanted.store(true, Ordering::Release);
         }
     }
 

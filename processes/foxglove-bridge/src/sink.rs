@@ -57,6 +57,8 @@ pub struct BridgeSink {
     pub missed: u64,
     pub unsubscribed: u64,
     pub goals: GoalLane,
+    /// The last `/map` grid, sent again to a client that subscribes later.
+    pub last_map: Option<serde_json::Value>,
 }
 
 /// Goals in and goal states out.
@@ -123,6 +125,25 @@ impl BridgeSink {
         let out = &mut self.views[scene_at];
         send(out, &mut self.buf, &mut self.unsubscribed, unix_ns, &scene)?;
         send(out, &mut self.buf, &mut self.unsubscribed, unix_ns, &trail)
+    }
+
+    /// The last map on `/map`, for clients that subscribed since it came (nothing before the
+    /// first).
+    fn send_last_map(&mut self, unix_ns: u64) -> Result<(), String> {
+        let Some(map) = &self.last_map else {
+            return Ok(());
+        };
+        let at = View::ALL
+            .iter()
+            .position(|v| *v == View::Map)
+            .ok_or("no /map view")?;
+        send(
+            &mut self.views[at],
+            &mut self.buf,
+            &mut self.unsubscribed,
+            unix_ns,
+            map,
+        )
     }
 
     pub fn counters(&self, address: String) -> BridgeCounters {
@@ -212,6 +233,7 @@ impl SampleSink for BridgeSink {
             unsubscribed,
             received,
             missed,
+            last_map,
             ..
         } = self;
         let service = services
@@ -232,6 +254,9 @@ impl SampleSink for BridgeSink {
                 .iter()
                 .position(|v| *v == view)
                 .ok_or_else(|| format!("no channel for {}", view.topic()))?;
+            if view == View::Map {
+                *last_map = Some(message.clone());
+            }
             send(&mut views[at], buf, unsubscribed, unix_ns, message)
         })?;
         Ok(())
@@ -240,6 +265,9 @@ impl SampleSink for BridgeSink {
     fn after_wake(&mut self, now_ns: u64) -> Result<(), Box<dyn Error>> {
         if self.watch.world_wanted.swap(false, Ordering::AcqRel) {
             self.send_world(self.unix_ns(now_ns))?;
+        }
+        if self.watch.map_wanted.swap(false, Ordering::AcqRel) {
+            self.send_last_map(self.unix_ns(now_ns))?;
         }
         self.pass_goals(self.unix_ns(now_ns))
     }
