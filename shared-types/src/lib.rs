@@ -9,6 +9,7 @@ mod check;
 mod goal;
 mod header;
 mod route;
+mod routed;
 pub mod run_files;
 mod samples;
 pub mod services;
@@ -20,6 +21,7 @@ pub use route::{
     route_reason_name, RoutePoint, RouteSample, MAX_ROUTE_POINTS, ROUTE_BLOCKED, ROUTE_LEFT_ROUTE,
     ROUTE_MAP_CHANGED, ROUTE_NEW_GOAL, ROUTE_NONE, ROUTE_START,
 };
+pub use routed::RoutedPose;
 pub use samples::{
     Command, CommandKind, CycleReport, PoseEstimate, PoseSample, Sample, ScanSample,
     SetpointSample, Telemetry, WheelPair, MAX_PI_PERIODS, MAX_SCAN_BEAMS, NO_CLEARANCE_M,

@@ -398,6 +398,7 @@ sample!(CycleReport, crate::services::CYCLE_REPORT);
 sample!(Command, crate::services::COMMAND);
 sample!(ScanSample, crate::services::SCAN);
 sample!(crate::RouteSample, crate::services::ROUTE);
+sample!(crate::RoutedPose, crate::services::ROUTED_POSE);
 sample!(crate::GoalSample, crate::services::GOAL);
 sample!(crate::GoalStatusSample, crate::services::GOAL_STATUS);
 

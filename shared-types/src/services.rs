@@ -9,6 +9,10 @@ pub const COMMAND: &str = "apfnav/command";
 pub const SCAN: &str = "apfnav/scan";
 /// The route variant's route, published when it changes (`RouteSample`).
 pub const ROUTE: &str = "apfnav/route";
+/// Each cycle's pose with the route in force (`RoutedPose`), from the route process to the
+/// planner (only when the `[route]` slot is on). Not in [`ALL`]: the log has the poses
+/// (`pose`) and the routes (`route`) it is made of.
+pub const ROUTED_POSE: &str = "apfnav/routed_pose";
 /// Goal requests at run time (`GoalSample`), and what became of each (`GoalStatusSample`,
 /// the planner's).
 pub const GOAL: &str = "apfnav/goal";

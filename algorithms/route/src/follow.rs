@@ -28,6 +28,13 @@ impl RouteFollower {
         self.segment = 0;
     }
 
+    /// [`Self::set_route`] from points made on the way (a route read off a sample).
+    pub fn set_route_points(&mut self, waypoints: impl IntoIterator<Item = Point2>) {
+        self.waypoints.clear();
+        self.waypoints.extend(waypoints);
+        self.segment = 0;
+    }
+
     pub fn waypoints(&self) -> &[Point2] {
         &self.waypoints
     }

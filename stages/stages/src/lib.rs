@@ -6,6 +6,8 @@
 //! - [`PlannerStage`]: pose estimate in, setpoint out (`apf`'s math).
 //! - [`SimMicrocontroller`]: the simulated microcontroller (`plant`'s model) as a source of
 //!   telemetry and a sink of setpoints.
+//! - [`RouteStage`]: pose estimate (and scan) in, the pose with the route in force out (the
+//!   route process), and [`FollowingPlanner`], the planner that steps on it.
 //! - [`SensorStage`]: telemetry (its true pose) in, a range scan of the world out (`plant::Scanner`).
 
 mod goals;
@@ -14,6 +16,7 @@ mod odometry;
 mod planner;
 mod resume;
 mod route;
+mod route_stage;
 mod sensor;
 mod stage;
 
@@ -23,6 +26,7 @@ pub use odometry::{OdometryConfig, OdometryStage};
 pub use planner::{PlannerConfig, PlannerStage, DEFAULT_MAX_SCAN_AGE_CYCLES};
 pub use resume::ResumePoint;
 pub use route::{plan_known_route, Replan, ReplanReason, RouteFailure, RouteMemory};
+pub use route_stage::{FollowingPlanner, RouteCounters, RouteStage};
 pub use sensor::SensorStage;
 pub use stage::{SideStage, Stage, StepOutcome};
 

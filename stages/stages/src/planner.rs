@@ -1,5 +1,5 @@
 use crate::goals::{GoalEntry, GoalQueue};
-use crate::route::{RouteFailure, RouteMemory};
+use crate::route::{ReplanReason, RouteFailure, RouteMemory};
 use crate::{SideStage, Stage, StepOutcome};
 use apf::controller::wheel_speeds_from_force;
 use apf::escape::{
@@ -16,8 +16,8 @@ use kinematics::{Pose2, RobotGeometry, WheelSpeeds};
 use scenario::{ApfParams, ControllerParams, Obstacle, Perception, Scenario};
 use shared_types::Stamp;
 use shared_types::{
-    GoalSample, GoalStatusSample, MissionState, PoseEstimate, SampleError, ScanSample,
-    SetpointSample, MAX_SCAN_BEAMS,
+    GoalSample, GoalStatusSample, MissionState, PoseEstimate, RouteSample, RoutedPose,
+    SampleError, ScanSample, SetpointSample, MAX_SCAN_BEAMS,
 };
 use world::{Point2, Polygon, Shape, Wall};
 
@@ -248,6 +248,19 @@ impl SensedMemory {
 
 impl PlannerStage {
     pub fn new(config: PlannerConfig, scenario: &Scenario) -> Self {
+        let route =
+            (config.variant == PlannerVariant::Route).then(|| RouteMemory::plan(&config, scenario));
+        Self::with_route(config, scenario, route)
+    }
+
+    /// A route-variant planner that plans no route of its own: it follows the routes that come
+    /// with its input ([`Self::step_routed`], the route process's).
+    pub fn following(config: PlannerConfig, scenario: &Scenario) -> Self {
+        let route = Some(RouteMemory::following(&config, scenario));
+        Self::with_route(config, scenario, route)
+    }
+
+    fn with_route(config: PlannerConfig, scenario: &Scenario, route: Option<RouteMemory>) -> Self {
         let mut cycle_obstacles = Vec::with_capacity(
             config.obstacles.len()
                 + config.walls.len()
@@ -255,8 +268,6 @@ impl PlannerStage {
                 + SENSED_MAX_OBSTACLES,
         );
         cycle_obstacles.extend_from_slice(&config.obstacles);
-        let route =
-            (config.variant == PlannerVariant::Route).then(|| RouteMemory::plan(&config, scenario));
         let mut goals = GoalQueue::from_scenario(scenario);
         match route.as_ref().map(RouteMemory::failure) {
             Some(Some(RouteFailure::Unreachable(_))) => goals.unreachable(),
@@ -390,7 +401,19 @@ impl PlannerStage {
     /// One cycle: pose estimate in, setpoints out. A sample with non-finite values is refused:
     /// the planner latches a fault and commands a stop from then on.
     pub fn step(&mut self, input: &PoseEstimate) -> Result<SetpointSample, SampleError> {
-        self.plan(input, None)
+        self.plan(input, None, None)
+    }
+
+    /// One cycle of a planner built [`Self::following`]: the pose, the scan if one came with
+    /// it, and the route in force, all from the route process. A new route is taken in the
+    /// cycle it comes with (and ends the mission `unreachable` if it has no path); the cycle
+    /// is then the in-planner route variant's. A refused sample latches a fault and stops.
+    pub fn step_routed(&mut self, input: &RoutedPose) -> Result<SetpointSample, SampleError> {
+        if let Err(e) = input.check() {
+            self.goals.fault();
+            return Err(e);
+        }
+        self.plan(&input.estimate, input.scan(), Some(&input.route))
     }
 
     /// One cycle of the sensed planner: the pose estimate and the scan of the same sample
@@ -408,13 +431,16 @@ impl PlannerStage {
         input: &PoseEstimate,
         scan: &ScanSample,
     ) -> Result<SetpointSample, SampleError> {
-        self.plan(input, Some(scan))
+        self.plan(input, Some(scan), None)
     }
 
+    /// `routed`: the route in force from the route process (a planner built
+    /// [`Self::following`]); `None`: the planner's own route memory replans when due.
     fn plan(
         &mut self,
         input: &PoseEstimate,
         scan: Option<&ScanSample>,
+        routed: Option<&RouteSample>,
     ) -> Result<SetpointSample, SampleError> {
         if let Err(e) = input
             .check()
@@ -436,7 +462,7 @@ impl PlannerStage {
         let position = Vec2::new(pose.x_m, pose.y_m);
         self.last_position = position;
         if self.route.is_some() {
-            return self.plan_route_cycle(input, scan, pose, time_s);
+            return self.plan_route_cycle(input, scan, routed, pose, time_s);
         }
         let mut verdict = self.goals.update(pose.x_m, pose.y_m, time_s, cycle);
         if self.aim_at_current_goal() {
@@ -479,6 +505,7 @@ impl PlannerStage {
         &mut self,
         input: &PoseEstimate,
         scan: Option<&ScanSample>,
+        routed: Option<&RouteSample>,
         pose: Pose2,
         time_s: f64,
     ) -> Result<SetpointSample, SampleError> {
@@ -513,12 +540,19 @@ impl PlannerStage {
         for o in &mut self.cycle_obstacles {
             o.radius_m += body_m;
         }
-        if route.update(input.header.cycle, position).is_some() {
-            if let Some(RouteFailure::Unreachable(_)) = route.failure() {
-                self.goals.unreachable();
-            } else {
+        let replanned = match routed {
+            Some(r) => route.adopt(r),
+            None => route.update(input.header.cycle, position),
+        };
+        if let Some(reason) = replanned {
+            match route.failure() {
+                Some(RouteFailure::Unreachable(_)) => self.goals.unreachable(),
+                Some(RouteFailure::Grid(_)) => self.goals.fault(),
+                // The first route is the one an in-planner memory plans when it is built:
+                // the stall window starts with the mission, as there.
+                None if reason == ReplanReason::Start => {}
                 // Progress is measured along the route: a new one restarts the stall window.
-                self.goals.restart_progress();
+                None => self.goals.restart_progress(),
             }
         }
         let nearest = nearest_surface(&self.cycle_obstacles, position);

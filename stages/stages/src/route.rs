@@ -223,6 +223,77 @@ impl RouteMemory {
         memory
     }
 
+    /// A memory with no map of its own, for a planner that follows the routes another process
+    /// plans ([`Self::adopt`]); it never replans itself. Room for the longest route a sample
+    /// carries, so adopting allocates nothing.
+    pub fn following(config: &PlannerConfig, scenario: &Scenario) -> Self {
+        let (_, goal) = start_and_goal(config, scenario);
+        Self {
+            settings: route_settings(config),
+            off_route_m: config.route.off_route_m,
+            goal,
+            map: None,
+            replanner: route::Replanner::with_capacity(0, 0),
+            follower: route::RouteFollower::with_capacity(shared_types::MAX_ROUTE_POINTS),
+            planned_min_clearance_m: 0.0,
+            failure: None,
+            last: None,
+            replans: 0,
+            published: 0,
+        }
+    }
+
+    /// The route in force as another process planned it: taken when its count of routes
+    /// changed. Returns why it was planned when it is new (`Start` for the first: the one the
+    /// in-planner memory plans when it is built). A count of 0 means that process could not
+    /// make its map: a `Grid` failure, returned once. Allocates nothing.
+    pub fn adopt(&mut self, route: &shared_types::RouteSample) -> Option<ReplanReason> {
+        if route.replans == 0 {
+            if self.failure.is_some() {
+                return None;
+            }
+            self.failure = Some(RouteFailure::Grid(
+                "the route process could not make its map (its log says why)".to_string(),
+            ));
+            return Some(ReplanReason::Start);
+        }
+        if route.replans == self.replans {
+            return None;
+        }
+        let first = self.replans == 0 || route.replans == 1;
+        self.replans = route.replans;
+        self.published = route.replans;
+        self.follower
+            .set_route_points(route.points().iter().map(|p| Point2::new(p.x_m, p.y_m)));
+        let reason = match route.reason {
+            _ if first => ReplanReason::Start,
+            shared_types::ROUTE_MAP_CHANGED => ReplanReason::MapChanged,
+            shared_types::ROUTE_LEFT_ROUTE => ReplanReason::LeftRoute,
+            shared_types::ROUTE_NEW_GOAL => ReplanReason::NewGoal,
+            _ => ReplanReason::Blocked,
+        };
+        self.failure = (route.reason == shared_types::ROUTE_NONE).then(|| {
+            RouteFailure::Unreachable(format!(
+                "no path clears the body (the route process's replan at cycle {})",
+                route.header.cycle
+            ))
+        });
+        self.last = Some(Replan {
+            cycle: route.header.cycle,
+            reason,
+        });
+        Some(reason)
+    }
+
+    /// Moves the robot's place on the route on to its projection from `position`, as
+    /// [`Self::target`] does (a route process that replans as the planner's memory would keeps
+    /// its follower where the planner's is).
+    pub fn follow(&mut self, position: Vec2) {
+        let _ = self
+            .follower
+            .carrot(Point2::new(position.x, position.y), 0.0);
+    }
+
     /// Plan from `position` to the goal now; a failure is kept (and ends the mission). Returns
     /// whether the route changed.
     fn replan(&mut self, cycle: u64, position: Point2, reason: ReplanReason) -> bool {
@@ -257,6 +328,11 @@ impl RouteMemory {
     /// Returns whether the route changed.
     pub fn replan_for_goal(&mut self, cycle: u64, position: Point2, goal: Point2) -> bool {
         self.goal = goal;
+        if self.map.is_none() {
+            // A follower has no map to plan on: the old route leads to the old goal, so the
+            // field pulls straight at the new one until a route for it comes.
+            self.follower.set_route(&[]);
+        }
         self.replan(cycle, position, ReplanReason::NewGoal)
     }
 
