@@ -406,7 +406,7 @@ fn status_command(run: Option<PathBuf>) -> i32 {
 
 fn run_process(args: &[OsString]) -> i32 {
     let Some(name) = args.first().and_then(|a| a.to_str()) else {
-        runtime::say!("apf-nav __process: which process? (sim-robot, serial-io, virtual-mcu, replay, odometry, planner, range-sensor, logger, foxglove, zenoh)");
+        runtime::say!("apf-nav __process: which process? (sim-robot, serial-io, virtual-mcu, replay, odometry, planner, route, range-sensor, logger, foxglove, zenoh)");
         return 2;
     };
     let args = args.to_vec();
@@ -415,6 +415,7 @@ fn run_process(args: &[OsString]) -> i32 {
         "odometry" => odometry::node::main_entry(args),
         "planner" => planner::node::main_entry(args),
         "range-sensor" => range_sensor::node::main_entry(args),
+        "route" => route_process::node::main_entry(args),
         "logger" => logger::node::main_entry(args),
         #[cfg(feature = "foxglove")]
         "foxglove" => foxglove_bridge::node::main_entry(args),

@@ -35,6 +35,18 @@ pub type LoggerSlot = Slot<LoggerSettings>;
 /// range, noise, seed) are the scenario's `[sensor]`, beside the world it scans.
 pub type SensorSlot = Slot<NoSettings>;
 
+/// `[route]`: the route process's slot keys only; it plans with the planner's route settings
+/// (`[planner.route]`). Off unless asked for: the route variant then plans in the planner.
+pub type RouteSlot = Slot<NoSettings>;
+
+fn default_route() -> RouteSlot {
+    Slot::with_impl(Implementation::Off)
+}
+
+fn route_slot<'de, D: serde::Deserializer<'de>>(d: D) -> Result<RouteSlot, D::Error> {
+    Slot::deserialize_with_impl(d, Implementation::Off)
+}
+
 /// `[foxglove]`: the slot keys and [`FoxgloveSettings`]; off unless asked for.
 pub type FoxgloveSlot = Slot<FoxgloveSettings>;
 
@@ -119,6 +131,11 @@ pub struct LaunchConfig {
     /// `impl = "remote"` from the other host.
     #[serde(default = "default_zenoh", deserialize_with = "zenoh_slot")]
     pub zenoh: ZenohSlot,
+    /// The route as a process of its own (`impl = "builtin"`): it owns the map and the
+    /// replans, and the planner follows the routes it hands over with each pose. Switching it
+    /// on makes the planner's variant "route" (an explicit other variant is an error).
+    #[serde(default = "default_route", deserialize_with = "route_slot")]
+    pub route: RouteSlot,
     /// What the run does with its goals (`[mission]`).
     #[serde(default)]
     pub mission: MissionSettings,
@@ -146,6 +163,11 @@ impl LaunchConfig {
         .filter(|(_, imp)| *imp == Implementation::Remote)
         .map(|(slot, _)| slot)
         .collect()
+    }
+
+    /// Whether the planner follows the routes of a route process (`[route]` on).
+    pub fn route_on(&self) -> bool {
+        self.route.implementation != Implementation::Off
     }
 
     pub fn zenoh_on(&self) -> bool {
@@ -226,10 +248,17 @@ impl Launch {
             })?;
             if !matches!(
                 slot,
-                "link" | "odometry" | "planner" | "logger" | "sensor" | "foxglove" | "zenoh"
+                "link"
+                    | "odometry"
+                    | "planner"
+                    | "logger"
+                    | "sensor"
+                    | "route"
+                    | "foxglove"
+                    | "zenoh"
             ) {
                 return Err(ConfigError(format!(
-                    "--swap {s:?}: unknown slot {slot:?} (link, odometry, planner, logger, sensor, foxglove, zenoh)"
+                    "--swap {s:?}: unknown slot {slot:?} (link, odometry, planner, logger, sensor, route, foxglove, zenoh)"
                 )));
             }
             apply_set(&mut table, &format!("{slot}.impl=\"{imp}\""), "--swap")?;
@@ -258,6 +287,30 @@ impl Launch {
             .is_some_and(|t| t.contains_key("restart"));
         if !zenoh_restart_given && config.remote_slots().is_empty() {
             config.zenoh.restart = RestartPolicy::OnFailure;
+        }
+        // The route slot on: the planner follows its routes, so it runs the route variant. Left
+        // out, the variant follows the slot (the resolved file says so); given as another, the
+        // two keys contradict each other.
+        if config.route_on() {
+            let given = table
+                .get("planner")
+                .and_then(toml::Value::as_table)
+                .and_then(|t| t.get("variant"))
+                .is_some();
+            let variant = config.planner.settings.variant;
+            if given && variant != apf::PlannerVariant::Route {
+                return Err(ConfigError(format!(
+                    "{source}: `planner.variant` is {:?}, but route.impl is {:?}: the planner \
+                     follows the route process's routes only as the \"route\" variant (leave \
+                     planner.variant out, set it to \"route\", or set route.impl = \"off\")",
+                    variant.name(),
+                    config.route.implementation.name()
+                )));
+            }
+            if !given {
+                apply_set(&mut table, "planner.variant=\"route\"", "the route slot")?;
+                config.planner.settings.variant = apf::PlannerVariant::Route;
+            }
         }
         let launch = Self {
             config,
@@ -399,6 +452,18 @@ impl Launch {
                 return err(&format!("zenoh.{key}"), why);
             }
         }
+        // The route process hands the planner its poses on this host's bus, which the Zenoh
+        // bridge does not carry.
+        if c.route_on() && c.planner.implementation == Implementation::Remote {
+            return err(
+                "route.impl",
+                format!(
+                    "is {:?} but planner.impl is \"remote\": the route process hands the planner \
+                     each pose on this host's bus, which the Zenoh bridge does not carry",
+                    c.route.implementation.name()
+                ),
+            );
+        }
         if c.remote_slots().len() == 3 {
             return err(
                 "planner.impl",
@@ -495,6 +560,12 @@ impl Launch {
                 c.sensor.implementation,
                 &c.sensor.command,
                 c.sensor.priority,
+            ),
+            (
+                "route",
+                c.route.implementation,
+                &c.route.command,
+                c.route.priority,
             ),
             (
                 "foxglove",

@@ -7,7 +7,8 @@ use runtime::Unnotified;
 use runtime::{Bus, Input, MonotonicClock, Output, RuntimeError, WaitStrategy, Waker};
 use scenario::Scenario;
 use shared_types::{
-    Command, CommandKind, CycleReport, GoalStatusSample, Header, PoseEstimate, ScanSample,
+    Command, CommandKind, CycleReport, GoalStatusSample, Header, PoseEstimate, RouteSample,
+    RoutedPose, ScanSample,
     SetpointSample, Telemetry, POSE_FROM_COUNTS, POSE_UNCOUNTED, STATUS_STOPPED, STATUS_WATCHDOG,
 };
 use std::time::{Duration, Instant};
@@ -19,6 +20,12 @@ pub struct Monitor {
     report: Input<CycleReport>,
     /// The range sensor's scans, for its latency rows (none arrive when it is off).
     scan: Input<ScanSample>,
+    /// The route process's samples, for its liveness (read without a listener: nothing here
+    /// wakes on them; none arrive when the route slot is off).
+    routed: Unnotified<RoutedPose>,
+    /// The routes (the planner's or the route process's), read without a listener: a route
+    /// with no path puts its cycle and goal in the events.
+    routes: Unnotified<RouteSample>,
     /// The planner's goal statuses: the host's own goal queue takes each run-time request
     /// when the planner did (read without a listener: a status wakes nobody).
     goal_status: Unnotified<GoalStatusSample>,
@@ -31,8 +38,11 @@ pub struct Monitor {
     pose_alive: Liveness,
     setpoint_alive: Liveness,
     scan_alive: Liveness,
+    route_alive: Liveness,
     /// Whether a range sensor runs, so its scans are watched.
     pub watch_scans: bool,
+    /// Whether a route process runs, so its samples are watched.
+    pub watch_route: bool,
     pub link_stopped: bool,
     pub watchdog_seen: u64,
     pub telemetry_count: u64,
@@ -129,6 +139,8 @@ impl Monitor {
             setpoint: bus.input(256)?,
             report: bus.input(256)?,
             scan: bus.input(16)?,
+            routed: bus.unnotified(16)?,
+            routes: bus.unnotified(16)?,
             goal_status: bus.unnotified(256)?,
             command: bus.output()?,
             link_waker: bus.waker()?,
@@ -142,7 +154,9 @@ impl Monitor {
             pose_alive: Liveness::new(),
             setpoint_alive: Liveness::new(),
             scan_alive: Liveness::new(),
+            route_alive: Liveness::new(),
             watch_scans: false,
+            watch_route: false,
             link_stopped: false,
             watchdog_seen: 0,
             telemetry_count: 0,
@@ -171,6 +185,7 @@ impl Monitor {
                 &mut self.pose_alive,
                 &mut self.setpoint_alive,
                 &mut self.scan_alive,
+                &mut self.route_alive,
             ] {
                 alive.on_telemetry(t.header.cycle);
             }
@@ -187,6 +202,21 @@ impl Monitor {
             self.note_degraded(&p);
             if self.tracker.on_pose(&p) {
                 self.last_pose = Some(p);
+            }
+        }
+        while let Some(r) = self.routed.try_take()? {
+            self.route_alive
+                .on_sample(r.header.cycle, self.last_telemetry_cycle);
+        }
+        while let Some(r) = self.routes.try_take()? {
+            self.samples_seen += 1;
+            if r.reason == shared_types::ROUTE_NONE {
+                let goal = self.tracker.goal();
+                self.new_events.push(format!(
+                    "cycle {}: no path to the goal ({:.3}, {:.3}) clears the body on the map \
+                     (route {}): the mission ends unreachable",
+                    r.header.cycle, goal.x_m, goal.y_m, r.replans
+                ));
             }
         }
         while let Some(s) = self.setpoint.try_take()? {
@@ -256,13 +286,14 @@ impl Monitor {
 
     /// A stage that stopped answering: the telemetry moved on by more than `cycles` while the
     /// stage answered none of them for at least `silence`. Returns the slot and its lag in
-    /// cycles. Upstream first: a silent odometry silences the planner, and a silent sensor
-    /// slows it (it waits for each cycle's scan).
+    /// cycles. Upstream first: a silent odometry silences the planner, a silent sensor slows
+    /// it (it waits for each cycle's scan), and a silent route process silences it.
     pub fn hung_stage(&self, cycles: u64, silence: Duration) -> Option<(&'static str, u64)> {
         let t = self.last_telemetry_cycle?;
         let watched = [
             ("odometry", &self.pose_alive, true),
             ("sensor", &self.scan_alive, self.watch_scans),
+            ("route", &self.route_alive, self.watch_route),
             ("planner", &self.setpoint_alive, true),
         ];
         watched
@@ -280,6 +311,7 @@ impl Monitor {
             &mut self.pose_alive,
             &mut self.setpoint_alive,
             &mut self.scan_alive,
+            &mut self.route_alive,
         ] {
             *alive = Liveness {
                 answered: self.last_telemetry_cycle,

@@ -179,6 +179,27 @@ pub fn plan(
     ));
     let p = &c.planner;
     let sensor_on = sensor != Implementation::Off;
+    let scan_args = || {
+        // A cycle's scan is waited for up to the cycle's wall-clock length.
+        let wall_cycle = c.cycle.div_f64(c.sim.time_scale.max(1e-3));
+        vec![
+            "--with-scan".to_string(),
+            "--scan-wait".into(),
+            format!("{}us", wall_cycle.as_micros().max(1)),
+            // The launcher's hang bound: the planner never plans past it on a stale scan.
+            format!("--max-scan-age-cycles={}", c.hang_cycles()),
+        ]
+    };
+    let planner_args = match (c.route_on(), sensor_on) {
+        // The scan comes with the route process's sample: the planner waits on nothing else.
+        (true, true) => vec![
+            "--route-from-bus".to_string(),
+            format!("--max-scan-age-cycles={}", c.hang_cycles()),
+        ],
+        (true, false) => vec!["--route-from-bus".to_string()],
+        (false, true) => scan_args(),
+        (false, false) => Vec::new(),
+    };
     specs.extend(slot_spec(
         "planner",
         p.implementation,
@@ -188,19 +209,22 @@ pub fn plan(
         p.wait,
         p.restart,
         p.max_restarts,
-        if sensor_on {
-            // A cycle's scan is waited for up to the cycle's wall-clock length.
-            let wall_cycle = c.cycle.div_f64(c.sim.time_scale.max(1e-3));
-            vec![
-                "--with-scan".into(),
-                "--scan-wait".into(),
-                format!("{}us", wall_cycle.as_micros().max(1)),
-                // The launcher's hang bound: the planner never plans past it on a stale scan.
-                format!("--max-scan-age-cycles={}", c.hang_cycles()),
-            ]
-        } else {
-            Vec::new()
-        },
+        planner_args,
+        &ctx,
+    ));
+    // The route process after the planner (which reads its samples) and before odometry
+    // (whose poses it reads); it pairs each pose with its scan as the sensed planner would.
+    let r = &c.route;
+    specs.extend(slot_spec(
+        "route",
+        r.implementation,
+        &r.command,
+        r.core,
+        r.priority,
+        r.wait,
+        r.restart,
+        r.max_restarts,
+        if sensor_on { scan_args() } else { Vec::new() },
         &ctx,
     ));
     let o = &c.odometry;

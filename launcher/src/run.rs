@@ -187,7 +187,7 @@ fn started_logger(launch: &Launch) -> bool {
 fn refusal_causes(procs: &[crate::supervisor::Managed]) -> Vec<String> {
     procs
         .iter()
-        .filter(|p| matches!(p.spec.slot, "odometry" | "planner"))
+        .filter(|p| matches!(p.spec.slot, "odometry" | "route" | "planner"))
         .filter_map(|p| {
             let log = std::fs::read_to_string(&p.log_path).ok()?;
             let line = log.lines().find(|l| l.contains("sample rejected"))?;

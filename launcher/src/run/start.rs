@@ -10,7 +10,7 @@ use crate::plan::{plan, MCU_PTY};
 use crate::supervisor::Managed;
 use runtime::{Bus, Termination};
 use scenario::Scenario;
-use shared_types::{PoseEstimate, SetpointSample, Telemetry};
+use shared_types::{PoseEstimate, RoutedPose, SetpointSample, Telemetry};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -133,6 +133,8 @@ pub fn start(
     let sensor_reads_telemetry = matches!(sensor, Ok(Implementation::Builtin));
     // A running sensor is watched as the stages are: its scans answer the link's cycles.
     monitor.watch_scans = matches!(sensor, Ok(i) if i != Implementation::Off);
+    // So is a route process: its samples answer the link's cycles before the planner's.
+    monitor.watch_route = c.route_on();
     // Telemetry readers: the launcher, odometry, the logger, the Foxglove bridge, the builtin
     // range sensor and the Zenoh bridge.
     let telemetry_subscribers = 2
@@ -239,10 +241,14 @@ fn start_processes(
         let slot = match spec.slot {
             "sensor" if spec.args.get(1).is_some_and(|a| a == "range-sensor") => "sensor",
             "sensor" => "external-sensor",
+            // An external route program is not waited for, as an external sensor is not.
+            "route" if spec.args.first().is_some_and(|a| a == "__process") => "route",
+            "route" => "external-route",
             other => other,
         };
         let before_t = bus.subscriber_count::<Telemetry>()?;
         let before_p = bus.subscriber_count::<PoseEstimate>()?;
+        let before_r = bus.subscriber_count::<RoutedPose>()?;
         let before_z = bridge.count(bus);
         procs.push(Managed::start(spec, &log_dir)?);
         let Some(m) = procs.last_mut() else { break };
@@ -256,7 +262,16 @@ fn start_processes(
                 deadline,
                 termination,
             )?,
-            "planner" => wait_ready(
+            // A planner that follows the route process reads its samples, not the poses.
+            "planner" if m.spec.args.iter().any(|a| a == "--route-from-bus") => wait_ready(
+                m,
+                before_r,
+                || bus.subscriber_count::<RoutedPose>().unwrap_or(0),
+                timeout,
+                deadline,
+                termination,
+            )?,
+            "planner" | "route" => wait_ready(
                 m,
                 before_p,
                 || bus.subscriber_count::<PoseEstimate>().unwrap_or(0),

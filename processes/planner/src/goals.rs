@@ -8,6 +8,7 @@
 use runtime::{Bus, Output, RuntimeError, StepHook, Unnotified};
 use shared_types::{GoalSample, GoalState, GoalStatusSample, RouteSample};
 use stages::PlannerStage;
+use std::borrow::BorrowMut;
 
 /// Requests waiting between two poses: older ones are overwritten (and counted as lost by the
 /// requester's statuses never coming).
@@ -63,10 +64,13 @@ impl GoalPorts {
     }
 }
 
-impl StepHook<PlannerStage> for GoalPorts {
+// The planner as it is (it plans its own route, if any) or following the route process's
+// routes (`stages::FollowingPlanner`): the goal ports are the same.
+impl<S: runtime::Stage + BorrowMut<PlannerStage>> StepHook<S> for GoalPorts {
     type Counters = GoalCounters;
 
-    fn before_step(&mut self, stage: &mut PlannerStage) -> Result<(), RuntimeError> {
+    fn before_step(&mut self, stage: &mut S) -> Result<(), RuntimeError> {
+        let stage: &mut PlannerStage = stage.borrow_mut();
         while let Some(g) = self.requests.try_take()? {
             self.counters.goal_requests += 1;
             stage.request_goal(&g);
@@ -76,7 +80,8 @@ impl StepHook<PlannerStage> for GoalPorts {
         Ok(())
     }
 
-    fn after_step(&mut self, stage: &mut PlannerStage) -> Result<(), RuntimeError> {
+    fn after_step(&mut self, stage: &mut S) -> Result<(), RuntimeError> {
+        let stage: &mut PlannerStage = stage.borrow_mut();
         self.publish(stage)?;
         if let Some(out) = self.route.as_mut() {
             if let Some(route) = stage.take_route_sample() {

@@ -35,6 +35,11 @@ pub struct Args {
     /// `watchdog_cycles + 2`, so the planner never plans past it on a frozen sensor's scan).
     #[arg(long, default_value_t = stages::DEFAULT_MAX_SCAN_AGE_CYCLES)]
     pub max_scan_age_cycles: u64,
+    /// Follow the routes of the route process: step on its `apfnav/routed_pose` (each cycle's
+    /// pose, scan and route in force) instead of odometry's pose, and plan no route here. The
+    /// wiring the launcher gives when the `[route]` slot is on (the variant must be "route").
+    #[arg(long)]
+    pub route_from_bus: bool,
 }
 
 /// Where the planner's settings are in the launch file.
@@ -59,6 +64,22 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
             max_scan_age_cycles: args.max_scan_age_cycles,
             ..base
         };
+        if args.route_from_bus {
+            if config.variant != apf::PlannerVariant::Route {
+                return Err(format!(
+                    "--route-from-bus: the planner follows routes only with planner.variant = \"route\", not {:?}",
+                    config.variant.name()
+                )
+                .into());
+            }
+            runtime::say!(
+                "planner: following the route process's routes (apfnav/routed_pose); no route planned here"
+            );
+            let mut stage = stages::FollowingPlanner::new(config, &scenario);
+            return runtime::serve_stage_with_hook(&args.common, "planner", &mut stage, |bus| {
+                GoalPorts::open(bus, false)
+            });
+        }
         let mut stage = PlannerStage::new(config, &scenario);
         if let Some(failure) = stage.route_failure() {
             runtime::say!("planner: no route: {failure}");

@@ -1,0 +1,139 @@
+//! The route process: the route variant's map and replans out of the planner, in a process of
+//! its own. Each cycle it takes odometry's pose (and, in sensed worlds, the cycle's scan, paired
+//! as the sensed planner pairs it), replans when due, and publishes the pose with the route in
+//! force on `routed_pose`, which the planner steps on; a new route also goes out on `route`,
+//! after the cycle's sample, off the planner's path.
+
+use clap::Parser;
+use runtime::{Bus, CommonArgs, Output, RuntimeError, Section, Settings, StepHook};
+use scenario::Scenario;
+use shared_types::RouteSample;
+use stages::{PlannerConfig, RouteStage};
+use std::ffi::OsString;
+use std::time::Duration;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "route",
+    about = "Route process: plans the route on the map and hands it to the planner with each pose"
+)]
+pub struct Args {
+    /// The `[planner]` table of the launch file: the route is planned with its `route` settings
+    /// (`planner.route.*`), the ones the in-planner route variant uses.
+    #[command(flatten)]
+    pub settings: Settings<PlannerSection>,
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Subscribe to the range sensor's scans (`apfnav/scan`) and map them: wiring the launcher
+    /// gives when the `[sensor]` slot is on and the scenario's perception is "sensed".
+    #[arg(long)]
+    pub with_scan: bool,
+    /// How long to wait for a cycle's scan once its pose is in (wall time; the launcher gives
+    /// one cycle's wall-clock budget); then the pose goes on without one.
+    #[arg(long, default_value = "480ms", value_parser = humantime::parse_duration)]
+    pub scan_wait: Duration,
+    /// The planner's bound on a scan's age: past it the planner refuses to plan, and the route
+    /// does not move on either (the launcher gives its hang bound, as to the planner).
+    #[arg(long, default_value_t = stages::DEFAULT_MAX_SCAN_AGE_CYCLES)]
+    pub max_scan_age_cycles: u64,
+}
+
+/// Where the route's settings are in the launch file: the planner's table.
+pub struct PlannerSection;
+
+impl Section for PlannerSection {
+    type Settings = apf::PlannerSettings;
+    const NAME: &'static str = "planner";
+    const IN_SLOT: bool = true;
+}
+
+/// What the route process counted, in its facts beside the stage's counters.
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+pub struct RouteCounters {
+    /// Routes published on `route` (the first, and one per replan).
+    pub routes_published: u64,
+    /// Routes planned, the first included.
+    pub replans: u32,
+    /// Routes longer than a sample carries: the planner followed their first points and goal.
+    pub routes_truncated: u32,
+}
+
+/// The `route` port: each new route, after the cycle's sample.
+pub struct RoutePort {
+    out: Output<RouteSample>,
+    counters: RouteCounters,
+}
+
+impl RoutePort {
+    fn open(bus: &Bus) -> Result<Self, RuntimeError> {
+        Ok(Self {
+            out: bus.output()?,
+            counters: RouteCounters::default(),
+        })
+    }
+}
+
+impl StepHook<RouteStage> for RoutePort {
+    type Counters = RouteCounters;
+
+    fn before_step(&mut self, _: &mut RouteStage) -> Result<(), RuntimeError> {
+        Ok(())
+    }
+
+    fn after_step(&mut self, stage: &mut RouteStage) -> Result<(), RuntimeError> {
+        if let Some(route) = stage.take_new_route() {
+            self.out.publish(route)?;
+            self.counters.routes_published += 1;
+        }
+        let c = stage.counters();
+        self.counters.replans = c.replans;
+        self.counters.routes_truncated = c.routes_truncated;
+        Ok(())
+    }
+
+    fn counters(&self) -> RouteCounters {
+        self.counters
+    }
+}
+
+pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
+    runtime::entry("route", args, |args: Args| {
+        let (scenario, _) = Scenario::load(&args.common.scenario)?;
+        let cycle_s = args.common.cycle.as_secs_f64();
+        let base = PlannerConfig::from_scenario(&scenario, args.settings.vortex, cycle_s);
+        args.settings.check(scenario.perception)?;
+        let config = PlannerConfig {
+            variant: apf::PlannerVariant::Route,
+            route: args.settings.route,
+            sensed: base.sensed.map(|_| args.settings.aggregation),
+            max_scan_age_cycles: args.max_scan_age_cycles,
+            ..base
+        };
+        let mut stage = RouteStage::new(&config, &scenario);
+        let memory = stage.memory();
+        if let Some(failure) = memory.failure() {
+            runtime::say!("route: no route: {failure}");
+        } else {
+            let map = if config.sensed.is_some() {
+                "the map from the scans (unknown cells free until seen; replanned as they are)"
+            } else {
+                "the known world"
+            };
+            runtime::say!(
+                "route: route of {} waypoints planned on {map}",
+                memory.waypoints().len()
+            );
+        }
+        if args.with_scan && config.sensed.is_some() {
+            runtime::serve_side_stage_with_hook(
+                &args.common,
+                "route",
+                &mut stage,
+                args.scan_wait,
+                RoutePort::open,
+            )
+        } else {
+            runtime::serve_stage_with_hook(&args.common, "route", &mut stage, RoutePort::open)
+        }
+    })
+}
