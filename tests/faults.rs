@@ -686,3 +686,55 @@ fn a_reset_mid_run_is_a_fault_with_the_robot_stopped_and_in_the_events() {
         assert_eq!(link["lost_frames"], u64::from(cut), "{at}: {link}");
     }
 }
+
+/// The route process (`--swap route=builtin`) killed mid-run: the planner has nothing to step
+/// on, the link's watchdog stops the robot, and the run ends as a fault (its restart policy is
+/// "never" by default, as the planner's).
+#[test]
+fn killing_the_route_process_stops_the_robot_by_the_links_watchdog() {
+    let out = temp_dir("kill-route");
+    let child = launch(
+        &out,
+        &[
+            "--swap",
+            "route=builtin",
+            "--set",
+            "scenario=\"scenarios/u_trap.toml\"",
+        ],
+    );
+    let status = wait_running(&out, 8);
+    signal(pid_of(&status, "route"), libc::SIGKILL);
+    let s = finish(child, &out);
+    assert_eq!(s["end_reason"], "fault", "{s}");
+    assert!(
+        s["events"].to_string().contains("route exited unexpectedly"),
+        "{s}"
+    );
+    assert_link_failsafe_stopped(&out);
+    assert_eq!(s["robot_stopped"], true);
+    assert_nothing_left(&s);
+}
+
+/// A frozen route process is found by its own silence (upstream of the planner's), killed,
+/// and the robot stopped.
+#[test]
+fn a_hung_route_process_is_detected_and_the_robot_stopped() {
+    let out = temp_dir("stop-route");
+    let child = launch(
+        &out,
+        &[
+            "--swap",
+            "route=builtin",
+            "--set",
+            "scenario=\"scenarios/u_trap.toml\"",
+        ],
+    );
+    let status = wait_running(&out, 8);
+    signal(pid_of(&status, "route"), libc::SIGSTOP);
+    let s = finish(child, &out);
+    assert_eq!(s["end_reason"], "fault", "{s}");
+    assert!(s["events"].to_string().contains("route hung"), "{s}");
+    assert!(!s["events"].to_string().contains("planner hung"), "{s}");
+    assert_link_failsafe_stopped(&out);
+    assert_nothing_left(&s);
+}
