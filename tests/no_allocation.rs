@@ -365,6 +365,66 @@ fn the_sensed_route_steps_and_their_replans_allocate_nothing() {
     );
 }
 
+/// The route as a process of its own (the `[route]` slot), in process: the route stage maps
+/// each scan, checks the route ahead and replans, then hands the pose, the scan and the route in
+/// force to the planner that follows it; over the whole sensed mission from its first cycle,
+/// neither step allocates (the route stage sized its buffers when it was built, the follower
+/// has room for the longest route a sample carries).
+#[test]
+fn the_route_stage_and_its_following_planner_allocate_nothing() {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/u_trap_sensed.toml");
+    let (scenario, _) = Scenario::load(&path).expect("u_trap_sensed.toml");
+    let opts = MissionOptions {
+        planner: apf::PlannerSettings {
+            variant: apf::PlannerVariant::Route,
+            ..MissionOptions::EXPERIMENT_2.planner
+        },
+        ..MissionOptions::EXPERIMENT_2
+    };
+    let mut mcu = SimMicrocontroller::new(opts.sim_config(&scenario));
+    let mut sensor = SensorStage::new(scenario.sensor, scenario.world());
+    let mut odometry = OdometryStage::new(opts.odometry_config(&scenario));
+    let config = opts.planner_config(&scenario);
+    let mut route = stages::RouteStage::new(&config, &scenario);
+    let mut planner = stages::FollowingPlanner::new(config, &scenario);
+    let replans_at_start = route.counters().replans;
+    let mut cycle = |count: bool| {
+        counting(count);
+        let t = mcu.run_cycle();
+        let scan = sensor.step(&t).expect("a simulated robot");
+        let p = odometry.step(&t).expect("finite telemetry");
+        let routed = match stages::SideStage::step_with_side(&mut route, &p, &scan) {
+            StepOutcome::Publish(r) => r,
+            StepOutcome::Refused { error, .. } => panic!("refused: {error}"),
+        };
+        let _ = route.take_new_route();
+        let s = match Stage::step(&mut planner, &routed) {
+            StepOutcome::Publish(s) => s,
+            StepOutcome::Refused { error, .. } => panic!("refused: {error}"),
+        };
+        mcu.receive(&s).expect("finite setpoint");
+        counting(false);
+        (s, route.counters().replans)
+    };
+    let before = allocations();
+    let mut last = None;
+    for _ in 0..200 {
+        let (s, replans) = cycle(true);
+        last = Some((s.mission_state(), replans));
+        if s.mission_state() != Some(shared_types::MissionState::Driving) {
+            break;
+        }
+    }
+    assert_eq!(allocations() - before, 0);
+    let (state, replans) = last.expect("cycles ran");
+    assert_eq!(state, Some(shared_types::MissionState::GoalReached));
+    assert!(
+        replans > replans_at_start,
+        "replans while counted: {replans_at_start} then {replans}"
+    );
+}
+
 /// Publishes per sensed cycle: telemetry, scan, pose, setpoint.
 const SENSED_PUBLISHES_PER_CYCLE: u64 = 4;
 
