@@ -189,3 +189,54 @@ fn the_route_slot_with_another_planner_variant_is_refused_naming_the_key() {
     assert!(err.contains("`planner.variant`"), "{err}");
     assert!(err.contains("route.impl"), "{err}");
 }
+
+/// A tour (a waypoint, then the goal round a circle) with the route slot on: the goal the
+/// planner makes active next reaches the route process through the planner's goal status, and
+/// is routed to from where the robot was then. Each goal ends as in `simulate --variant route`,
+/// in the same order; the route for a new goal comes with the next cycle's pose (the planner
+/// pulls straight at the new goal in the cycle between), so the run ends at most a cycle per
+/// goal change from the in-process one.
+#[test]
+fn the_route_slot_routes_to_each_goal_the_planner_makes_active() {
+    let dir = temp_dir("routeslot-tour");
+    let file = dir.join("tour.toml");
+    std::fs::write(
+        &file,
+        "[start]\nx_m = 0\ny_m = 0\n\
+         [[waypoints]]\nx_m = 1.5\ny_m = 0\nprecision_radius_m = 0.2\n\
+         [goal]\nx_m = 1.5\ny_m = 1.5\nprecision_radius_m = 0.1\n\
+         [[circles]]\ncentre = [0.75, 0.75]\nradius_m = 0.2\n\
+         [[circles]]\ncentre = [0.2, 1.8]\nradius_m = 0.1\n",
+    )
+    .expect("scenario written");
+    let (_, s) = run("routeslottour", &file.display().to_string(), &[]);
+    let (scenario, _) = scenario::Scenario::load(&file).expect("scenario");
+    let expected = simulate_route(&scenario);
+    assert_eq!(expected.end_reason, mission::EndReason::GoalReached);
+    assert_eq!(s["end_reason"], "goal_reached", "{s}");
+    let goals = s["goals"].as_array().expect("goals");
+    assert_eq!(goals.len(), expected.goals.len(), "{s}");
+    for (g, e) in goals.iter().zip(&expected.goals) {
+        assert_eq!(g["outcome"], e.outcome, "{g}\n{e:?}");
+        assert_eq!(g["id"].as_u64(), Some(e.id), "{g}");
+        println!(
+            "goal {}: {} after {} cycles (in process {}), estimated error {:.4} m (in process {:.4})",
+            e.id,
+            g["outcome"],
+            g["cycles"],
+            e.cycles,
+            f(&g["estimated_error_m"]),
+            e.estimated_error_m.unwrap_or(f64::NAN)
+        );
+    }
+    let counters = &s["processes"]["route"]["facts"]["counters"];
+    assert_eq!(counters["goals_routed"].as_u64(), Some(1), "{counters}");
+    let cycles = s["cycles"].as_u64().expect("cycles");
+    assert!(cycles.abs_diff(expected.cycles) <= 1, "{cycles} vs {}", expected.cycles);
+    let off_m = (f(&s["final_pose"]["x_m"]) - expected.final_pose.x_m)
+        .hypot(f(&s["final_pose"]["y_m"]) - expected.final_pose.y_m);
+    println!(
+        "end: {cycles} cycles (in process {}), final pose {:.6} m from the in-process one",
+        expected.cycles, off_m
+    );
+}

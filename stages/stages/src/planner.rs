@@ -551,6 +551,8 @@ impl PlannerStage {
                 // The first route is the one an in-planner memory plans when it is built:
                 // the stall window starts with the mission, as there.
                 None if reason == ReplanReason::Start => {}
+                // A new goal's monitor starts its progress afresh (see `aim_at_current_goal`).
+                None if reason == ReplanReason::NewGoal => {}
                 // Progress is measured along the route: a new one restarts the stall window.
                 None => self.goals.restart_progress(),
             }

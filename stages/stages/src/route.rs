@@ -419,6 +419,11 @@ impl RouteMemory {
         self.follower.waypoints()
     }
 
+    /// The goal the route leads to.
+    pub fn goal(&self) -> Point2 {
+        self.goal
+    }
+
     /// The route as a sample, if it changed since the last one taken: stamped with the cycle it
     /// was planned at, its reason (`ROUTE_NONE` and no points when no path was found), and up
     /// to [`shared_types::MAX_ROUTE_POINTS`] waypoints (a longer route keeps its goal and says

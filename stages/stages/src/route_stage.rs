@@ -13,6 +13,7 @@ use crate::route::RouteMemory;
 use crate::{SideStage, Stage, StepOutcome};
 use apf::Vec2;
 use scenario::Scenario;
+use world::Point2;
 use shared_types::{
     PoseEstimate, RouteSample, RoutedPose, SampleError, ScanSample, SetpointSample, Stamp,
 };
@@ -35,6 +36,9 @@ pub struct RouteStage {
     memory: RouteMemory,
     /// The cycle of the last scan taken (sensed worlds).
     scan_cycle: Option<u64>,
+    /// Where the robot was at the last cycle (the start before the first): a new goal's route
+    /// starts here, as the in-planner variant's does.
+    last_position: Point2,
     current: RouteSample,
     /// A route planned since the last [`Self::take_new_route`].
     fresh: Option<RouteSample>,
@@ -50,6 +54,10 @@ impl RouteStage {
             sensed: config.sensed.is_some(),
             memory: RouteMemory::plan(config, scenario),
             scan_cycle: None,
+            last_position: {
+                let p = scenario.start_pose();
+                Point2::new(p.x_m, p.y_m)
+            },
             current: RouteSample::default(),
             fresh: None,
             counters: RouteCounters::default(),
@@ -69,6 +77,22 @@ impl RouteStage {
     /// The route planned since the last call, if any (the process publishes it on `route`).
     pub fn take_new_route(&mut self) -> Option<RouteSample> {
         self.fresh.take()
+    }
+
+    /// The planner made `goal` its active goal at `cycle` (its goal status says so): a route
+    /// to it from where the robot was then, as the in-planner variant plans in that cycle.
+    /// This stage learns of it from the status, so the route comes with the next cycle's
+    /// sample; the planner pulls straight at the new goal in between. The goal it already
+    /// routes to changes nothing. Returns whether a route was planned.
+    pub fn new_goal(&mut self, cycle: u64, goal: Point2) -> bool {
+        if goal == self.memory.goal() {
+            return false;
+        }
+        let planned = self
+            .memory
+            .replan_for_goal(cycle, self.last_position, goal);
+        self.take_planned();
+        planned
     }
 
     fn take_planned(&mut self) {
@@ -124,6 +148,7 @@ impl RouteStage {
             input.pose
         };
         let position = Vec2::new(pose.x_m, pose.y_m);
+        self.last_position = Point2::new(pose.x_m, pose.y_m);
         self.memory.update(cycle, position);
         self.memory.follow(position);
         self.take_planned();
