@@ -469,4 +469,32 @@ mod tests {
             link.command_line()
         );
     }
+
+    /// With the route slot on, the route process starts after the planner (which reads its
+    /// samples) and before odometry (whose poses it reads); the planner is told to follow it,
+    /// and with a sensor on the route process takes the scans, not the planner.
+    #[test]
+    fn the_route_slot_starts_the_route_process_and_the_planner_follows_it() {
+        let run_dir = Path::new("/run/x");
+        let off = plan(&launch(&[], &[]), "ns", run_dir, 3, Implementation::Builtin).expect("plan");
+        assert!(off.specs.iter().all(|s| s.slot != "route"));
+        let planner = off.specs.iter().find(|s| s.slot == "planner").expect("planner");
+        assert!(!planner.command_line().contains("--route-from-bus"));
+        let on = plan(
+            &launch(&[], &["route=builtin"]),
+            "ns",
+            run_dir,
+            3,
+            Implementation::Builtin,
+        )
+        .expect("plan");
+        let slots: Vec<&str> = on.specs.iter().map(|s| s.slot).collect();
+        let at = |slot: &str| slots.iter().position(|s| *s == slot).expect(slot);
+        assert!(at("planner") < at("route") && at("route") < at("odometry"), "{slots:?}");
+        let line = |slot: &str| on.specs[at(slot)].command_line();
+        assert!(line("route").contains("__process route"), "{}", line("route"));
+        assert!(line("route").contains("--with-scan"), "{}", line("route"));
+        assert!(line("planner").contains("--route-from-bus"), "{}", line("planner"));
+        assert!(!line("planner").contains("--with-scan"), "{}", line("planner"));
+    }
 }

@@ -270,3 +270,29 @@ fn the_zenoh_bridge_restarts_on_failure_by_default_without_a_remote_slot() {
         RestartPolicy::OnFailure
     );
 }
+
+/// The route slot: off by default (the planner keeps its own variant, the paper's); on, it
+/// makes the planner the route variant without another key (the resolved file says so); an
+/// explicit other variant, a route slot with a remote planner, or a slot implementation it does
+/// not take are refused naming the key.
+#[test]
+fn the_route_slot_is_off_by_default_and_on_makes_the_planner_follow_routes() {
+    let l = parse(GOOD, &[], &[]).expect("valid");
+    assert_eq!(l.config.route.implementation, Implementation::Off);
+    assert!(!l.config.route_on());
+    assert_eq!(l.config.planner.variant, apf::PlannerVariant::Paper);
+    let l = parse(GOOD, &[], &["route=builtin"]).expect("valid");
+    assert!(l.config.route_on());
+    assert_eq!(l.config.planner.variant, apf::PlannerVariant::Route);
+    let planner: Slot<PlannerSettings> =
+        runtime::section_from_str(&l.resolved_text(), "planner").expect("planner section");
+    assert_eq!(planner.variant, apf::PlannerVariant::Route, "what the planner reads");
+    parse(GOOD, &["planner.variant=\"route\""], &["route=builtin"]).expect("said twice");
+    let e = parse(GOOD, &["planner.variant=\"escape\""], &["route=builtin"])
+        .expect_err("contradiction");
+    assert!(e.0.contains("`planner.variant`") && e.0.contains("route.impl"), "{e}");
+    let e = parse(GOOD, &[], &["route=sim"]).expect_err("not a route");
+    assert!(e.0.contains("`route.impl`"), "{e}");
+    let e = parse(GOOD, &[], &["route=external"]).expect_err("no command");
+    assert!(e.0.contains("`route.command`"), "{e}");
+}
