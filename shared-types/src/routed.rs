@@ -70,7 +70,10 @@ mod tests {
     #[test]
     fn the_routed_pose_layout_is_pinned() {
         assert_eq!(offset_of!(RoutedPose, estimate), 80);
-        assert_eq!(offset_of!(RoutedPose, scan), 80 + 144 + 8);
+        assert_eq!(offset_of!(RoutedPose, has_scan), 224);
+        assert_eq!(offset_of!(RoutedPose, scan), 232);
+        assert_eq!(offset_of!(RoutedPose, route), 4464);
+        assert_eq!(size_of::<RoutedPose>(), 8664);
         assert_eq!(
             size_of::<RoutedPose>(),
             80 + 144 + 8 + size_of::<ScanSample>() + size_of::<RouteSample>()
