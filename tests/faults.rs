@@ -707,7 +707,9 @@ fn killing_the_route_process_stops_the_robot_by_the_links_watchdog() {
     let s = finish(child, &out);
     assert_eq!(s["end_reason"], "fault", "{s}");
     assert!(
-        s["events"].to_string().contains("route exited unexpectedly"),
+        s["events"]
+            .to_string()
+            .contains("route exited unexpectedly"),
         "{s}"
     );
     assert_link_failsafe_stopped(&out);

@@ -30,7 +30,10 @@ fn launch(out: &Path, sets: &[&str], swaps: &[&str]) -> Command {
 /// A lockstep run with the route slot on; the launcher's exit must be its end reason's.
 fn run(tag: &str, scenario: &str, sets: &[&str]) -> (Output, Value) {
     let out = temp_dir(tag);
-    let mut all = vec!["sim.lockstep=true".to_string(), format!("scenario=\"{scenario}\"")];
+    let mut all = vec![
+        "sim.lockstep=true".to_string(),
+        format!("scenario=\"{scenario}\""),
+    ];
     all.extend(sets.iter().map(|s| s.to_string()));
     let all: Vec<&str> = all.iter().map(String::as_str).collect();
     let o = launch(&out, &all, &["route=builtin"])
@@ -122,9 +125,16 @@ fn the_route_slot_leaves_the_u_trap_as_simulate_does() {
         .as_u64()
         .unwrap_or(0);
     assert!(published >= 1, "{s}");
-    assert_eq!(routes(&s).len() as u64, published, "the routes are in the log");
+    assert_eq!(
+        routes(&s).len() as u64,
+        published,
+        "the routes are in the log"
+    );
     let planner = &s["processes"]["planner"]["facts"]["counters"];
-    assert_eq!(planner["routes_published"], 0, "the planner plans none: {planner}");
+    assert_eq!(
+        planner["routes_published"], 0,
+        "the planner plans none: {planner}"
+    );
 }
 
 /// The U seen only by the scanner: the route process maps each cycle's scan, replans as the U
@@ -232,7 +242,11 @@ fn the_route_slot_routes_to_each_goal_the_planner_makes_active() {
     let counters = &s["processes"]["route"]["facts"]["counters"];
     assert_eq!(counters["goals_routed"].as_u64(), Some(1), "{counters}");
     let cycles = s["cycles"].as_u64().expect("cycles");
-    assert!(cycles.abs_diff(expected.cycles) <= 1, "{cycles} vs {}", expected.cycles);
+    assert!(
+        cycles.abs_diff(expected.cycles) <= 1,
+        "{cycles} vs {}",
+        expected.cycles
+    );
     let off_m = (f(&s["final_pose"]["x_m"]) - expected.final_pose.x_m)
         .hypot(f(&s["final_pose"]["y_m"]) - expected.final_pose.y_m);
     println!(

@@ -8,8 +8,8 @@ use runtime::{Bus, Input, MonotonicClock, Output, RuntimeError, WaitStrategy, Wa
 use scenario::Scenario;
 use shared_types::{
     Command, CommandKind, CycleReport, GoalStatusSample, Header, PoseEstimate, RouteSample,
-    RoutedPose, ScanSample,
-    SetpointSample, Telemetry, POSE_FROM_COUNTS, POSE_UNCOUNTED, STATUS_STOPPED, STATUS_WATCHDOG,
+    RoutedPose, ScanSample, SetpointSample, Telemetry, POSE_FROM_COUNTS, POSE_UNCOUNTED,
+    STATUS_STOPPED, STATUS_WATCHDOG,
 };
 use std::time::{Duration, Instant};
 

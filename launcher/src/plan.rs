@@ -478,7 +478,11 @@ mod tests {
         let run_dir = Path::new("/run/x");
         let off = plan(&launch(&[], &[]), "ns", run_dir, 3, Implementation::Builtin).expect("plan");
         assert!(off.specs.iter().all(|s| s.slot != "route"));
-        let planner = off.specs.iter().find(|s| s.slot == "planner").expect("planner");
+        let planner = off
+            .specs
+            .iter()
+            .find(|s| s.slot == "planner")
+            .expect("planner");
         assert!(!planner.command_line().contains("--route-from-bus"));
         let on = plan(
             &launch(&[], &["route=builtin"]),
@@ -490,11 +494,26 @@ mod tests {
         .expect("plan");
         let slots: Vec<&str> = on.specs.iter().map(|s| s.slot).collect();
         let at = |slot: &str| slots.iter().position(|s| *s == slot).expect(slot);
-        assert!(at("planner") < at("route") && at("route") < at("odometry"), "{slots:?}");
+        assert!(
+            at("planner") < at("route") && at("route") < at("odometry"),
+            "{slots:?}"
+        );
         let line = |slot: &str| on.specs[at(slot)].command_line();
-        assert!(line("route").contains("__process route"), "{}", line("route"));
+        assert!(
+            line("route").contains("__process route"),
+            "{}",
+            line("route")
+        );
         assert!(line("route").contains("--with-scan"), "{}", line("route"));
-        assert!(line("planner").contains("--route-from-bus"), "{}", line("planner"));
-        assert!(!line("planner").contains("--with-scan"), "{}", line("planner"));
+        assert!(
+            line("planner").contains("--route-from-bus"),
+            "{}",
+            line("planner")
+        );
+        assert!(
+            !line("planner").contains("--with-scan"),
+            "{}",
+            line("planner")
+        );
     }
 }

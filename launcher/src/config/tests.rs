@@ -286,11 +286,18 @@ fn the_route_slot_is_off_by_default_and_on_makes_the_planner_follow_routes() {
     assert_eq!(l.config.planner.variant, apf::PlannerVariant::Route);
     let planner: Slot<PlannerSettings> =
         runtime::section_from_str(&l.resolved_text(), "planner").expect("planner section");
-    assert_eq!(planner.variant, apf::PlannerVariant::Route, "what the planner reads");
+    assert_eq!(
+        planner.variant,
+        apf::PlannerVariant::Route,
+        "what the planner reads"
+    );
     parse(GOOD, &["planner.variant=\"route\""], &["route=builtin"]).expect("said twice");
     let e = parse(GOOD, &["planner.variant=\"escape\""], &["route=builtin"])
         .expect_err("contradiction");
-    assert!(e.0.contains("`planner.variant`") && e.0.contains("route.impl"), "{e}");
+    assert!(
+        e.0.contains("`planner.variant`") && e.0.contains("route.impl"),
+        "{e}"
+    );
     let e = parse(GOOD, &[], &["route=sim"]).expect_err("not a route");
     assert!(e.0.contains("`route.impl`"), "{e}");
     let e = parse(GOOD, &[], &["route=external"]).expect_err("no command");

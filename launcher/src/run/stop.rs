@@ -36,7 +36,9 @@ pub fn stop(s: &mut Started) -> Stopped {
     let robot_stop_ms = stop_started.elapsed().as_secs_f64() * 1e3;
     // Stopped as the link reported it, or never driven at all (a refused handshake, a failed start).
     let robot_stopped = s.monitor.tracker.robot_stopped(s.monitor.link_stopped);
-    for slot in ["link", "mcu", "sensor", "odometry", "route", "planner", "zenoh"] {
+    for slot in [
+        "link", "mcu", "sensor", "odometry", "route", "planner", "zenoh",
+    ] {
         if let Some(p) = s.procs.iter_mut().find(|p| p.spec.slot == slot) {
             p.stop(GRACE, &s.termination);
         }

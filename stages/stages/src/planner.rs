@@ -16,8 +16,8 @@ use kinematics::{Pose2, RobotGeometry, WheelSpeeds};
 use scenario::{ApfParams, ControllerParams, Obstacle, Perception, Scenario};
 use shared_types::Stamp;
 use shared_types::{
-    GoalSample, GoalStatusSample, MissionState, PoseEstimate, RouteSample, RoutedPose,
-    SampleError, ScanSample, SetpointSample, MAX_SCAN_BEAMS,
+    GoalSample, GoalStatusSample, MissionState, PoseEstimate, RouteSample, RoutedPose, SampleError,
+    ScanSample, SetpointSample, MAX_SCAN_BEAMS,
 };
 use world::{Point2, Polygon, Shape, Wall};
 

@@ -13,10 +13,8 @@ use crate::route::RouteMemory;
 use crate::{SideStage, Stage, StepOutcome};
 use apf::Vec2;
 use scenario::Scenario;
+use shared_types::{PoseEstimate, RouteSample, RoutedPose, ScanSample, SetpointSample, Stamp};
 use world::Point2;
-use shared_types::{
-    PoseEstimate, RouteSample, RoutedPose, SampleError, ScanSample, SetpointSample, Stamp,
-};
 
 /// What the route stage counted, for the route process's facts.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -88,9 +86,7 @@ impl RouteStage {
         if goal == self.memory.goal() {
             return false;
         }
-        let planned = self
-            .memory
-            .replan_for_goal(cycle, self.last_position, goal);
+        let planned = self.memory.replan_for_goal(cycle, self.last_position, goal);
         self.take_planned();
         planned
     }
@@ -113,7 +109,7 @@ impl RouteStage {
         &mut self,
         input: &PoseEstimate,
         scan: Option<&ScanSample>,
-    ) -> Result<RoutedPose, (SampleError, RoutedPose)> {
+    ) -> StepOutcome<RoutedPose> {
         let out = RoutedPose {
             header: input.header,
             estimate: *input,
@@ -126,7 +122,10 @@ impl RouteStage {
             .check()
             .and_then(|()| scan.map_or(Ok(()), ScanSample::check))
         {
-            return Err((e, out));
+            return StepOutcome::Refused {
+                error: e,
+                fallback: Some(out),
+            };
         }
         let cycle = input.header.cycle;
         if let Some(scan) = scan {
@@ -139,7 +138,7 @@ impl RouteStage {
                 .scan_cycle
                 .map_or(cycle.saturating_add(1), |c| cycle.saturating_sub(c));
             if age > self.max_scan_age_cycles {
-                return Ok(out);
+                return StepOutcome::Publish(out);
             }
         }
         let pose = if input.use_predicted != 0 {
@@ -152,7 +151,7 @@ impl RouteStage {
         self.memory.update(cycle, position);
         self.memory.follow(position);
         self.take_planned();
-        Ok(RoutedPose {
+        StepOutcome::Publish(RoutedPose {
             route: self.current,
             ..out
         })
@@ -166,25 +165,19 @@ impl Stage for RouteStage {
     const PUBLISHED: Option<Stamp> = None;
 
     fn step(&mut self, input: &PoseEstimate) -> StepOutcome<RoutedPose> {
-        outcome(self.route_cycle(input, None))
+        self.route_cycle(input, None)
     }
 }
 
 impl SideStage for RouteStage {
     type Side = ScanSample;
 
-    fn step_with_side(&mut self, input: &PoseEstimate, scan: &ScanSample) -> StepOutcome<RoutedPose> {
-        outcome(self.route_cycle(input, Some(scan)))
-    }
-}
-
-fn outcome(r: Result<RoutedPose, (SampleError, RoutedPose)>) -> StepOutcome<RoutedPose> {
-    match r {
-        Ok(out) => StepOutcome::Publish(out),
-        Err((error, out)) => StepOutcome::Refused {
-            error,
-            fallback: Some(out),
-        },
+    fn step_with_side(
+        &mut self,
+        input: &PoseEstimate,
+        scan: &ScanSample,
+    ) -> StepOutcome<RoutedPose> {
+        self.route_cycle(input, Some(scan))
     }
 }
 
@@ -244,6 +237,13 @@ mod tests {
     use kinematics::Pose2;
     use shared_types::{Header, MissionState, PoseSample};
 
+    fn published(outcome: StepOutcome<RoutedPose>) -> RoutedPose {
+        match outcome {
+            StepOutcome::Publish(r) => r,
+            StepOutcome::Refused { error, .. } => panic!("refused: {error}"),
+        }
+    }
+
     /// A wall across the straight line from the start to the goal.
     fn walled(perception: &str) -> Scenario {
         let text = format!(
@@ -290,7 +290,7 @@ mod tests {
                 None => whole.step(&input),
             }
             .expect("planned");
-            let routed = route.route_cycle(&input, scan).expect("routed");
+            let routed = published(route.route_cycle(&input, scan));
             let got = follower.planner.step_routed(&routed).expect("planned");
             assert_eq!(got, expected, "cycle {cycle}");
             assert_eq!(
@@ -347,9 +347,7 @@ mod tests {
         let config = route_config(&s);
         let mut route = RouteStage::new(&config, &s);
         let mut follower = FollowingPlanner::new(config, &s);
-        let routed = route
-            .route_cycle(&PoseEstimate::default(), None)
-            .expect("routed");
+        let routed = published(route.route_cycle(&PoseEstimate::default(), None));
         assert_eq!(routed.route.reason, shared_types::ROUTE_NONE);
         let out = follower.planner.step_routed(&routed).expect("a stop");
         assert_eq!(out.mission_state(), Some(MissionState::Unreachable));
