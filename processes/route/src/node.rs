@@ -2,12 +2,13 @@
 //! its own. Each cycle it takes odometry's pose (and, in sensed worlds, the cycle's scan, paired
 //! as the sensed planner pairs it), replans when due, and publishes the pose with the route in
 //! force on `routed_pose`, which the planner steps on; a new route also goes out on `route`,
-//! after the cycle's sample, off the planner's path.
+//! after the cycle's sample, off the planner's path. A goal the planner makes active (its goal
+//! status) is routed to before the next pose.
 
 use clap::Parser;
-use runtime::{Bus, CommonArgs, Output, RuntimeError, Section, Settings, StepHook};
+use runtime::{Bus, CommonArgs, Output, RuntimeError, Section, Settings, StepHook, Unnotified};
 use scenario::Scenario;
-use shared_types::RouteSample;
+use shared_types::{GoalState, GoalStatusSample, RouteSample};
 use stages::{PlannerConfig, RouteStage};
 use std::ffi::OsString;
 use std::time::Duration;
@@ -56,10 +57,18 @@ pub struct RouteCounters {
     pub replans: u32,
     /// Routes longer than a sample carries: the planner followed their first points and goal.
     pub routes_truncated: u32,
+    /// Goals the planner made active after the first, each routed to.
+    pub goals_routed: u64,
 }
 
-/// The `route` port: each new route, after the cycle's sample.
+/// Goal statuses waiting between two poses (the planner publishes a few per goal change).
+const STATUS_BUFFER: usize = 16;
+
+/// The route process's own ports: the planner's goal statuses before each step (read without
+/// a listener: a status never wakes the process; a goal made active is routed to), and each
+/// new route on `route` after the cycle's sample.
 pub struct RoutePort {
+    statuses: Unnotified<GoalStatusSample>,
     out: Output<RouteSample>,
     counters: RouteCounters,
 }
@@ -67,6 +76,7 @@ pub struct RoutePort {
 impl RoutePort {
     fn open(bus: &Bus) -> Result<Self, RuntimeError> {
         Ok(Self {
+            statuses: bus.unnotified(STATUS_BUFFER)?,
             out: bus.output()?,
             counters: RouteCounters::default(),
         })
@@ -76,7 +86,15 @@ impl RoutePort {
 impl StepHook<RouteStage> for RoutePort {
     type Counters = RouteCounters;
 
-    fn before_step(&mut self, _: &mut RouteStage) -> Result<(), RuntimeError> {
+    fn before_step(&mut self, stage: &mut RouteStage) -> Result<(), RuntimeError> {
+        while let Some(status) = self.statuses.try_take()? {
+            if status.state == GoalState::Active as u32 {
+                let goal = world::Point2::new(status.x_m, status.y_m);
+                if stage.new_goal(status.header.cycle, goal) {
+                    self.counters.goals_routed += 1;
+                }
+            }
+        }
         Ok(())
     }
 
