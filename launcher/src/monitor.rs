@@ -214,7 +214,7 @@ impl Monitor {
                 let goal = self.tracker.goal();
                 self.new_events.push(format!(
                     "cycle {}: no path to the goal ({:.3}, {:.3}) clears the body on the map \
-                     (route {}): the mission ends unreachable",
+                     (route #{} of the run): the mission ends unreachable",
                     r.header.cycle, goal.x_m, goal.y_m, r.replans
                 ));
             }
