@@ -179,6 +179,27 @@ pub fn plan(
     ));
     let p = &c.planner;
     let sensor_on = sensor != Implementation::Off;
+    let scan_args = || {
+        // A cycle's scan is waited for up to the cycle's wall-clock length.
+        let wall_cycle = c.cycle.div_f64(c.sim.time_scale.max(1e-3));
+        vec![
+            "--with-scan".to_string(),
+            "--scan-wait".into(),
+            format!("{}us", wall_cycle.as_micros().max(1)),
+            // The launcher's hang bound: the planner never plans past it on a stale scan.
+            format!("--max-scan-age-cycles={}", c.hang_cycles()),
+        ]
+    };
+    let planner_args = match (c.route_on(), sensor_on) {
+        // The scan comes with the route process's sample: the planner waits on nothing else.
+        (true, true) => vec![
+            "--route-from-bus".to_string(),
+            format!("--max-scan-age-cycles={}", c.hang_cycles()),
+        ],
+        (true, false) => vec!["--route-from-bus".to_string()],
+        (false, true) => scan_args(),
+        (false, false) => Vec::new(),
+    };
     specs.extend(slot_spec(
         "planner",
         p.implementation,
@@ -188,19 +209,22 @@ pub fn plan(
         p.wait,
         p.restart,
         p.max_restarts,
-        if sensor_on {
-            // A cycle's scan is waited for up to the cycle's wall-clock length.
-            let wall_cycle = c.cycle.div_f64(c.sim.time_scale.max(1e-3));
-            vec![
-                "--with-scan".into(),
-                "--scan-wait".into(),
-                format!("{}us", wall_cycle.as_micros().max(1)),
-                // The launcher's hang bound: the planner never plans past it on a stale scan.
-                format!("--max-scan-age-cycles={}", c.hang_cycles()),
-            ]
-        } else {
-            Vec::new()
-        },
+        planner_args,
+        &ctx,
+    ));
+    // The route process after the planner (which reads its samples) and before odometry
+    // (whose poses it reads); it pairs each pose with its scan as the sensed planner would.
+    let r = &c.route;
+    specs.extend(slot_spec(
+        "route",
+        r.implementation,
+        &r.command,
+        r.core,
+        r.priority,
+        r.wait,
+        r.restart,
+        r.max_restarts,
+        if sensor_on { scan_args() } else { Vec::new() },
         &ctx,
     ));
     let o = &c.odometry;
@@ -443,6 +467,53 @@ mod tests {
                 .contains("--set port=\"/run/x/mcu.pty\""),
             "{}",
             link.command_line()
+        );
+    }
+
+    /// With the route slot on, the route process starts after the planner (which reads its
+    /// samples) and before odometry (whose poses it reads); the planner is told to follow it,
+    /// and with a sensor on the route process takes the scans, not the planner.
+    #[test]
+    fn the_route_slot_starts_the_route_process_and_the_planner_follows_it() {
+        let run_dir = Path::new("/run/x");
+        let off = plan(&launch(&[], &[]), "ns", run_dir, 3, Implementation::Builtin).expect("plan");
+        assert!(off.specs.iter().all(|s| s.slot != "route"));
+        let planner = off
+            .specs
+            .iter()
+            .find(|s| s.slot == "planner")
+            .expect("planner");
+        assert!(!planner.command_line().contains("--route-from-bus"));
+        let on = plan(
+            &launch(&[], &["route=builtin"]),
+            "ns",
+            run_dir,
+            3,
+            Implementation::Builtin,
+        )
+        .expect("plan");
+        let slots: Vec<&str> = on.specs.iter().map(|s| s.slot).collect();
+        let at = |slot: &str| slots.iter().position(|s| *s == slot).expect(slot);
+        assert!(
+            at("planner") < at("route") && at("route") < at("odometry"),
+            "{slots:?}"
+        );
+        let line = |slot: &str| on.specs[at(slot)].command_line();
+        assert!(
+            line("route").contains("__process route"),
+            "{}",
+            line("route")
+        );
+        assert!(line("route").contains("--with-scan"), "{}", line("route"));
+        assert!(
+            line("planner").contains("--route-from-bus"),
+            "{}",
+            line("planner")
+        );
+        assert!(
+            !line("planner").contains("--with-scan"),
+            "{}",
+            line("planner")
         );
     }
 }

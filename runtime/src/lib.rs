@@ -31,6 +31,7 @@ mod error;
 mod facts;
 mod fdwait;
 mod link;
+mod map_port;
 mod port;
 mod process;
 mod runner;
@@ -54,6 +55,7 @@ pub use facts::{
 };
 pub use fdwait::{run_fd_device, FdDevice, FdSlot, FdWaiter, MAX_WAIT_FDS};
 pub use link::{run_fd_link, FdLink, LinkHandler, LinkSide};
+pub use map_port::{MapPort, MAP_EVERY_CYCLES};
 pub use port::{Input, Output, Unnotified, Waker};
 pub use process::{
     entry, serve_side_stage, serve_side_stage_with_hook, serve_stage, serve_stage_with_hook,

@@ -399,6 +399,7 @@ sample!(Command, crate::services::COMMAND);
 sample!(ScanSample, crate::services::SCAN);
 sample!(crate::RouteSample, crate::services::ROUTE);
 sample!(crate::MapSample, crate::services::MAP);
+sample!(crate::RoutedPose, crate::services::ROUTED_POSE);
 sample!(crate::GoalSample, crate::services::GOAL);
 sample!(crate::GoalStatusSample, crate::services::GOAL_STATUS);
 

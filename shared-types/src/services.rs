@@ -12,6 +12,10 @@ pub const ROUTE: &str = "apfnav/route";
 /// The route variant's map, decimated (`MapSample`): on the first cycle, then when it changed,
 /// at most every few cycles.
 pub const MAP: &str = "apfnav/map";
+/// Each cycle's pose with the route in force (`RoutedPose`), from the route process to the
+/// planner (only when the `[route]` slot is on). Not in [`ALL`]: the log has the poses
+/// (`pose`) and the routes (`route`) it is made of.
+pub const ROUTED_POSE: &str = "apfnav/routed_pose";
 /// Goal requests at run time (`GoalSample`), and what became of each (`GoalStatusSample`,
 /// the planner's).
 pub const GOAL: &str = "apfnav/goal";

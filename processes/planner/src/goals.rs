@@ -6,14 +6,10 @@
 //! (`apfnav/route`), off the setpoint's path, and its map (`apfnav/map`, [`MapPort`]); the
 //! other variants open neither port.
 
-use runtime::{Bus, Output, RuntimeError, StepHook, Unnotified};
-use shared_types::{GoalSample, GoalState, GoalStatusSample, MapSample, RouteSample};
+use runtime::{Bus, MapPort, Output, RuntimeError, StepHook, Unnotified};
+use shared_types::{GoalSample, GoalState, GoalStatusSample, RouteSample};
 use stages::PlannerStage;
-
-/// The fewest cycles between two map samples: a scan map changes on most cycles while the robot
-/// explores, and a map is up to 25 kB and one pass over the route grid to fill (a known map
-/// never changes: it goes out once).
-pub const MAP_EVERY_CYCLES: u64 = 5;
+use std::borrow::BorrowMut;
 
 /// Requests waiting between two poses: older ones are overwritten (and counted as lost by the
 /// requester's statuses never coming).
@@ -30,50 +26,8 @@ pub struct GoalCounters {
     /// Routes published (the route variant: the first, and one per replan).
     pub routes_published: u64,
     /// Maps published (the route variant: the first cycle's, then when the map changed, at
-    /// most every [`MAP_EVERY_CYCLES`]).
+    /// most every [`runtime::MAP_EVERY_CYCLES`]).
     pub maps_published: u64,
-}
-
-/// The map's port: a sample filled in place (allocated once) and when the last went out.
-pub struct MapPort {
-    out: Output<MapSample>,
-    sample: Box<MapSample>,
-    /// Cycles stepped since the last map, and the route memory's map changes then.
-    cycles_since: u64,
-    changes: Option<u64>,
-}
-
-impl MapPort {
-    fn open(bus: &Bus) -> Result<Self, RuntimeError> {
-        Ok(Self {
-            out: bus.output()?,
-            sample: Box::default(),
-            cycles_since: 0,
-            changes: None,
-        })
-    }
-
-    /// After a step: the map on the first cycle, then when it changed and at least
-    /// [`MAP_EVERY_CYCLES`] cycles after the last. Returns whether one went out.
-    fn after_step(&mut self, stage: &PlannerStage, maps: u64) -> Result<bool, RuntimeError> {
-        self.cycles_since += 1;
-        let Some(memory) = stage.route() else {
-            return Ok(false);
-        };
-        let changes = memory.map_changes();
-        let due = match self.changes {
-            None => true,
-            Some(c) => c != changes && self.cycles_since >= MAP_EVERY_CYCLES,
-        };
-        let cycle = stage.last_cycle();
-        if !due || !stages::fill_map_sample(memory, cycle, &mut self.sample) {
-            return Ok(false);
-        }
-        self.sample.maps = (maps + 1) as u32;
-        self.out.publish(*self.sample)?;
-        (self.cycles_since, self.changes) = (0, Some(changes));
-        Ok(true)
-    }
 }
 
 pub struct GoalPorts {
@@ -120,10 +74,13 @@ impl GoalPorts {
     }
 }
 
-impl StepHook<PlannerStage> for GoalPorts {
+// The planner as it is (it plans its own route, if any) or following the route process's
+// routes (`stages::FollowingPlanner`): the goal ports are the same.
+impl<S: runtime::Stage + BorrowMut<PlannerStage>> StepHook<S> for GoalPorts {
     type Counters = GoalCounters;
 
-    fn before_step(&mut self, stage: &mut PlannerStage) -> Result<(), RuntimeError> {
+    fn before_step(&mut self, stage: &mut S) -> Result<(), RuntimeError> {
+        let stage: &mut PlannerStage = stage.borrow_mut();
         while let Some(g) = self.requests.try_take()? {
             self.counters.goal_requests += 1;
             stage.request_goal(&g);
@@ -133,7 +90,8 @@ impl StepHook<PlannerStage> for GoalPorts {
         Ok(())
     }
 
-    fn after_step(&mut self, stage: &mut PlannerStage) -> Result<(), RuntimeError> {
+    fn after_step(&mut self, stage: &mut S) -> Result<(), RuntimeError> {
+        let stage: &mut PlannerStage = stage.borrow_mut();
         self.publish(stage)?;
         if let Some(out) = self.route.as_mut() {
             if let Some(route) = stage.take_route_sample() {
@@ -142,9 +100,8 @@ impl StepHook<PlannerStage> for GoalPorts {
             }
         }
         if let Some(map) = self.map.as_mut() {
-            if map.after_step(stage, self.counters.maps_published)? {
-                self.counters.maps_published += 1;
-            }
+            map.after_step(stage.route(), stage.last_cycle())?;
+            self.counters.maps_published = map.published();
         }
         Ok(())
     }
