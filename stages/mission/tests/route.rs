@@ -19,20 +19,19 @@ fn route_options() -> MissionOptions {
 
 /// Where the paper's planner stalls (the U) or collides (the cluttered field), the route variant
 /// reaches the goal, untouched; so it does in every other shipped world, known or sensed (the
-/// sensed ones on the map it builds from the scans, replanning as it sees more).
+/// sensed ones on the map it builds from the scans, replanning as it sees more), the tour of
+/// waypoints included: every file under scenarios/, so a new one is held to it too.
 #[test]
 fn every_shipped_world_is_reached_along_the_route() {
-    for name in [
-        "paper.toml",
-        "u_trap.toml",
-        "cluttered.toml",
-        "corridor_bend.toml",
-        "room_door.toml",
-        "u_trap_sensed.toml",
-        "cluttered_sensed.toml",
-        "corridor_bend_sensed.toml",
-        "room_door_sensed.toml",
-    ] {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .expect("scenarios/")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".toml"))
+        .collect();
+    names.sort();
+    assert!(names.len() >= 10, "{names:?}");
+    for name in &names {
         let (o, _) = simulate(&load(name), &route_options());
         println!(
             "{name}: {} after {} cycles, goal error {:.3} m, min clearance {:.3} m",

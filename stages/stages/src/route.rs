@@ -111,18 +111,26 @@ fn interest_m(config: &PlannerConfig) -> f64 {
 fn known_grid(
     config: &PlannerConfig,
     world: &World,
-    start: Point2,
-    goal: Point2,
+    points: &[Point2],
 ) -> Result<route::ClearanceGrid, RouteFailure> {
     let border_m = route_settings(config).comfortable_m() + 0.3;
-    let spec =
-        route::GridSpec::covering(world, &[start, goal], border_m, config.route.resolution_m)
-            .map_err(|e| RouteFailure::Grid(e.to_string()))?;
+    let spec = route::GridSpec::covering(world, points, border_m, config.route.resolution_m)
+        .map_err(|e| RouteFailure::Grid(e.to_string()))?;
     Ok(route::ClearanceGrid::from_world(
         spec,
         world,
         interest_m(config),
     ))
+}
+
+/// What the map must cover: the start, the goal the planner starts with, and every goal of the
+/// scenario's tour (its waypoints and its goal), so that each leg is planned on the same map.
+fn covered_points(config: &PlannerConfig, scenario: &Scenario) -> Vec<Point2> {
+    let (start, goal) = start_and_goal(config, scenario);
+    [start, goal]
+        .into_iter()
+        .chain(scenario.goals().iter().map(|g| Point2::new(g.x_m, g.y_m)))
+        .collect()
 }
 
 fn start_and_goal(config: &PlannerConfig, scenario: &Scenario) -> (Point2, Point2) {
@@ -148,7 +156,7 @@ pub fn plan_known_route(
         ));
     }
     let (start, goal) = start_and_goal(config, scenario);
-    let grid = known_grid(config, &scenario.world(), start, goal)?;
+    let grid = known_grid(config, &scenario.world(), &covered_points(config, scenario))?;
     route::plan_route(&grid, start, goal, &route_settings(config))
         .map_err(|e| RouteFailure::Unreachable(e.to_string()))
 }
@@ -176,14 +184,15 @@ pub struct RouteMemory {
 
 impl RouteMemory {
     /// The map (known: the scenario's shapes; sensed: an unknown map around the start and the
-    /// goal, `route.map_border_m` on each side) and the first route on it, from the start.
+    /// tour's goals, `route.map_border_m` on each side) and the first route on it, from the
+    /// start.
     pub fn plan(config: &PlannerConfig, scenario: &Scenario) -> Self {
         let settings = route_settings(config);
         let (start, goal) = start_and_goal(config, scenario);
         let map = if config.sensed.is_some() {
             route::GridSpec::covering(
                 &World::default(),
-                &[start, goal],
+                &covered_points(config, scenario),
                 config.route.map_border_m,
                 config.route.resolution_m,
             )
@@ -196,7 +205,8 @@ impl RouteMemory {
             })
             .map_err(|e| RouteFailure::Grid(e.to_string()))
         } else {
-            known_grid(config, &scenario.world(), start, goal).map(RouteMap::Known)
+            known_grid(config, &scenario.world(), &covered_points(config, scenario))
+                .map(RouteMap::Known)
         };
         let cells = map.as_ref().map_or(0, |m| m.grid().spec().cells());
         let spec = map.as_ref().ok().map(|m| *m.grid().spec());
