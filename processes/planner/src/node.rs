@@ -55,15 +55,13 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
     runtime::entry("planner", args, |args: Args| {
         let (scenario, _) = Scenario::load(&args.common.scenario)?;
         let cycle_s = args.common.cycle.as_secs_f64();
-        let base = PlannerConfig::from_scenario(&scenario, args.settings.vortex, cycle_s);
         args.settings.check(scenario.perception)?;
-        let config = PlannerConfig {
-            variant: args.settings.variant,
-            route: args.settings.route,
-            sensed: base.sensed.map(|_| args.settings.aggregation),
-            max_scan_age_cycles: args.max_scan_age_cycles,
-            ..base
-        };
+        let config = PlannerConfig::from_settings(
+            &scenario,
+            &args.settings,
+            cycle_s,
+            args.max_scan_age_cycles,
+        );
         if args.route_from_bus {
             if config.variant != apf::PlannerVariant::Route {
                 return Err(format!(

@@ -70,6 +70,25 @@ pub const SENSED_CELL_M: f64 = 0.2;
 pub const SENSED_MAX_OBSTACLES: usize = 64;
 
 impl PlannerConfig {
+    /// The planner's configuration from its launch-file settings, as a process builds it: the
+    /// scenario's obstacles and goal, the settings' variant, route and aggregation (sensed
+    /// worlds), and the bound on a scan's age the launcher gives.
+    pub fn from_settings(
+        scenario: &Scenario,
+        settings: &apf::PlannerSettings,
+        cycle_s: f64,
+        max_scan_age_cycles: u64,
+    ) -> Self {
+        let base = Self::from_scenario(scenario, settings.vortex, cycle_s);
+        Self {
+            variant: settings.variant,
+            route: settings.route,
+            sensed: base.sensed.map(|_| settings.aggregation),
+            max_scan_age_cycles,
+            ..base
+        }
+    }
+
     pub fn from_scenario(scenario: &Scenario, vortex: bool, cycle_s: f64) -> Self {
         let known = scenario.perception == Perception::Known;
         let obstacles = if known {
