@@ -2,7 +2,8 @@
 //! are fd-based), in one `ppoll(2)`. The only wait loop on raw fds in the workspace.
 
 use crate::{Clock, Input, RuntimeError, Termination};
-use iceoryx2::prelude::FileDescriptorBased;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::{ipc, FileDescriptorBased};
 use shared_types::Sample;
 use std::error::Error;
 use std::os::fd::RawFd;
@@ -59,9 +60,14 @@ impl FdWaiter {
 
     /// Watches an input's iceoryx2 listener.
     pub fn add_input<T: Sample>(&mut self, input: &Input<T>) -> FdSlot {
-        // SAFETY: the fd is only polled while the caller holds `input` (which owns it): the
-        // waiter is rebuilt before every wait.
-        let fd = unsafe { input.listener().file_descriptor().native_handle() };
+        self.add_listener(input.listener())
+    }
+
+    /// Watches an iceoryx2 listener.
+    pub fn add_listener(&mut self, listener: &Listener<ipc::Service>) -> FdSlot {
+        // SAFETY: the fd is only polled while the caller holds the listener (which owns it):
+        // the waiter is rebuilt before every wait.
+        let fd = unsafe { listener.file_descriptor().native_handle() };
         self.add_fd(fd)
     }
 

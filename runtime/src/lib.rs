@@ -56,7 +56,10 @@ pub use facts::{
 pub use fdwait::{run_fd_device, FdDevice, FdSlot, FdWaiter, MAX_WAIT_FDS};
 pub use link::{run_fd_link, FdLink, LinkHandler, LinkSide};
 pub use map_port::{MapPort, MAP_EVERY_CYCLES};
-pub use port::{Input, Output, Unnotified, Waker};
+pub use port::{BesideWake, Input, Output, Unnotified, Waker, Woken};
+
+/// An iceoryx2 listener on the bus (an input's wake-ups).
+pub type Listener = iceoryx2::port::listener::Listener<iceoryx2::prelude::ipc::Service>;
 pub use process::{
     entry, serve_side_stage, serve_side_stage_with_hook, serve_stage, serve_stage_with_hook,
 };

@@ -161,9 +161,28 @@ impl<T: Sample> Input<T> {
         timeout: Duration,
         clock: &impl Clock,
     ) -> Result<bool, RuntimeError> {
+        Ok(self.wait_beside(strategy, timeout, clock, None)?.data)
+    }
+
+    /// [`Self::wait`], and while blocked also on `beside`: another port's listener whose
+    /// events end the wait too (a stage's port that is read between cycles, such as the
+    /// planner's goal requests), so that port is looked at only when it was notified, off the
+    /// cycle's path. `beside`'s pending events are dropped when it fired.
+    pub fn wait_beside(
+        &self,
+        strategy: WaitStrategy,
+        timeout: Duration,
+        clock: &impl Clock,
+        beside: Option<&Listener<ipc::Service>>,
+    ) -> Result<Woken, RuntimeError> {
+        // Returned without a look at `beside`'s events: only a read tells whether it has any.
+        let unseen = Woken {
+            data: true,
+            beside: beside.map(|_| BesideWake::Unseen),
+        };
         if self.has_samples() {
             self.drain_events();
-            return Ok(true);
+            return Ok(unseen);
         }
         let start = clock.now_ns();
         let timeout_ns = timeout.as_nanos().min(u64::MAX as u128) as u64;
@@ -175,13 +194,16 @@ impl<T: Sample> Input<T> {
         while clock.now_ns().saturating_sub(start) < spin_ns {
             if self.has_samples() {
                 self.drain_events();
-                return Ok(true);
+                return Ok(unseen);
             }
             core::hint::spin_loop();
         }
         let elapsed = clock.now_ns().saturating_sub(start);
         if elapsed >= timeout_ns {
-            return Ok(self.has_samples());
+            return Ok(Woken {
+                data: self.has_samples(),
+                ..unseen
+            });
         }
         // Block in ppoll on the listener's socket, not in iceoryx2's timed wait: that one
         // switches the socket to blocking and back on every call (two fcntl and a setsockopt
@@ -189,16 +211,61 @@ impl<T: Sample> Input<T> {
         // path). Here the socket stays non-blocking, and a wake-up returns straight to the
         // caller. Pending wake-ups are dropped first so that ppoll blocks, then the samples
         // are looked at again: one may have come with a wake-up just dropped. ppoll takes the
-        // timeout in nanoseconds, so a wait under a microsecond ends too.
+        // timeout in nanoseconds, so a wait under a microsecond ends too. `beside`'s pending
+        // wake-ups are kept: they end this wait at once, and are dropped once seen.
         self.drain_events();
         if self.has_samples() {
-            return Ok(true);
+            return Ok(unseen);
         }
         let mut waiter = crate::FdWaiter::new();
         waiter.add_input(self);
+        let beside_slot = beside.map(|l| waiter.add_listener(l));
         waiter.wait(timeout_ns - elapsed)?;
-        Ok(self.has_samples())
+        let beside = match (beside, beside_slot) {
+            (Some(l), Some(slot)) if waiter.is_ready(slot) => {
+                // Notifications coalesce; the port itself is read by its owner.
+                let _ = l.try_wait(|_| {});
+                Some(BesideWake::Fired)
+            }
+            (Some(_), _) => Some(BesideWake::Quiet),
+            _ => None,
+        };
+        Ok(Woken {
+            data: self.has_samples(),
+            beside,
+        })
     }
+}
+
+/// How [`Input::wait_beside`] ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Woken {
+    /// A sample may be there (a caller must still handle an empty receive).
+    pub data: bool,
+    /// What is known of the other listener's events; `None` without one.
+    pub beside: Option<BesideWake>,
+}
+
+impl Woken {
+    /// Whether the port behind the other listener must be read now: it was notified, or the
+    /// wait returned without looking (it spun, or a sample was already there).
+    pub fn beside_due(&self) -> bool {
+        matches!(
+            self.beside,
+            Some(BesideWake::Fired) | Some(BesideWake::Unseen)
+        )
+    }
+}
+
+/// What a wait knows of the other listener's events.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BesideWake {
+    /// It was notified (its events are dropped): the port has something to read.
+    Fired,
+    /// It was watched and not notified: nothing came on the port.
+    Quiet,
+    /// The wait returned without watching it (spinning, or the input already had a sample).
+    Unseen,
 }
 
 /// A bare notifier on `T`'s event service: wakes `T`'s readers without publishing on `T`

@@ -1,4 +1,4 @@
-use crate::{Clock, Input, Output, RuntimeError, Termination, WaitStrategy};
+use crate::{Clock, Input, Listener, Output, RuntimeError, Termination, WaitStrategy};
 use shared_types::{Header, Sample, SampleError};
 use stages::{SideStage, Stage, StepOutcome};
 use std::time::Duration;
@@ -75,13 +75,24 @@ impl Books {
     }
 }
 
-/// What a stage's process does on ports of its own around each step (the planner: the goal
-/// requests it takes before a step, the goal statuses it publishes after). Called once per
-/// input; it must not allocate or block.
+/// What a stage's process does on ports of its own around the steps (the planner: the goal
+/// requests it takes between cycles, the goal statuses it publishes after each step). It must
+/// not allocate or block.
 pub trait StepHook<S: Stage> {
     /// What it counted, for the process's facts (beside the stage's counters).
     type Counters: serde::Serialize;
-    fn before_step(&mut self, stage: &mut S) -> Result<(), RuntimeError>;
+    /// The listener of the hook's own input, read between cycles: the stage's wait watches it
+    /// beside the stage's input ([`Input::wait_beside`]). `None`: the hook has no input.
+    fn beside(&self) -> Option<&Listener> {
+        None
+    }
+    /// Reads the hook's own input. Called before the next step whenever its listener fired,
+    /// or the wait could not tell (it spun, or the stage's input was already there): every
+    /// sample notified before the stage's input is taken before that input's step, and the
+    /// hook's input is not looked at on the cycle's path when nothing came on it.
+    fn between_cycles(&mut self, _stage: &mut S) -> Result<(), RuntimeError> {
+        Ok(())
+    }
     fn after_step(&mut self, stage: &mut S) -> Result<(), RuntimeError>;
     fn counters(&self) -> Self::Counters;
 }
@@ -91,9 +102,6 @@ pub struct NoHook;
 
 impl<S: Stage> StepHook<S> for NoHook {
     type Counters = ();
-    fn before_step(&mut self, _: &mut S) -> Result<(), RuntimeError> {
-        Ok(())
-    }
     fn after_step(&mut self, _: &mut S) -> Result<(), RuntimeError> {
         Ok(())
     }
@@ -126,7 +134,7 @@ pub fn run_stage<S: Stage>(
     )
 }
 
-/// [`run_stage`] with `hook` called before and after each step.
+/// [`run_stage`] with `hook` called between cycles and after each step.
 #[allow(clippy::too_many_arguments)]
 pub fn run_stage_with_hook<S: Stage>(
     stage: &mut S,
@@ -149,19 +157,20 @@ pub fn run_stage_with_hook<S: Stage>(
         if max_cycles.is_some_and(|m| books.counters.processed + books.counters.refused >= m) {
             return Ok((StageExit::CycleLimit, StageCountersView(books.counters)));
         }
-        input.wait(strategy, IDLE_WAKE, clock)?;
+        let woken = input.wait_beside(strategy, IDLE_WAKE, clock, hook.beside())?;
+        if woken.beside_due() {
+            hook.between_cycles(stage)?;
+        }
         loop {
             let received_ns = clock.now_ns();
             let handled = input.with_next(|sample| {
                 let header = *sample.header();
-                let before = hook.before_step(stage);
                 let outcome = stage.step(sample);
-                (header, outcome, before)
+                (header, outcome)
             })?;
-            let Some((header, outcome, before)) = handled else {
+            let Some((header, outcome)) = handled else {
                 break;
             };
-            before?;
             books.conclude::<S>(header, outcome, received_ns, output, clock, &mut on_refused)?;
             hook.after_step(stage)?;
         }
@@ -226,7 +235,7 @@ pub fn run_side_stage<S: SideStage>(
     )
 }
 
-/// [`run_side_stage`] with `hook` called before and after each step.
+/// [`run_side_stage`] with `hook` called between cycles and after each step.
 #[allow(clippy::too_many_arguments)]
 pub fn run_side_stage_with_hook<S: SideStage>(
     stage: &mut S,
@@ -261,8 +270,14 @@ pub fn run_side_stage_with_hook<S: SideStage>(
                 pairing,
             ));
         }
-        input.wait(strategy, IDLE_WAKE, clock)?;
+        let mut beside_due = input
+            .wait_beside(strategy, IDLE_WAKE, clock, hook.beside())?
+            .beside_due();
         loop {
+            if beside_due {
+                hook.between_cycles(stage)?;
+                beside_due = false;
+            }
             let received_ns = clock.now_ns();
             let Some(sample) = input.try_take()? else {
                 break;
@@ -283,13 +298,19 @@ pub fn run_side_stage_with_hook<S: SideStage>(
                 if spent >= side_timeout_ns || termination.requested() {
                     break;
                 }
-                side.wait(
-                    strategy,
-                    Duration::from_nanos(side_timeout_ns - spent),
-                    clock,
-                )?;
+                beside_due |= side
+                    .wait_beside(
+                        strategy,
+                        Duration::from_nanos(side_timeout_ns - spent),
+                        clock,
+                        hook.beside(),
+                    )?
+                    .beside_due();
             }
-            hook.before_step(stage)?;
+            if beside_due {
+                hook.between_cycles(stage)?;
+                beside_due = false;
+            }
             let outcome = match latest.as_ref().filter(|s| s.header().cycle == cycle) {
                 Some(s) => {
                     pairing.paired += 1;

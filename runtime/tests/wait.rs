@@ -63,3 +63,55 @@ fn a_published_sample_wakes_the_waiter_and_is_read_in_place() {
     drop((input, output, bus));
     let _ = Bus::remove_namespace_segment(&ns);
 }
+
+/// `wait_beside` says what it knows of the other listener: quiet when only the input came,
+/// fired when the other port was notified (and its events are then dropped), unseen when the
+/// input was already there and nothing was watched.
+#[test]
+fn a_wait_beside_another_listener_says_whether_that_one_fired() {
+    use runtime::BesideWake;
+    use shared_types::GoalSample;
+    let ns = format!("beside{}", std::process::id());
+    let bus = Bus::open(&ns, "beside-test").expect("bus");
+    let input = bus.input::<Telemetry>(4).expect("input");
+    let other = bus.input::<GoalSample>(4).expect("other input");
+    let mut output = bus.output::<Telemetry>().expect("output");
+    let mut requests = bus.output::<GoalSample>().expect("other output");
+    let wait = |timeout| {
+        input
+            .wait_beside(
+                WaitStrategy::Event,
+                timeout,
+                &MonotonicClock,
+                Some(other.listener()),
+            )
+            .expect("wait")
+    };
+
+    // Nothing anywhere: the wait times out, and it watched the other listener.
+    let woken = wait(Duration::from_millis(20));
+    assert!(!woken.data);
+    assert_eq!(woken.beside, Some(BesideWake::Quiet));
+    assert!(!woken.beside_due());
+
+    // Only the other port: it ends the wait, and is due.
+    requests.publish(GoalSample::default()).expect("publish");
+    let woken = wait(Duration::from_secs(5));
+    assert!(!woken.data);
+    assert_eq!(woken.beside, Some(BesideWake::Fired));
+    assert!(woken.beside_due());
+    assert!(other.try_take().expect("take").is_some());
+    // Its events were dropped: the next wait blocks until its timeout.
+    let woken = wait(Duration::from_millis(20));
+    assert_eq!(woken.beside, Some(BesideWake::Quiet));
+
+    // The input already there: returned without a look, so the other port is due.
+    output.publish(Telemetry::default()).expect("publish");
+    std::thread::sleep(Duration::from_millis(1));
+    let woken = wait(Duration::from_secs(5));
+    assert!(woken.data);
+    assert_eq!(woken.beside, Some(BesideWake::Unseen));
+    assert!(woken.beside_due());
+    drop((input, other, output, requests, bus));
+    let _ = Bus::remove_namespace_segment(&ns);
+}

@@ -1,18 +1,19 @@
-//! The planner's goal ports: requests on `goal` taken before each step (all that wait, read
-//! without a listener, so a request never wakes the planner: it is taken with the next pose),
-//! and every status change published on `goal_status` after it. Nothing here allocates or
+//! The planner's goal ports: requests on `goal`, taken between cycles (a request wakes the
+//! planner, which takes every one waiting and publishes their statuses at once, so the next
+//! pose's step plans to the new goal and nothing is looked for on the cycle's path), and
+//! every status change published on `goal_status` after each step. Nothing here allocates or
 //! blocks: the requests are copied out of shared memory and the statuses loaned into it.
 //! The route variant's route goes out the same way, after the step and only when it changed
 //! (`apfnav/route`), off the setpoint's path, and its map (`apfnav/map`, [`MapPort`]); the
 //! other variants open neither port.
 
-use runtime::{Bus, MapPort, Output, RuntimeError, StepHook, Unnotified};
+use runtime::{Bus, Input, MapPort, Output, RuntimeError, StepHook};
 use shared_types::{GoalSample, GoalState, GoalStatusSample, RouteSample};
 use stages::PlannerStage;
 use std::borrow::BorrowMut;
 
-/// Requests waiting between two poses: older ones are overwritten (and counted as lost by the
-/// requester's statuses never coming).
+/// Requests waiting for the planner to take them: older ones are overwritten (and counted as
+/// lost by the requester's statuses never coming).
 const REQUEST_BUFFER: usize = 16;
 
 /// What the goal ports counted, in the planner's facts.
@@ -31,7 +32,7 @@ pub struct GoalCounters {
 }
 
 pub struct GoalPorts {
-    requests: Unnotified<GoalSample>,
+    requests: Input<GoalSample>,
     status: Output<GoalStatusSample>,
     route: Option<Output<RouteSample>>,
     map: Option<MapPort>,
@@ -42,7 +43,7 @@ impl GoalPorts {
     /// `with_route`: the planner follows a route, published when it changes, with its map.
     pub fn open(bus: &Bus, with_route: bool) -> Result<Self, RuntimeError> {
         Ok(Self {
-            requests: bus.unnotified(REQUEST_BUFFER)?,
+            requests: bus.input(REQUEST_BUFFER)?,
             status: bus.output()?,
             route: if with_route {
                 Some(bus.output()?)
@@ -79,7 +80,11 @@ impl GoalPorts {
 impl<S: runtime::Stage + BorrowMut<PlannerStage>> StepHook<S> for GoalPorts {
     type Counters = GoalCounters;
 
-    fn before_step(&mut self, stage: &mut S) -> Result<(), RuntimeError> {
+    fn beside(&self) -> Option<&runtime::Listener> {
+        Some(self.requests.listener())
+    }
+
+    fn between_cycles(&mut self, stage: &mut S) -> Result<(), RuntimeError> {
         let stage: &mut PlannerStage = stage.borrow_mut();
         while let Some(g) = self.requests.try_take()? {
             self.counters.goal_requests += 1;

@@ -6,9 +6,7 @@
 //! status) is routed to before the next pose.
 
 use clap::Parser;
-use runtime::{
-    Bus, CommonArgs, MapPort, Output, RuntimeError, Section, Settings, StepHook, Unnotified,
-};
+use runtime::{Bus, CommonArgs, Input, MapPort, Output, RuntimeError, Section, Settings, StepHook};
 use scenario::Scenario;
 use shared_types::{GoalState, GoalStatusSample, RouteSample};
 use stages::{PlannerConfig, RouteStage};
@@ -69,11 +67,11 @@ pub struct RouteCounters {
 /// Goal statuses waiting between two poses (the planner publishes a few per goal change).
 const STATUS_BUFFER: usize = 16;
 
-/// The route process's own ports: the planner's goal statuses before each step (read without
-/// a listener: a status never wakes the process; a goal made active is routed to), and each
+/// The route process's own ports: the planner's goal statuses, taken between cycles (a status
+/// wakes the process; a goal made active is routed to before the next pose comes), and each
 /// new route on `route` and the map on `map` after the cycle's sample.
 pub struct RoutePort {
-    statuses: Unnotified<GoalStatusSample>,
+    statuses: Input<GoalStatusSample>,
     out: Output<RouteSample>,
     map: MapPort,
     counters: RouteCounters,
@@ -82,7 +80,7 @@ pub struct RoutePort {
 impl RoutePort {
     fn open(bus: &Bus) -> Result<Self, RuntimeError> {
         Ok(Self {
-            statuses: bus.unnotified(STATUS_BUFFER)?,
+            statuses: bus.input(STATUS_BUFFER)?,
             out: bus.output()?,
             map: MapPort::open(bus)?,
             counters: RouteCounters::default(),
@@ -93,7 +91,11 @@ impl RoutePort {
 impl StepHook<RouteStage> for RoutePort {
     type Counters = RouteCounters;
 
-    fn before_step(&mut self, stage: &mut RouteStage) -> Result<(), RuntimeError> {
+    fn beside(&self) -> Option<&runtime::Listener> {
+        Some(self.statuses.listener())
+    }
+
+    fn between_cycles(&mut self, stage: &mut RouteStage) -> Result<(), RuntimeError> {
         while let Some(status) = self.statuses.try_take()? {
             if status.state == GoalState::Active as u32 {
                 let goal = world::Point2::new(status.x_m, status.y_m);
