@@ -705,3 +705,69 @@ fn a_held_run_outlives_its_goal_until_max_duration_and_exits_with_its_outcome() 
     );
     assert_eq!(s["robot_stopped"], true);
 }
+
+/// `profile` measures the pipeline and, in the same invocation, the bare chain in a window
+/// before it and one after it: its JSON holds both windows, how far they differ, the overhead
+/// against their mean and the stages' share of the path, and the run directory keeps the
+/// first window's facts beside the second's. (What the figures are is not asserted: these
+/// machines are shared; `docs/performance.md` has measured ones.)
+#[test]
+fn profile_reports_the_bare_chain_before_and_after_the_pipeline() {
+    let dir = common::temp_dir("cli-profile");
+    let json = dir.join("profile.json");
+    let run_dir = dir.join("run");
+    let out = Command::new(EXE)
+        .args([
+            "profile",
+            "--cycles",
+            "120",
+            "--bare-samples",
+            "60",
+            "--json",
+        ])
+        .arg(&json)
+        .arg("--out")
+        .arg(&run_dir)
+        .current_dir(common::repo())
+        .output()
+        .expect("apf-nav runs");
+    assert_eq!(out.status.code(), Some(0), "{out:?}");
+    let text = String::from_utf8_lossy(&out.stdout);
+    for line in [
+        "before the pipeline",
+        "after the pipeline",
+        "overhead:",
+        "stage compute",
+    ] {
+        assert!(text.contains(line), "{line:?} missing from:\n{text}");
+    }
+    let p: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&json).expect("profile.json")).expect("json");
+    for window in ["bare_chain_before", "bare_chain"] {
+        let samples = p[format!("{window}_samples")].as_u64().expect(window);
+        assert!(samples > 0 && samples <= 60, "{window}: {samples}");
+        assert!(p[format!("{window}_e2e_us")]["p50"]
+            .as_f64()
+            .is_some_and(|v| v > 0.0));
+    }
+    let (a, b) = (
+        p["bare_chain_before_e2e_us"]["p50"]
+            .as_f64()
+            .expect("before"),
+        p["bare_chain_e2e_us"]["p50"].as_f64().expect("after"),
+    );
+    let spread = p["bare_chain_spread"].as_f64().expect("spread");
+    assert!(
+        ((a - b).abs() / ((a + b) / 2.0) - spread).abs() < 1e-9,
+        "{p}"
+    );
+    let e2e = p["latency_us"]["e2e"]["p50"].as_f64().expect("e2e");
+    let ratio = p["overhead_ratio"].as_f64().expect("ratio");
+    assert!((e2e / ((a + b) / 2.0) - ratio).abs() < 1e-9, "{p}");
+    let share = p["stage_compute_share"].as_f64().expect("share");
+    assert!(share > 0.0 && share < 1.0, "{share}");
+    for facts in ["before-bare-chain-link.json", "bare-chain-link.json"] {
+        assert!(run_dir.join("facts").join(facts).is_file(), "{facts}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -68,7 +68,7 @@ enum Cmd {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// Profile the simulated pipeline at a fast cycle against the bare iceoryx2 hop.
+    /// Profile the simulated pipeline at a fast cycle against the bare iceoryx2 chain and hop.
     Profile {
         /// The launch file (default: launch.toml here or in a parent directory).
         #[arg(long)]
@@ -91,7 +91,8 @@ enum Cmd {
         /// Override any launch.toml key, as for `run`.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
-        /// Samples of the bare hop (default: a quarter of the cycles, at most 2,500).
+        /// Samples of each bare baseline: the chain before and after the pipeline, and the hop
+        /// (default: a quarter of the cycles, at most 2,500).
         #[arg(long)]
         bare_samples: Option<u64>,
     },
@@ -746,19 +747,35 @@ fn profile_command(opts: &crate::profile::ProfileOptions) -> i32 {
             let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.1}"));
             let r = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
             let e2e = p.latency_us.get("e2e").and_then(|e| e.p50);
+            for (window, stats, samples) in [
+                (
+                    "before",
+                    &p.bare_chain_before_e2e_us,
+                    p.bare_chain_before_samples,
+                ),
+                ("after", &p.bare_chain_e2e_us, p.bare_chain_samples),
+            ] {
+                outln!(
+                    "bare iceoryx2 chain link -> odometry -> planner -> link, {window} the pipeline ({samples} cycles, wait {}, same cores, empty steps): e2e p50 {} us, p99 {} us, max {} us",
+                    p.wait_strategy,
+                    f(stats.p50),
+                    f(stats.p99),
+                    f(stats.max)
+                );
+            }
             outln!(
-                "bare iceoryx2 chain link -> odometry -> planner -> link ({} cycles, wait {}, same cores, empty steps): e2e p50 {} us, p99 {} us, max {} us",
-                p.bare_chain_samples,
-                p.wait_strategy,
-                f(p.bare_chain_e2e_us.p50),
-                f(p.bare_chain_e2e_us.p99),
-                f(p.bare_chain_e2e_us.max)
+                "overhead: pipeline e2e p50 {} us / mean bare chain e2e p50 {} us = {} (the two bare windows differ by {})",
+                f(e2e),
+                f(match (p.bare_chain_before_e2e_us.p50, p.bare_chain_e2e_us.p50) {
+                    (Some(a), Some(b)) => Some((a + b) / 2.0),
+                    _ => None,
+                }),
+                r(p.overhead_ratio),
+                r(p.bare_chain_spread)
             );
             outln!(
-                "overhead: pipeline e2e p50 {} us / bare chain e2e p50 {} us = {}",
-                f(e2e),
-                f(p.bare_chain_e2e_us.p50),
-                r(p.overhead_ratio)
+                "stage compute (odometry + planner p50) / pipeline e2e p50 = {}",
+                r(p.stage_compute_share)
             );
             outln!(
                 "bare iceoryx2 hop ({} samples, wait {}): p50 {} us, p99 {} us, max {} us",

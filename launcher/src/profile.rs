@@ -2,8 +2,10 @@
 //! invocation two bare iceoryx2 baselines with the same wait strategy and services:
 //!
 //! - the bare chain: the pipeline's ring of hops (link core -> odometry core -> planner core
-//!   -> link core) with empty steps; `overhead_ratio` = pipeline e2e p50 / bare chain e2e
-//!   p50, what our code adds on top of iceoryx2;
+//!   -> link core) with empty steps, once before the pipeline and once after it;
+//!   `overhead_ratio` = pipeline e2e p50 / the mean of the two windows' bare chain e2e p50,
+//!   what our code adds on top of iceoryx2, and `bare_chain_spread` = how far the two
+//!   windows differ, the noise floor a ratio is read against;
 //! - the bare hop: one hop from the link's core to odometry's, as before
 //!   (`overhead_ratio_vs_hops` = e2e p50 / (3 x bare hop p50)).
 
@@ -44,12 +46,23 @@ pub struct FastRun {
 #[derive(Debug, Clone, Serialize)]
 pub struct Profile {
     pub latency_us: LatencyTable,
-    /// The bare chain's telemetry -> setpoint round trip.
+    /// The bare chain's telemetry -> setpoint round trip, in the window after the pipeline.
     pub bare_chain_e2e_us: LatencyStats,
-    /// Cycles of the bare chain whose setpoint came back.
+    /// Cycles of the bare chain whose setpoint came back (after the pipeline).
     pub bare_chain_samples: u64,
-    /// Pipeline e2e p50 / bare chain e2e p50.
+    /// The same bare chain in the window before the pipeline.
+    pub bare_chain_before_e2e_us: LatencyStats,
+    pub bare_chain_before_samples: u64,
+    /// |before p50 - after p50| / their mean: how much the baseline moved between two windows
+    /// of the same invocation. An `overhead_ratio` within this of 1 is not told apart from
+    /// the bare chain.
+    pub bare_chain_spread: Option<f64>,
+    /// Pipeline e2e p50 / the mean of the two bare chain e2e p50s.
     pub overhead_ratio: Option<f64>,
+    /// (odometry p50 + planner p50) / pipeline e2e p50: the share of the cycle's path that is
+    /// the two stages' own compute (their steps and the runner around them), from the
+    /// pipeline's own stamps, so no other window's noise is in it.
+    pub stage_compute_share: Option<f64>,
     pub bare_hop_us: LatencyStats,
     pub bare_hop_samples: u64,
     pub hops: u32,
@@ -206,6 +219,19 @@ fn bare_chain(
     Ok(read_counters(&dir.join("bare-chain-link.json")).unwrap_or_default())
 }
 
+/// Moves the first bare window's facts into the run's facts (as `before-*.json`), or drops
+/// them when the run did not happen; `from` is removed either way.
+fn move_facts(from: &Path, to: Option<&Path>) {
+    if let (Some(to), Ok(entries)) = (to, std::fs::read_dir(from)) {
+        for e in entries.flatten() {
+            let name = format!("before-{}", e.file_name().to_string_lossy());
+            // A copy: the temporary directory may be on another file system.
+            let _ = std::fs::copy(e.path(), to.join(name));
+        }
+    }
+    let _ = std::fs::remove_dir_all(from);
+}
+
 fn ratio(num: Option<f64>, den: Option<f64>) -> Option<f64> {
     match (num, den) {
         (Some(n), Some(d)) if d > 0.0 => Some(n / d),
@@ -265,21 +291,52 @@ pub(crate) fn run_fast(
 
 pub fn profile(opts: &ProfileOptions) -> Result<Profile, RunError> {
     let launch = fast_launch(&opts.run)?;
-    let result = run_fast(
-        &launch,
-        opts.run.cycle,
-        opts.run.cycles,
-        opts.run.out.clone(),
-    )?;
+    // The run directory comes with the run: the first window's facts wait beside it, then
+    // move into it.
+    let before_dir =
+        std::env::temp_dir().join(format!("apfnav-bare-before-{}", std::process::id()));
+    std::fs::create_dir_all(&before_dir).map_err(|source| RunError::Write {
+        path: before_dir.clone(),
+        source,
+    })?;
+    let before = bare_chain(&launch, opts, &before_dir);
+    let result = before.and_then(|before| {
+        run_fast(
+            &launch,
+            opts.run.cycle,
+            opts.run.cycles,
+            opts.run.out.clone(),
+        )
+        .map(|r| (before, r))
+    });
+    let facts = result.as_ref().ok().map(|(_, r)| r.run_dir.join("facts"));
+    move_facts(&before_dir, facts.as_deref());
+    let (before, result) = result?;
     let s = result.summary;
     let facts = result.run_dir.join("facts");
     let chain = bare_chain(&launch, opts, &facts)?;
     let hop = bare_hop(&launch, opts, &facts)?;
     let e2e_p50 = s.latency_us.get("e2e").and_then(|e| e.p50);
+    let bare_mean = match (before.e2e_us.p50, chain.e2e_us.p50) {
+        (Some(a), Some(b)) => Some((a + b) / 2.0),
+        _ => None,
+    };
+    let spread = match (before.e2e_us.p50, chain.e2e_us.p50) {
+        (Some(a), Some(b)) => ratio(Some((a - b).abs()), bare_mean),
+        _ => None,
+    };
+    let compute = ["odometry", "planner"]
+        .iter()
+        .map(|k| s.latency_us.get(*k).and_then(|e| e.p50))
+        .sum::<Option<f64>>();
     let out = Profile {
         bare_chain_e2e_us: chain.e2e_us,
         bare_chain_samples: chain.answered,
-        overhead_ratio: ratio(e2e_p50, chain.e2e_us.p50),
+        bare_chain_before_e2e_us: before.e2e_us,
+        bare_chain_before_samples: before.answered,
+        bare_chain_spread: spread,
+        overhead_ratio: ratio(e2e_p50, bare_mean),
+        stage_compute_share: ratio(compute, e2e_p50),
         bare_hop_us: hop.hop_us,
         bare_hop_samples: hop.received,
         hops: HOPS,
