@@ -101,3 +101,27 @@ impl CommonArgs {
         }
     }
 }
+
+/// How a stage that plans on the range sensor's scans takes them (the planner and the route
+/// process, which pair each pose with its cycle's scan): the wiring the launcher gives when
+/// the `[sensor]` slot is on and the scenario's perception is "sensed".
+#[derive(Debug, Clone, clap::Args)]
+pub struct ScanArgs {
+    /// Subscribe to the range sensor's scans (`apfnav/scan`) and pair each pose with the scan
+    /// of its cycle.
+    #[arg(long)]
+    pub with_scan: bool,
+    /// How long to wait for a cycle's scan once its pose is in (wall time; the launcher gives
+    /// one cycle's wall-clock budget). The scan and the pose are computed in parallel from the
+    /// same telemetry (a scan of 360 beams takes tens of microseconds), so this only bounds a
+    /// late or dead sensor; then the pose goes on without its scan (the planner plans on the
+    /// last scan's points, which stay where they were seen, in the world frame).
+    #[arg(long, default_value = "480ms", value_parser = humantime::parse_duration)]
+    pub scan_wait: Duration,
+    /// Plan on a scan at most this many cycles older than the pose; past that the planner
+    /// commands a stop each cycle until a fresh scan comes, and the route does not move on
+    /// either (the launcher gives its hang bound, `watchdog_cycles + 2`, so nothing plans past
+    /// it on a frozen sensor's scan).
+    #[arg(long, default_value_t = stages::DEFAULT_MAX_SCAN_AGE_CYCLES)]
+    pub max_scan_age_cycles: u64,
+}

@@ -43,7 +43,7 @@ mod source;
 mod termination;
 mod wait;
 
-pub use args::CommonArgs;
+pub use args::{CommonArgs, ScanArgs};
 pub use bus::{
     is_resource_of, namespace_from_env, resource_prefix, Bus, MAX_BUFFER, NAMESPACE_ENV,
 };
@@ -70,7 +70,8 @@ pub use runner::{
 pub use sched::{apply_scheduling, set_idle_policy, SchedulingReport};
 pub use settings::{
     apply_set, launch_path, load_section, section_from_str, Implementation, NoSettings,
-    RestartPolicy, Section, Settings, SimSection, Slot, WaitKind, LAUNCH_ENV, SLOT_KEYS,
+    PlannerSection, RestartPolicy, Section, Settings, SimSection, Slot, WaitKind, LAUNCH_ENV,
+    SLOT_KEYS,
 };
 pub use sink::{run_sink, run_sink_after_cycle, AfterCycleInputs, AllInputs, SampleSink};
 pub use source::{run_source, Pace, Source, SourceExit, SourceOptions};

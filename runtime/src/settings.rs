@@ -442,6 +442,16 @@ pub trait Section {
     }
 }
 
+/// The `[planner]` table: [`apf::PlannerSettings`], read by the planner and by the route
+/// process (which plans with its `route` settings, as the in-planner route variant does).
+pub struct PlannerSection;
+
+impl Section for PlannerSection {
+    type Settings = apf::PlannerSettings;
+    const NAME: &'static str = "planner";
+    const IN_SLOT: bool = true;
+}
+
 /// The `[sim]` table: [`plant::SimSettings`], read by sim-robot and virtual-mcu.
 pub struct SimSection;
 

@@ -2,11 +2,10 @@
 
 use crate::goals::GoalPorts;
 use clap::Parser;
-use runtime::{CommonArgs, Section, Settings};
+use runtime::{CommonArgs, PlannerSection, ScanArgs, Settings};
 use scenario::Scenario;
 use stages::{PlannerConfig, PlannerStage};
 use std::ffi::OsString;
-use std::time::Duration;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -19,36 +18,13 @@ pub struct Args {
     pub settings: Settings<PlannerSection>,
     #[command(flatten)]
     pub common: CommonArgs,
-    /// Subscribe to the range sensor's scans (`apfnav/scan`) and plan on them: wiring the
-    /// launcher gives when the `[sensor]` slot is on and the scenario's perception is "sensed".
-    #[arg(long)]
-    pub with_scan: bool,
-    /// How long to wait for a cycle's scan once its pose is in (wall time; the launcher gives
-    /// one cycle's wall-clock budget). The scan and the pose are computed in parallel from the
-    /// same telemetry (a scan of 360 beams takes tens of microseconds), so this only bounds a
-    /// late or dead sensor; then the cycle is planned on the last scan's points, which stay
-    /// where they were seen (world frame).
-    #[arg(long, default_value = "480ms", value_parser = humantime::parse_duration)]
-    pub scan_wait: Duration,
-    /// Plan on a scan at most this many cycles older than the pose; past that, command a stop
-    /// each cycle until a fresh scan comes (the launcher gives its hang bound,
-    /// `watchdog_cycles + 2`, so the planner never plans past it on a frozen sensor's scan).
-    #[arg(long, default_value_t = stages::DEFAULT_MAX_SCAN_AGE_CYCLES)]
-    pub max_scan_age_cycles: u64,
+    #[command(flatten)]
+    pub scan: ScanArgs,
     /// Follow the routes of the route process: step on its `apfnav/routed_pose` (each cycle's
     /// pose, scan and route in force) instead of odometry's pose, and plan no route here. The
     /// wiring the launcher gives when the `[route]` slot is on (the variant must be "route").
     #[arg(long)]
     pub route_from_bus: bool,
-}
-
-/// Where the planner's settings are in the launch file.
-pub struct PlannerSection;
-
-impl Section for PlannerSection {
-    type Settings = apf::PlannerSettings;
-    const NAME: &'static str = "planner";
-    const IN_SLOT: bool = true;
 }
 
 pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
@@ -60,7 +36,7 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
             &scenario,
             &args.settings,
             cycle_s,
-            args.max_scan_age_cycles,
+            args.scan.max_scan_age_cycles,
         );
         if args.route_from_bus {
             if config.variant != apf::PlannerVariant::Route {
@@ -94,12 +70,12 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
         }
         let with_route = stage.route().is_some();
         let ports = |bus: &runtime::Bus| GoalPorts::open(bus, with_route);
-        if args.with_scan && stage.is_sensed() {
+        if args.scan.with_scan && stage.is_sensed() {
             runtime::serve_side_stage_with_hook(
                 &args.common,
                 "planner",
                 &mut stage,
-                args.scan_wait,
+                args.scan.scan_wait,
                 ports,
             )
         } else {

@@ -6,12 +6,14 @@
 //! status) is routed to before the next pose.
 
 use clap::Parser;
-use runtime::{Bus, CommonArgs, Input, MapPort, Output, RuntimeError, Section, Settings, StepHook};
+use runtime::{
+    Bus, CommonArgs, Input, MapPort, Output, PlannerSection, RuntimeError, ScanArgs, Settings,
+    StepHook,
+};
 use scenario::Scenario;
 use shared_types::{GoalState, GoalStatusSample, RouteSample};
 use stages::{PlannerConfig, RouteStage};
 use std::ffi::OsString;
-use std::time::Duration;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -25,27 +27,8 @@ pub struct Args {
     pub settings: Settings<PlannerSection>,
     #[command(flatten)]
     pub common: CommonArgs,
-    /// Subscribe to the range sensor's scans (`apfnav/scan`) and map them: wiring the launcher
-    /// gives when the `[sensor]` slot is on and the scenario's perception is "sensed".
-    #[arg(long)]
-    pub with_scan: bool,
-    /// How long to wait for a cycle's scan once its pose is in (wall time; the launcher gives
-    /// one cycle's wall-clock budget); then the pose goes on without one.
-    #[arg(long, default_value = "480ms", value_parser = humantime::parse_duration)]
-    pub scan_wait: Duration,
-    /// The planner's bound on a scan's age: past it the planner refuses to plan, and the route
-    /// does not move on either (the launcher gives its hang bound, as to the planner).
-    #[arg(long, default_value_t = stages::DEFAULT_MAX_SCAN_AGE_CYCLES)]
-    pub max_scan_age_cycles: u64,
-}
-
-/// Where the route's settings are in the launch file: the planner's table.
-pub struct PlannerSection;
-
-impl Section for PlannerSection {
-    type Settings = apf::PlannerSettings;
-    const NAME: &'static str = "planner";
-    const IN_SLOT: bool = true;
+    #[command(flatten)]
+    pub scan: ScanArgs,
 }
 
 /// What the route process counted, in its facts beside the stage's counters.
@@ -137,7 +120,7 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
                 &scenario,
                 &args.settings,
                 cycle_s,
-                args.max_scan_age_cycles,
+                args.scan.max_scan_age_cycles,
             )
         };
         let mut stage = RouteStage::new(&config, &scenario);
@@ -155,12 +138,12 @@ pub fn main_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
                 memory.waypoints().len()
             );
         }
-        if args.with_scan && config.sensed.is_some() {
+        if args.scan.with_scan && config.sensed.is_some() {
             runtime::serve_side_stage_with_hook(
                 &args.common,
                 "route",
                 &mut stage,
-                args.scan_wait,
+                args.scan.scan_wait,
                 RoutePort::open,
             )
         } else {
