@@ -55,6 +55,31 @@ pub struct LinkConfig {
     /// The robot facts the host's scenario expects, and the scenario they come from: a
     /// McuHello that reports others is refused (None: not checked).
     pub robot: Option<(link_protocol::RobotFacts, String)>,
+    /// The host's cycle (the launch file's, MCU time, µs): a board whose first Telemetry
+    /// after a handshake reports another cycle length is refused (None: not checked).
+    pub cycle_us: Option<u64>,
+}
+
+/// How far the board's cycle length (n × `pi_period_us` + `lag_us`) may be from the host's
+/// before the link is refused, as a fraction of the host's: far more than the tens of µs a
+/// board's lag is short by (protocol.md section 5.5), far less than a board built for
+/// another cycle.
+pub const CYCLE_MISMATCH_FRACTION: f64 = 0.1;
+
+/// Why a board whose Telemetry reports `board_cycle_us` cannot run a host cycling every
+/// `host_cycle_us` (None: close enough). The cycle length is not in the McuHello (protocol.md
+/// section 5.7), so the first Telemetry is the first place it shows.
+pub fn cycle_mismatch(board_cycle_us: u64, host_cycle_us: u64) -> Option<String> {
+    let off = board_cycle_us.abs_diff(host_cycle_us) as f64;
+    (off > CYCLE_MISMATCH_FRACTION * host_cycle_us as f64).then(|| {
+        format!(
+            "the microcontroller cycles every {:.1} ms (n_periods x pi_period_us + lag_us of its \
+             Telemetry) but the host's cycle is {:.1} ms (launch.toml `cycle`): set `cycle` to \
+             the board's, or flash a firmware built for the host's",
+            board_cycle_us as f64 / 1e3,
+            host_cycle_us as f64 / 1e3
+        )
+    })
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -539,6 +564,24 @@ impl LinkMachine {
                     self.bad_since_telemetry = rejected;
                     return self.mcu_reset(arrived, &why, wire);
                 }
+                if !self.telemetry_since_hello {
+                    let board_us = (w.periods.len() as u64) * u64::from(hello.pi_period_us)
+                        + u64::from(w.lag_us);
+                    if let Some(why) = self
+                        .config
+                        .cycle_us
+                        .and_then(|host_us| cycle_mismatch(board_us, host_us))
+                    {
+                        // Refuse the link as a McuHello with other facts is, with the wheels
+                        // stopped first: nothing drives on a clock the host does not share.
+                        self.send_stop(arrived, wire);
+                        wire.close();
+                        self.open = false;
+                        return Err(
+                            format!("{}: {why}; link refused", self.config.port_name).into()
+                        );
+                    }
+                }
                 self.telemetry_ever = true;
                 self.telemetry_since_hello = true;
                 let cycle = self.cycles.next(w.cycle);
@@ -852,6 +895,7 @@ mod tests {
     fn machine() -> LinkMachine {
         LinkMachine::new(LinkConfig {
             robot: None,
+            cycle_us: Some(480_000),
             port_name: "/dev/fake".to_string(),
             baud: 115_200,
             hello_timeout: Duration::from_secs(3),
@@ -935,6 +979,53 @@ mod tests {
             r.clock.now_ns()
         );
         assert_eq!(r.m.counters.telemetry_published, 1);
+    }
+
+    /// A board built for another cycle (600 ms against the host's 480 ms) is refused at its
+    /// first Telemetry, with a Stop and both cycles named; none of its Telemetry is published.
+    #[test]
+    fn a_board_on_another_cycle_is_refused_at_its_first_telemetry() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml");
+        let (scenario, _) = scenario::Scenario::load(std::path::Path::new(path)).expect("scenario");
+        let sim = plant::SimSettings::DEFAULT;
+        let mut r = Rig::new();
+        r.fw = Firmware::new(sim.config(&scenario, 0.6), link_protocol::PROTOCOL_VERSION);
+        r.m.open(r.clock.now_ns(), &mut r.wire).expect("open");
+        r.hello();
+        assert!(r.m.is_up());
+        r.wire.take_messages();
+        let mut f = [0u8; MAX_FRAME_LEN];
+        let (_, n) = r.fw.run_cycle(&mut f);
+        let e = r.feed(&f[..n]).expect_err("refused");
+        let text = e.to_string();
+        assert!(
+            text.contains("cycles every 600.0 ms") && text.contains("host's cycle is 480.0 ms"),
+            "{text}"
+        );
+        assert!(
+            text.contains("/dev/fake") && text.contains("link refused"),
+            "{text}"
+        );
+        assert!(r.up.published.is_empty());
+        assert!(r
+            .wire
+            .take_messages()
+            .iter()
+            .any(|m| matches!(m, Message::Stop)));
+        assert_eq!(r.wire.closes, 1);
+        // The board of the host's cycle is taken (the rig's own firmware, 480 ms).
+        let mut ok = Rig::linked();
+        ok.telemetry();
+        assert_eq!(ok.up.published.len(), 1);
+    }
+
+    #[test]
+    fn the_cycle_check_allows_a_lag_short_by_tens_of_microseconds_not_another_cycle() {
+        assert_eq!(cycle_mismatch(480_000 - 60, 480_000), None);
+        assert_eq!(cycle_mismatch(10_000, 10_000), None);
+        assert!(cycle_mismatch(600_000, 480_000).is_some());
+        assert!(cycle_mismatch(400_000, 480_000).is_some());
+        assert!(cycle_mismatch(12_000, 10_000).is_some());
     }
 
     #[test]

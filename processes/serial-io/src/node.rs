@@ -182,6 +182,7 @@ fn run(args: Args) -> Result<(), Box<dyn Error>> {
             crate::bridge::scenario_robot_facts(&args.common.scenario)?,
             args.common.scenario.display().to_string(),
         )),
+        cycle_us: Some(args.common.cycle.as_micros().min(u128::from(u64::MAX)) as u64),
     };
     let termination = Termination::install()?;
     let (bus, scheduling) = args.common.start("serial-io")?;
