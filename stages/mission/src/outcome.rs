@@ -215,10 +215,25 @@ impl Outcome {
             }
         };
         let mut s = format!(
-            "estimate: goal error {:.3} m ({} the precision circle)",
+            "estimate: goal error {:.3} m ({} the precision circle",
             self.estimate.goal_error_m,
             side(&self.estimate)
         );
+        // Reached, yet the last estimate is outside: the verdict was taken on an earlier pose
+        // (odometry's prediction, when it predicts), and the wheels turned on after the Stop.
+        // Say on what, so the line does not contradict itself.
+        if self.reached && !self.estimate.inside_precision_circle {
+            if let Some(at) = self
+                .goals
+                .iter()
+                .rev()
+                .find(|g| g.outcome == "reached")
+                .and_then(|g| g.estimated_error_m)
+            {
+                s += &format!("; {at:.3} m on the pose the verdict was taken on");
+            }
+        }
+        s += ")";
         if let Some(t) = &self.truth {
             s += &format!("; truth: goal error {:.3} m ({})", t.goal_error_m, side(t));
         }

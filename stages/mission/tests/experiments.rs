@@ -83,11 +83,28 @@ fn truth_and_estimate_are_reported_side_by_side() {
     assert!(o
         .estimate_and_truth()
         .contains("truth: goal error 0.202 m (outside)"));
+    let verdict_error_m = o.goals.last().and_then(|g| g.estimated_error_m);
     let json = serde_json::to_value(&o).expect("json");
     assert_eq!(json["reached"], true);
     assert_eq!(json["truth"]["inside_precision_circle"], false);
     assert_eq!(json["estimate"]["inside_precision_circle"], true);
     assert!(json["truth"]["goal_error_m"].is_f64() && json["estimate"]["goal_error_m"].is_f64());
+    // Reached, but the last estimate outside the circle (a board whose wheels coast on after
+    // the Stop): the line says the error on the pose the verdict was taken on, so it does not
+    // read as a contradiction.
+    let mut coasted = o.clone();
+    coasted.estimate.goal_error_m = 0.105;
+    coasted.estimate.inside_precision_circle = false;
+    let at = verdict_error_m.expect("the reached goal's error at its verdict");
+    assert!(at <= 0.10, "{at}");
+    assert!(
+        coasted.estimate_and_truth().starts_with(&format!(
+            "estimate: goal error 0.105 m (outside the precision circle; {at:.3} m on the pose \
+             the verdict was taken on)"
+        )),
+        "{}",
+        coasted.estimate_and_truth()
+    );
     // Experiment 1 stalls and its truth agrees: nothing to note.
     let (o, _) = simulate(&s, &MissionOptions::EXPERIMENT_1);
     assert!(
