@@ -706,13 +706,14 @@ fn a_held_run_outlives_its_goal_until_max_duration_and_exits_with_its_outcome() 
     assert_eq!(s["robot_stopped"], true);
 }
 
-/// `profile` measures the pipeline and, in the same invocation, the bare chain in a window
-/// before it and one after it: its JSON holds both windows, how far they differ, the overhead
-/// against their mean and the stages' share of the path, and the run directory keeps the
-/// first window's facts beside the second's. (What the figures are is not asserted: these
+/// `profile` measures the pipeline and, in the same invocation, the bare chain beside it
+/// (interleaved, half a cycle after each of its cycles) and in a window before it and one
+/// after it: its JSON holds the three, how far the two windows differ, the overhead against
+/// the interleaved chain and against the windows' mean, and the stages' share of the path,
+/// and the run directory keeps every chain's facts. (What the figures are is not asserted: these
 /// machines are shared; `docs/performance.md` has measured ones.)
 #[test]
-fn profile_reports_the_bare_chain_before_and_after_the_pipeline() {
+fn profile_reports_the_bare_chain_beside_before_and_after_the_pipeline() {
     let dir = common::temp_dir("cli-profile");
     let json = dir.join("profile.json");
     let run_dir = dir.join("run");
@@ -734,9 +735,11 @@ fn profile_reports_the_bare_chain_before_and_after_the_pipeline() {
     assert_eq!(out.status.code(), Some(0), "{out:?}");
     let text = String::from_utf8_lossy(&out.stdout);
     for line in [
+        "interleaved with the pipeline",
         "before the pipeline",
         "after the pipeline",
         "overhead:",
+        "separate windows:",
         "stage compute",
     ] {
         assert!(text.contains(line), "{line:?} missing from:\n{text}");
@@ -762,11 +765,26 @@ fn profile_reports_the_bare_chain_before_and_after_the_pipeline() {
         "{p}"
     );
     let e2e = p["latency_us"]["e2e"]["p50"].as_f64().expect("e2e");
+    let windows = p["overhead_ratio_windows"].as_f64().expect("ratio");
+    assert!((e2e / ((a + b) / 2.0) - windows).abs() < 1e-9, "{p}");
+    // Beside the pipeline for its cycles but the first and the last few (it leaves the
+    // pipeline's namespace before the end).
+    let beside = p["bare_chain_interleaved_samples"]
+        .as_u64()
+        .expect("interleaved");
+    assert!(beside > 0 && beside < 120, "{beside}");
+    let c = p["bare_chain_interleaved_e2e_us"]["p50"]
+        .as_f64()
+        .expect("interleaved p50");
     let ratio = p["overhead_ratio"].as_f64().expect("ratio");
-    assert!((e2e / ((a + b) / 2.0) - ratio).abs() < 1e-9, "{p}");
+    assert!((e2e / c - ratio).abs() < 1e-9, "{p}");
     let share = p["stage_compute_share"].as_f64().expect("share");
     assert!(share > 0.0 && share < 1.0, "{share}");
-    for facts in ["before-bare-chain-link.json", "bare-chain-link.json"] {
+    for facts in [
+        "before-bare-chain-link.json",
+        "interleaved-bare-chain-link.json",
+        "bare-chain-link.json",
+    ] {
         assert!(run_dir.join("facts").join(facts).is_file(), "{facts}");
     }
     let _ = std::fs::remove_dir_all(&dir);

@@ -12,7 +12,7 @@ use clap::Parser;
 use hdrhistogram::Histogram;
 use runtime::{Bus, Clock, CommonArgs, Input, MonotonicClock, Output, Termination};
 use serde::{Deserialize, Serialize};
-use shared_types::{PoseEstimate, Sample, SetpointSample, Stamp, Telemetry};
+use shared_types::{CycleReport, PoseEstimate, Sample, SetpointSample, Stamp, Telemetry};
 use std::ffi::OsString;
 use std::time::Duration;
 
@@ -142,7 +142,18 @@ pub struct ChainArgs {
     /// How many cycles (link).
     #[arg(long, default_value_t = 1000)]
     pub count: u64,
+    /// Interleave with the pipeline running in this namespace (link): each cycle half a cycle
+    /// after the pipeline's, its phase taken from the pipeline's cycle reports (read without
+    /// a listener, so the pipeline's publishes wake nobody more), so that both chains see the
+    /// same host in the same time window. The link leaves that namespace before the
+    /// pipeline's last `LEAVE_BEFORE_END` cycles, so the pipeline ends as it would alone.
+    #[arg(long)]
+    pub interleave_with: Option<String>,
 }
+
+/// Cycles before the pipeline's last at which an interleaved link stops and leaves its
+/// namespace.
+const LEAVE_BEFORE_END: u64 = 20;
 
 /// A bare-chain process: the link (clock and e2e) or a relay (an empty step).
 pub fn chain_entry(args: impl IntoIterator<Item = OsString>) -> i32 {
@@ -212,11 +223,27 @@ fn chain_link(
     }
     let mut h = Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3)?;
     let period_ns = args.common.cycle.as_nanos() as u64;
+    let mut pacer = match &args.interleave_with {
+        Some(ns) => Some(Pacer::join(ns, period_ns, termination)?),
+        None => None,
+    };
     let mut next_cycle_ns = clock.now_ns();
     let mut answered = 0u64;
     for cycle in 0..args.count {
         if termination.requested() {
             break;
+        }
+        if let Some(p) = pacer.as_mut() {
+            // Half a cycle after the pipeline's latest cycle start, on its grid.
+            match p.next_start_ns(clock.now_ns(), args.count)? {
+                Some(at) => {
+                    let now = clock.now_ns();
+                    if at > now {
+                        std::thread::sleep(Duration::from_nanos(at - now));
+                    }
+                }
+                None => break,
+            }
         }
         let mut t = Telemetry::default();
         t.header.cycle = cycle;
@@ -225,7 +252,11 @@ fn chain_link(
             .stamps
             .set(Stamp::TelemetryPublished, clock.now_ns());
         telemetry.publish(t)?;
-        next_cycle_ns += period_ns;
+        next_cycle_ns = match pacer {
+            // Until half a cycle later: the setpoints come back long before the next start.
+            Some(_) => clock.now_ns() + period_ns / 2,
+            None => next_cycle_ns + period_ns,
+        };
         loop {
             // Every setpoint that comes back counts, a late one too (as the pipeline's cycle
             // reports do): its stamp trail starts at its own telemetry.
@@ -251,4 +282,71 @@ fn chain_link(
         answered,
         e2e_us: summarize(&h),
     })
+}
+
+/// The phase of a pipeline running beside the bare chain: its cycle reports, read without a
+/// listener from its own namespace.
+struct Pacer {
+    // Field order is drop order: the reader before its node.
+    reports: runtime::Unnotified<CycleReport>,
+    _bus: Bus,
+    period_ns: u64,
+    /// The pipeline's latest cycle start seen (its telemetry's arrival stamp) and its cycle.
+    latest: Option<(u64, u64)>,
+}
+
+impl Pacer {
+    /// Joins `namespace` and waits for the pipeline's first cycle report.
+    fn join(
+        namespace: &str,
+        period_ns: u64,
+        termination: &Termination,
+    ) -> Result<Self, Box<dyn std::error::Error>> {
+        let bus = Bus::open(namespace, "bare-chain-pacer")?;
+        let reports = bus.unnotified::<CycleReport>(16)?;
+        let mut pacer = Self {
+            reports,
+            _bus: bus,
+            period_ns,
+            latest: None,
+        };
+        while pacer.latest.is_none() && !termination.requested() {
+            pacer.read()?;
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        Ok(pacer)
+    }
+
+    fn read(&mut self) -> Result<(), runtime::RuntimeError> {
+        while let Some(r) = self.reports.try_take()? {
+            let start = r.header.stamps.get(Stamp::TelemetryArrived);
+            if start > 0 {
+                self.latest = Some((start, r.header.cycle));
+            }
+        }
+        Ok(())
+    }
+
+    /// When the next bare cycle starts: the first point half a cycle after one of the
+    /// pipeline's cycle starts (on its grid from the latest report) that is after `now_ns`.
+    /// `None` once the pipeline is within `LEAVE_BEFORE_END` cycles of its `cycles`, or when
+    /// it has sent no report for five cycles (it ended).
+    fn next_start_ns(
+        &mut self,
+        now_ns: u64,
+        cycles: u64,
+    ) -> Result<Option<u64>, runtime::RuntimeError> {
+        self.read()?;
+        let Some((start, cycle)) = self.latest else {
+            return Ok(None);
+        };
+        if cycle + LEAVE_BEFORE_END >= cycles || now_ns.saturating_sub(start) > 5 * self.period_ns {
+            return Ok(None);
+        }
+        let mut at = start + self.period_ns / 2;
+        if at <= now_ns {
+            at += (now_ns - at) / self.period_ns * self.period_ns + self.period_ns;
+        }
+        Ok(Some(at))
+    }
 }

@@ -749,6 +749,11 @@ fn profile_command(opts: &crate::profile::ProfileOptions) -> i32 {
             let e2e = p.latency_us.get("e2e").and_then(|e| e.p50);
             for (window, stats, samples) in [
                 (
+                    "interleaved with",
+                    &p.bare_chain_interleaved_e2e_us,
+                    p.bare_chain_interleaved_samples,
+                ),
+                (
                     "before",
                     &p.bare_chain_before_e2e_us,
                     p.bare_chain_before_samples,
@@ -764,13 +769,18 @@ fn profile_command(opts: &crate::profile::ProfileOptions) -> i32 {
                 );
             }
             outln!(
-                "overhead: pipeline e2e p50 {} us / mean bare chain e2e p50 {} us = {} (the two bare windows differ by {})",
+                "overhead: pipeline e2e p50 {} us / interleaved bare chain e2e p50 {} us = {}",
                 f(e2e),
+                f(p.bare_chain_interleaved_e2e_us.p50),
+                r(p.overhead_ratio)
+            );
+            outln!(
+                "separate windows: pipeline e2e p50 / mean bare chain e2e p50 {} us = {} (the two windows differ by {})",
                 f(match (p.bare_chain_before_e2e_us.p50, p.bare_chain_e2e_us.p50) {
                     (Some(a), Some(b)) => Some((a + b) / 2.0),
                     _ => None,
                 }),
-                r(p.overhead_ratio),
+                r(p.overhead_ratio_windows),
                 r(p.bare_chain_spread)
             );
             outln!(

@@ -57,8 +57,16 @@ pub struct Profile {
     /// of the same invocation. An `overhead_ratio` within this of 1 is not told apart from
     /// the bare chain.
     pub bare_chain_spread: Option<f64>,
-    /// Pipeline e2e p50 / the mean of the two bare chain e2e p50s.
+    /// The same bare chain beside the pipeline, in the same time window: each of its cycles
+    /// half a cycle after one of the pipeline's (the bare link takes the pipeline's phase from
+    /// its cycle reports), so both see the same host.
+    pub bare_chain_interleaved_e2e_us: LatencyStats,
+    pub bare_chain_interleaved_samples: u64,
+    /// Pipeline e2e p50 / the interleaved bare chain's e2e p50: what our code adds on top of
+    /// iceoryx2, both measured in one window.
     pub overhead_ratio: Option<f64>,
+    /// Pipeline e2e p50 / the mean of the two separate windows' bare chain e2e p50s.
+    pub overhead_ratio_windows: Option<f64>,
     /// (odometry p50 + planner p50) / pipeline e2e p50: the share of the cycle's path that is
     /// the two stages' own compute (their steps and the runner around them), from the
     /// pipeline's own stamps, so no other window's noise is in it.
@@ -93,6 +101,18 @@ fn helper(
     core: Option<usize>,
     facts: &Path,
 ) -> Result<Command, RunError> {
+    helper_counting(name, namespace, opts, opts.bare_samples, core, facts)
+}
+
+/// [`helper`] for `count` samples.
+fn helper_counting(
+    name: &str,
+    namespace: &str,
+    opts: &ProfileOptions,
+    count: u64,
+    core: Option<usize>,
+    facts: &Path,
+) -> Result<Command, RunError> {
     let exe = std::env::current_exe().map_err(RunError::Exe)?;
     let cycle = humantime::format_duration(opts.run.cycle)
         .to_string()
@@ -108,7 +128,7 @@ fn helper(
             &opts.run.wait,
         ])
         .arg("--count")
-        .arg(opts.bare_samples.to_string())
+        .arg(count.to_string())
         .arg("--facts")
         .arg(facts);
     if let Some(core) = core {
@@ -219,12 +239,79 @@ fn bare_chain(
     Ok(read_counters(&dir.join("bare-chain-link.json")).unwrap_or_default())
 }
 
-/// Moves the first bare window's facts into the run's facts (as `before-*.json`), or drops
-/// them when the run did not happen; `from` is removed either way.
-fn move_facts(from: &Path, to: Option<&Path>) {
+/// The bare chain running beside the pipeline, half a cycle after each of its cycles
+/// (`--interleave-with`): started before the pipeline, ended after it.
+struct Interleaved {
+    namespace: String,
+    link: Child,
+    relays: Vec<Child>,
+}
+
+impl Interleaved {
+    fn start(
+        launch: &Launch,
+        opts: &ProfileOptions,
+        pipeline_namespace: &str,
+        dir: &Path,
+    ) -> Result<Self, RunError> {
+        let namespace = format!("ichain{}", std::process::id());
+        let c = &launch.config;
+        let cycles = opts.run.cycles;
+        let place = |role: &str, core: Option<usize>| {
+            let mut cmd = helper_counting(
+                "bare-chain",
+                &namespace,
+                opts,
+                cycles,
+                core,
+                &dir.join(format!("bare-chain-{role}.json")),
+            )?;
+            cmd.args(["--role", role]);
+            Ok::<_, RunError>(cmd)
+        };
+        let mut relays = vec![spawn(
+            place("planner", c.planner.core)?,
+            "interleaved planner",
+        )?];
+        let started =
+            spawn(place("odometry", c.odometry.core)?, "interleaved odometry").and_then(|o| {
+                relays.push(o);
+                let mut link = place("link", c.link.core)?;
+                link.args(["--interleave-with", pipeline_namespace]);
+                spawn(link, "interleaved bare-chain link")
+            });
+        match started {
+            Ok(link) => Ok(Self {
+                namespace,
+                link,
+                relays,
+            }),
+            Err(e) => {
+                for r in relays {
+                    end(r, Duration::ZERO);
+                }
+                let _ = Bus::remove_namespace_segment(&namespace);
+                Err(e)
+            }
+        }
+    }
+
+    /// Waits for the link (it leaves before the pipeline's last cycles), then ends the relays.
+    fn finish(self, grace: Duration) {
+        end(self.link, grace);
+        for r in self.relays {
+            end(r, Duration::ZERO);
+        }
+        let _ = Bus::remove_namespace_segment(&self.namespace);
+    }
+}
+
+/// Moves a bare chain's facts into the run's facts (as `<prefix>-*.json`), or drops them
+/// when the run did not happen; `from` is removed either way.
+fn move_facts(from: &Path, to: Option<&Path>, prefix: &str) {
     if let (Some(to), Ok(entries)) = (to, std::fs::read_dir(from)) {
         for e in entries.flatten() {
-            let name = format!("before-{}", e.file_name().to_string_lossy());
+            let name = format!("{prefix}-{}", e.file_name().to_string_lossy());
             // A copy: the temporary directory may be on another file system.
             let _ = std::fs::copy(e.path(), to.join(name));
         }
@@ -273,6 +360,7 @@ pub(crate) fn run_fast(
     cycle: Duration,
     cycles: u64,
     out: Option<PathBuf>,
+    namespace: Option<String>,
 ) -> Result<crate::run::RunResult, RunError> {
     let wall = cycle.mul_f64(cycles as f64 * 1.5) + Duration::from_secs(60);
     run(
@@ -282,7 +370,7 @@ pub(crate) fn run_fast(
             max_duration: Some(wall),
             quiet: true,
             until_link_exits: true,
-            namespace: None,
+            namespace,
             report: false,
             force: false,
         },
@@ -291,29 +379,39 @@ pub(crate) fn run_fast(
 
 pub fn profile(opts: &ProfileOptions) -> Result<Profile, RunError> {
     let launch = fast_launch(&opts.run)?;
-    // The run directory comes with the run: the first window's facts wait beside it, then
-    // move into it.
-    let before_dir =
-        std::env::temp_dir().join(format!("apfnav-bare-before-{}", std::process::id()));
-    std::fs::create_dir_all(&before_dir).map_err(|source| RunError::Write {
-        path: before_dir.clone(),
-        source,
-    })?;
+    // The run directory comes with the run: the facts of the chains that run before it or
+    // beside it wait in temporary directories, then move into it.
+    let temp = |what: &str| {
+        let d = std::env::temp_dir().join(format!("apfnav-bare-{what}-{}", std::process::id()));
+        std::fs::create_dir_all(&d).map_err(|source| RunError::Write {
+            path: d.clone(),
+            source,
+        })?;
+        Ok::<_, RunError>(d)
+    };
+    let (before_dir, beside_dir) = (temp("before")?, temp("interleaved")?);
+    let pipeline_namespace = format!("prof{}", std::process::id());
     let before = bare_chain(&launch, opts, &before_dir);
     let result = before.and_then(|before| {
-        run_fast(
+        let beside = Interleaved::start(&launch, opts, &pipeline_namespace, &beside_dir)?;
+        let run = run_fast(
             &launch,
             opts.run.cycle,
             opts.run.cycles,
             opts.run.out.clone(),
-        )
-        .map(|r| (before, r))
+            Some(pipeline_namespace.clone()),
+        );
+        beside.finish(Duration::from_secs(5));
+        run.map(|r| (before, r))
     });
     let facts = result.as_ref().ok().map(|(_, r)| r.run_dir.join("facts"));
-    move_facts(&before_dir, facts.as_deref());
+    move_facts(&before_dir, facts.as_deref(), "before");
+    move_facts(&beside_dir, facts.as_deref(), "interleaved");
     let (before, result) = result?;
     let s = result.summary;
     let facts = result.run_dir.join("facts");
+    let beside: ChainCounters =
+        read_counters(&facts.join("interleaved-bare-chain-link.json")).unwrap_or_default();
     let chain = bare_chain(&launch, opts, &facts)?;
     let hop = bare_hop(&launch, opts, &facts)?;
     let e2e_p50 = s.latency_us.get("e2e").and_then(|e| e.p50);
@@ -335,7 +433,10 @@ pub fn profile(opts: &ProfileOptions) -> Result<Profile, RunError> {
         bare_chain_before_e2e_us: before.e2e_us,
         bare_chain_before_samples: before.answered,
         bare_chain_spread: spread,
-        overhead_ratio: ratio(e2e_p50, bare_mean),
+        bare_chain_interleaved_e2e_us: beside.e2e_us,
+        bare_chain_interleaved_samples: beside.answered,
+        overhead_ratio: ratio(e2e_p50, beside.e2e_us.p50),
+        overhead_ratio_windows: ratio(e2e_p50, bare_mean),
         stage_compute_share: ratio(compute, e2e_p50),
         bare_hop_us: hop.hop_us,
         bare_hop_samples: hop.received,

@@ -116,7 +116,7 @@ pub fn soak(opts: &SoakOptions) -> Result<Soak, RunError> {
     let launch = fast_launch(&opts.run)?;
     let out = opts.run.out.clone().unwrap_or_else(|| default_out(&launch));
     let watch = Watch::start(out.clone(), Duration::from_secs(1));
-    let ran = run_fast(&launch, opts.run.cycle, opts.run.cycles, Some(out));
+    let ran = run_fast(&launch, opts.run.cycle, opts.run.cycles, Some(out), None);
     let all_looks = watch.finish();
     let looks = watch::while_running(&all_looks);
     let result = ran?;
