@@ -253,8 +253,9 @@ fn chain_link(
             .set(Stamp::TelemetryPublished, clock.now_ns());
         telemetry.publish(t)?;
         next_cycle_ns = match pacer {
-            // Until half a cycle later: the setpoints come back long before the next start.
-            Some(_) => clock.now_ns() + period_ns / 2,
+            // Until 0.4 of a cycle later: the setpoints come back long before, and the link
+            // is asleep again before the pipeline's next cycle starts on the same core.
+            Some(_) => clock.now_ns() + period_ns * 2 / 5,
             None => next_cycle_ns + period_ns,
         };
         loop {
