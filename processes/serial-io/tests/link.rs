@@ -779,6 +779,11 @@ fn a_stop_command_stops_the_wheels_at_once() {
         // The planner keeps answering: serial-io must not forward anything after the Stop.
         planner.answer(&t, THREE);
     }
+    // One more cycle, unanswered, before serial-io is stopped: the last answer is then
+    // written or withheld, not still waiting in its queue when the signal comes.
+    planner
+        .next(SAMPLE_TIMEOUT)
+        .expect("telemetry stopped arriving");
     let stop_cycle = stop_cycle.expect("the robot never reached speed");
     let after = stopped_seen.expect("STATUS_STOPPED never showed after the Stop command");
     assert!(after <= 2, "stopped only {after} cycles after the command");
