@@ -195,6 +195,21 @@ fn bare_hop(launch: &Launch, opts: &ProfileOptions, dir: &Path) -> Result<HopCou
     Ok(read_counters(&sub_facts).unwrap_or_default())
 }
 
+/// One place of a bare chain (`--role`) in `namespace`, for `count` cycles, its facts in `dir`.
+fn chain_place(
+    role: &str,
+    namespace: &str,
+    opts: &ProfileOptions,
+    count: u64,
+    core: Option<usize>,
+    dir: &Path,
+) -> Result<Command, RunError> {
+    let facts = dir.join(format!("bare-chain-{role}.json"));
+    let mut cmd = helper_counting("bare-chain", namespace, opts, count, core, &facts)?;
+    cmd.args(["--role", role]);
+    Ok(cmd)
+}
+
 /// The pipeline's ring with empty steps, each place on its pipeline core.
 fn bare_chain(
     launch: &Launch,
@@ -203,17 +218,8 @@ fn bare_chain(
 ) -> Result<ChainCounters, RunError> {
     let namespace = format!("chain{}", std::process::id());
     let c = &launch.config;
-    let place = |role: &str, core: Option<usize>| {
-        let mut cmd = helper(
-            "bare-chain",
-            &namespace,
-            opts,
-            core,
-            &dir.join(format!("bare-chain-{role}.json")),
-        )?;
-        cmd.args(["--role", role]);
-        Ok::<_, RunError>(cmd)
-    };
+    let place =
+        |role: &str, core| chain_place(role, &namespace, opts, opts.bare_samples, core, dir);
     let planner = spawn(place("planner", c.planner.core)?, "bare-chain planner")?;
     let odometry = match spawn(place("odometry", c.odometry.core)?, "bare-chain odometry") {
         Ok(o) => o,
@@ -256,19 +262,8 @@ impl Interleaved {
     ) -> Result<Self, RunError> {
         let namespace = format!("ichain{}", std::process::id());
         let c = &launch.config;
-        let cycles = opts.run.cycles;
-        let place = |role: &str, core: Option<usize>| {
-            let mut cmd = helper_counting(
-                "bare-chain",
-                &namespace,
-                opts,
-                cycles,
-                core,
-                &dir.join(format!("bare-chain-{role}.json")),
-            )?;
-            cmd.args(["--role", role]);
-            Ok::<_, RunError>(cmd)
-        };
+        let place =
+            |role: &str, core| chain_place(role, &namespace, opts, opts.run.cycles, core, dir);
         let mut relays = vec![spawn(
             place("planner", c.planner.core)?,
             "interleaved planner",
